@@ -17,4 +17,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def jit(fn: F) -> F:
     """Compile ``fn`` in nopython mode with an on-disk cache; the result has ``fn``'s type."""
-    return cast(F, numba.njit(cache=True, nogil=True)(fn))
+    return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy")(fn))
+
+
+def jit_parallel(fn: F) -> F:
+    """As :func:`jit`, with ``numba.prange`` loops spread over the cores (``NUMBA_NUM_THREADS``)."""
+    return cast(F, numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy")(fn))

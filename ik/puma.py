@@ -9,6 +9,9 @@ from the chain's screw axes (nothing is typed in). The solution uses Paden-Kahan
 4. (θ4, θ5) aligning axis 6 — subproblem 2, wrist noflip/flip; θ6 by subproblem 1.
 Singularities: wrist centre on axis 1 (θ1 free: the previous value is kept), θ5 at axes 4 ∥ 6 (only
 θ4 ± θ6 is determined: split evenly from the previous q), elbow stretched (the branches coincide).
+
+The arithmetic is compiled (:mod:`ik._puma_kernel`); :meth:`PumaIK.solve_batch` solves many poses
+in one call, and :meth:`PumaIK.nearest` is the tracking path (no records built).
 """
 
 from __future__ import annotations
@@ -18,14 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ik import _puma_kernel as kernel
 from ik.chain import Chain
-from ik.lie import exp_se3, inv_se3
-from ik.result import ClosedFormResult, Solution, pose_errors, wrap_angle, wrap_into_limits
-from ik.subproblems import rotate_about, sp1, sp2, sp3
+from ik.result import ClosedFormResult, Solution
 from models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
-_TOL = 1e-9  # [m] geometric tolerance for intersections and tangencies
+IntArray = npt.NDArray[np.int64]
+_TOL = kernel.TOL
 
 
 def _point_on_axis(S: Array) -> Array:
@@ -45,25 +48,98 @@ def _nearest_point(ws: list[Array], rs: list[Array]) -> tuple[Array, float]:
     return x, dist
 
 
+_NOTES = (
+    (kernel.STRETCHED, "singular: arm fully stretched (elbow branches coincide)"),
+    (kernel.ON_AXIS_1, "singular: wrist centre on axis 1 (θ1 kept from the previous q)"),
+    (kernel.SHOULDER_COINCIDE, "singular: shoulder branches coincide"),
+    (
+        kernel.WRIST_ALIGNED,
+        "singular: wrist axes 4 and 6 aligned (θ4 ± θ6 split from the previous q)",
+    ),
+)
+
+
+def branch_label(code: int) -> str:
+    """Return the label of a branch code: 4·(shoulder left) + 2·(elbow down) + (wrist flip)."""
+    shoulder = "left" if code & 4 else "right"
+    elbow = "down" if code & 2 else "up"
+    wrist = "flip" if code & 1 else "noflip"
+    return f"shoulder={shoulder} elbow={elbow} wrist={wrist}"
+
+
+def describe(count: int, dropped: int, status: int, flags: int) -> str:
+    """Return the reason, in words, for one pose's kernel outcome."""
+    if status == kernel.WRIST_OUT_OF_REACH:
+        return "outside the workspace: wrist centre out of reach"
+    if status == kernel.NO_SHOULDER:
+        return "outside the workspace: no shoulder solution"
+    if count == 0:
+        return f"every solution is outside the joint ranges ({dropped} dropped)"
+    notes = [text for bit, text in _NOTES if flags & bit]
+    return "; ".join(notes) if notes else "inside the workspace"
+
+
+@dataclass(frozen=True)
+class PumaBatch:
+    """The closed-form solutions of N poses (from :meth:`PumaIK.solve_batch`).
+
+    Attributes:
+        q: solutions, shape (N, 8, 6) [rad]; rows past ``count[n]`` are unused.
+        count: solutions found inside the joint ranges per pose, shape (N,).
+        branch: branch codes (see :func:`branch_label`), shape (N, 8).
+        position_error: ‖p(q) − p_d‖ per solution [m], shape (N, 8).
+        rotation_error: rotation angle error per solution [rad], shape (N, 8).
+        dropped_outside_limits: solutions with no representative inside the ranges, shape (N,).
+        status: 0 reachable, 1 wrist centre out of reach, 2 no shoulder solution, shape (N,).
+        flags: singularity bits (``ik._puma_kernel.STRETCHED`` …), shape (N,).
+    """
+
+    q: Array
+    count: IntArray
+    branch: IntArray
+    position_error: Array
+    rotation_error: Array
+    dropped_outside_limits: IntArray
+    status: IntArray
+    flags: IntArray
+
+    def result(self, n: int) -> ClosedFormResult:
+        """Return pose n's outcome as a :class:`ClosedFormResult`."""
+        c = int(self.count[n])
+        solutions = tuple(
+            Solution(
+                self.q[n, i].copy(),
+                branch_label(int(self.branch[n, i])),
+                float(self.position_error[n, i]),
+                float(self.rotation_error[n, i]),
+            )
+            for i in range(c)
+        )
+        dropped, status, flags = (
+            int(self.dropped_outside_limits[n]),
+            int(self.status[n]),
+            int(self.flags[n]),
+        )
+        return ClosedFormResult(
+            solutions,
+            dropped,
+            describe(c, dropped, status, flags),
+            bool(flags) and status == kernel.OK,
+        )
+
+
 @dataclass(frozen=True)
 class PumaIK:
     """The closed-form solver of one PUMA-type chain.
 
     Attributes:
         chain: the kinematic chain.
-        w: unit axis directions at q = 0, shape (6, 3).
-        r: a point on each axis at q = 0, shape (6, 3) [m].
-        p_12: the point where axes 1 and 2 meet [m].
-        c_w: the wrist centre at q = 0 [m].
-        c_w_tool: the wrist centre in the tool frame [m] (constant).
+        geometry: axes, points and tool data packed for the kernel, shape (23, 3) (rows in
+            :mod:`ik._puma_kernel`).
     """
 
     chain: Chain
-    w: Array
-    r: Array
-    p_12: Array
-    c_w: Array
-    c_w_tool: Array
+    geometry: Array
 
     @classmethod
     def from_chain(cls, chain: Chain) -> PumaIK:
@@ -85,10 +161,40 @@ class PumaIK:
         c_w, dw = _nearest_point([w[3], w[4], w[5]], [r[3], r[4], r[5]])
         if dw > _TOL:
             raise ConfigError("PUMA-type closed-form IK needs a spherical wrist (axes 4-6 meet)")
-        c_w_tool = (inv_se3(chain.M) @ np.append(c_w, 1.0))[:3]
-        return cls(chain, w, r, p_12, c_w, c_w_tool)
+        R_M, p_M = chain.M[:3, :3], chain.M[:3, 3]
+        perp = np.cross(w[5], w[4] if abs(w[4] @ w[5]) < 0.9 else w[3])
+        perp /= np.linalg.norm(perp)
+        G = np.zeros((kernel.ROWS, 3))
+        G[kernel.W0 : kernel.W0 + 6], G[kernel.R0 : kernel.R0 + 6] = w, r
+        G[kernel.P12], G[kernel.CW], G[kernel.CW_TOOL] = p_12, c_w, R_M.T @ (c_w - p_M)
+        G[kernel.ELBOW] = r[2] + w[2] * (w[2] @ (p_12 - r[2])) - p_12
+        G[kernel.B6], G[kernel.BX], G[kernel.XP] = R_M.T @ w[5], R_M.T @ perp, perp
+        G[kernel.RM : kernel.RM + 3], G[kernel.PM] = R_M, p_M
+        return cls(chain, G)
 
-    def solve(self, T_sd: Array, q_prev: Array | None = None) -> ClosedFormResult:
+    def solve_batch(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None) -> PumaBatch:
+        """Solve N poses in one compiled call.
+
+        Args:
+            T_sd: desired tool poses in the world frame, shape (N, 4, 4).
+            q_prev: previous configurations, shape (N, 6) (default zeros): free joints at
+                singularities keep their values and angles wrap nearest to them.
+        """
+        T = np.ascontiguousarray(T_sd, dtype=np.float64)
+        prev = (
+            np.zeros((T.shape[0], 6))
+            if q_prev is None
+            else np.ascontiguousarray(q_prev, dtype=np.float64)
+        )
+        c = self.chain
+        q, branch, err, info = kernel.solve_batch_kernel(
+            T, prev, self.geometry, c.q_lower, c.q_upper
+        )
+        return PumaBatch(
+            q, info[:, 0], branch, err[..., 0], err[..., 1], info[:, 1], info[:, 2], info[:, 3]
+        )
+
+    def solve(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None) -> ClosedFormResult:
         """Return every solution for the tool pose ``T_sd`` (4, 4) inside the joint ranges.
 
         Args:
@@ -96,118 +202,17 @@ class PumaIK:
             q_prev: the previous configuration, shape (6,): free joints at singularities keep its
                 values and angles wrap nearest to it. Default zeros.
         """
-        prev = np.zeros(6) if q_prev is None else np.asarray(q_prev, dtype=np.float64)
-        w, r = self.w, self.r
-        p_w = T_sd[:3, :3] @ self.c_w_tool + T_sd[:3, 3]
-        delta = float(np.linalg.norm(p_w - self.p_12))
-        theta3s = sp3(w[2], r[2], self.c_w, self.p_12, delta, _TOL)
-        if not theta3s:
-            return ClosedFormResult((), 0, "outside the workspace: wrist centre out of reach")
-        notes: list[str] = []
-        if len(theta3s) == 1:
-            notes.append("singular: arm fully stretched (elbow branches coincide)")
-        raw: list[tuple[Array, str]] = []
-        shoulder_reachable = False
-        off_axis = p_w - self.p_12 - w[0] * (w[0] @ (p_w - self.p_12))
-        on_axis_1 = bool(np.linalg.norm(off_axis) < _TOL)  # wrist centre on axis 1: θ1 free
-        if on_axis_1:
-            notes.append("singular: wrist centre on axis 1 (θ1 kept from the previous q)")
-        for t3 in theta3s:
-            c3 = rotate_about(w[2], r[2], t3, self.c_w)
-            if on_axis_1:
-                t1 = prev[0]
-                target = rotate_about(w[0], r[0], -t1, p_w)
-                pairs: tuple[tuple[float, float], ...] = ((t1, sp1(w[1], r[1], c3, target)),)
-            else:
-                pairs = sp2(w[0], w[1], self.p_12, c3, p_w, _TOL)
-                if len(pairs) == 1:
-                    notes.append("singular: shoulder branches coincide")
-            for t1, t2 in pairs:
-                shoulder_reachable = True
-                for q, wrist in self._wrist(T_sd, t1, t2, t3, prev, notes):
-                    raw.append((q, self._label(q, p_w) + f" wrist={wrist}"))
-        if not shoulder_reachable:
-            return ClosedFormResult((), 0, "outside the workspace: no shoulder solution")
-        return self._finish(raw, T_sd, prev, notes)
-
-    def _wrist(
-        self, T_sd: Array, t1: float, t2: float, t3: float, prev: Array, notes: list[str]
-    ) -> list[tuple[Array, str]]:
-        w, S = self.w, self.chain.S_space
-        T_123 = exp_se3(S[:, 0] * t1) @ exp_se3(S[:, 1] * t2) @ exp_se3(S[:, 2] * t3)
-        G = inv_se3(T_123) @ T_sd @ inv_se3(self.chain.M)  # = e^[S4]θ4 e^[S5]θ5 e^[S6]θ6
-        x6 = self.c_w + w[5]
-        y = G[:3, :3] @ w[5] + self.c_w  # G fixes c_w; G x6 = c_w + R_G ω6
-        out: list[tuple[Array, str]] = []
-        y_off = (y - self.c_w) - w[3] * (w[3] @ (y - self.c_w))
-        aligned = bool(np.linalg.norm(y_off) < _TOL)  # axis 6 along axis 4: only θ4 ± θ6 is known
-        if aligned:
-            t4 = prev[3]
-            t5 = sp1(w[4], self.c_w, x6, rotate_about(w[3], self.c_w, -t4, y))
-            pairs: tuple[tuple[float, float], ...] = ((t4, t5),)
-            notes.append("singular: wrist axes 4 and 6 aligned (θ4 ± θ6 split from the previous q)")
-        else:
-            pairs = sp2(w[3], w[4], self.c_w, x6, y, 1e-12)
-        perp = np.cross(w[5], w[4] if abs(w[4] @ w[5]) < 0.9 else w[3])
-        x = self.c_w + perp / np.linalg.norm(perp)
-        for t4, t5 in pairs:
-            lhs = rotate_about(
-                w[4],
-                self.c_w,
-                -t5,
-                rotate_about(w[3], self.c_w, -t4, G[:3, :3] @ (x - self.c_w) + self.c_w),
-            )
-            t6 = sp1(w[5], self.c_w, x, lhs)
-            if aligned:
-                sign = (
-                    1.0
-                    if (rotate_about(w[4], self.c_w, t5, self.c_w + w[5]) - self.c_w) @ w[3] > 0
-                    else -1.0
-                )
-                total = t4 + sign * t6
-                d = wrap_angle(total - (prev[3] + sign * prev[5]))
-                t4, t6 = prev[3] + d / 2, prev[5] + sign * d / 2
-            out.append(
-                (np.array([t1, t2, t3, t4, t5, t6]), "flip" if wrap_angle(t5) < 0 else "noflip")
-            )
-        return out
-
-    def _label(self, q: Array, p_w: Array) -> str:
-        w, r = self.w, self.r
-        w2 = rotate_about(w[0], np.zeros(3), q[0], w[1])  # axis 2's direction after θ1
-        forward = np.cross(w[0], w2)
-        shoulder = "right" if (p_w - self.p_12) @ forward >= 0 else "left"
-        e0 = r[2] + w[2] * (w[2] @ (self.p_12 - r[2]))  # elbow point at q = 0
-        elbow_pt = rotate_about(w[0], r[0], q[0], rotate_about(w[1], r[1], q[1], e0))
-        line = p_w - self.p_12
-        t = ((elbow_pt - self.p_12) @ line) / (line @ line)
-        above = (elbow_pt - (self.p_12 + t * line)) @ w[0]
-        return f"shoulder={shoulder} elbow={'up' if above >= 0 else 'down'}"
-
-    def _finish(
-        self, raw: list[tuple[Array, str]], T_sd: Array, prev: Array, notes: list[str]
-    ) -> ClosedFormResult:
-        c = self.chain
-        solutions: list[Solution] = []
-        dropped = 0
-        for q, branch in raw:
-            wrapped = wrap_into_limits(q, c.q_lower, c.q_upper, c.revolute, prev)
-            if wrapped is None:
-                dropped += 1
-                continue
-            if any(np.abs(wrapped - s.q).max() < 1e-9 for s in solutions):
-                continue
-            position, rotation = pose_errors(c, wrapped, T_sd)
-            solutions.append(Solution(wrapped, branch, position, rotation))
-        singular = bool(notes)
-        reason = "; ".join(dict.fromkeys(notes)) if notes else "inside the workspace"
-        if not solutions:
-            reason = f"every solution is outside the joint ranges ({dropped} dropped)"
-        return ClosedFormResult(tuple(solutions), dropped, reason, singular)
+        prev = None if q_prev is None else np.asarray(q_prev, dtype=np.float64)[None]
+        return self.solve_batch(np.asarray(T_sd, dtype=np.float64)[None], prev).result(0)
 
     def nearest(self, T_sd: Array, q_prev: Array) -> Solution | None:
         """Return the solution nearest to ``q_prev`` (Euclidean, wrapped angles), or None."""
-        result = self.solve(T_sd, q_prev)
-        if not result.solutions:
-            return None
-        return min(result.solutions, key=lambda s: float(np.linalg.norm(s.q - q_prev)))
+        c = self.chain
+        q, code, position, rotation, found = kernel.nearest_kernel(
+            np.asarray(T_sd, dtype=np.float64),
+            np.asarray(q_prev, dtype=np.float64),
+            self.geometry,
+            c.q_lower,
+            c.q_upper,
+        )
+        return Solution(q, branch_label(code), position, rotation) if found else None

@@ -1,7 +1,8 @@
-"""Paden-Kahan subproblems (Murray, Li & Sastry 1994, §3.2.2) on unit rotation axes.
+"""Paden-Kahan subproblems (Murray, Li & Sastry 1994, §3.2.2) on 3-vectors held as tuples.
 
-An axis is (ω, r): a unit direction ω [·] through a point r [m]. Each function returns every
-solution angle [rad] and an empty tuple where none exists; ``tol`` [m] decides near-tangencies.
+The closed-form solvers call these from compiled code thousands of times per pose batch, so every
+3-vector is a ``(x, y, z)`` tuple (no allocation) and every function is numba-compiled. Points are
+given relative to a point on the axis; an axis is its unit direction ω. Angles are [rad].
 """
 
 from __future__ import annotations
@@ -9,73 +10,151 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ik._jit import jit
+
+Vec = tuple[float, float, float]
 Array = npt.NDArray[np.float64]
 
 
-def rotate_about(w: Array, r: Array, theta: float, p: Array) -> Array:
-    """Return the point p rotated by θ about the axis (ω, r), shape (3,)."""
-    u = p - r
-    c, s = np.cos(theta), np.sin(theta)
-    return np.asarray(r + u * c + np.cross(w, u) * s + w * (w @ u) * (1.0 - c))
+@jit
+def vec(a: Array) -> Vec:
+    """Return the first three entries of an array as a tuple."""
+    return (a[0], a[1], a[2])
 
 
-def sp1(w: Array, r: Array, p: Array, q: Array) -> float:
-    """Subproblem 1: the θ with e^[ω]θ p = q (q's projection on the plane normal to ω).
+@jit
+def row(A: Array, i: int) -> Vec:
+    """Return the first three entries of row i of a 2-D array as a tuple (no view is made)."""
+    return (A[i, 0], A[i, 1], A[i, 2])
+
+
+@jit
+def add(a: Vec, b: Vec) -> Vec:
+    """Return a + b."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@jit
+def sub(a: Vec, b: Vec) -> Vec:
+    """Return a − b."""
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@jit
+def scale(s: float, a: Vec) -> Vec:
+    """Return s·a."""
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@jit
+def dot(a: Vec, b: Vec) -> float:
+    """Return a · b."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@jit
+def cross(a: Vec, b: Vec) -> Vec:
+    """Return a × b."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@jit
+def norm(a: Vec) -> float:
+    """Return ‖a‖."""
+    return float(np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+
+
+@jit
+def rotate(w: Vec, theta: float, u: Vec) -> Vec:
+    """Return e^[ω]θ u (Rodrigues) for a unit axis ω through the origin."""
+    return rotate_cs(w, np.cos(theta), np.sin(theta), u)
+
+
+@jit
+def rotate_cs(w: Vec, c: float, s: float, u: Vec) -> Vec:
+    """Return e^[ω]θ u given c = cos θ and s = sin θ."""
+    k = dot(w, u) * (1.0 - c)
+    wxu = cross(w, u)
+    return (
+        u[0] * c + wxu[0] * s + w[0] * k,
+        u[1] * c + wxu[1] * s + w[1] * k,
+        u[2] * c + wxu[2] * s + w[2] * k,
+    )
+
+
+@jit
+def mat_vec(R: Array, u: Vec) -> Vec:
+    """Return R u for a (≥3, ≥3) array R (only its top-left 3×3 block is read)."""
+    return (
+        R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2],
+        R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2],
+        R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2],
+    )
+
+
+@jit
+def wrap_to_pi(angle: float) -> float:
+    """Return ``angle`` shifted by a multiple of 2π into [−π, π)."""
+    return float(np.mod(angle + np.pi, 2 * np.pi) - np.pi)
+
+
+@jit
+def sp1(w: Vec, u: Vec, v: Vec) -> float:
+    """Subproblem 1: the θ with e^[ω]θ u = v (v's projection on the plane normal to ω).
 
     Returns:
-        θ in (−π, π]; 0 when p is on the axis (any θ works).
+        θ in (−π, π]; 0 when u is on the axis (any θ works).
     """
-    u, v = p - r, q - r
-    u_p, v_p = u - w * (w @ u), v - w * (w @ v)
-    return float(np.arctan2(w @ np.cross(u_p, v_p), u_p @ v_p))
+    u_p = sub(u, scale(dot(w, u), w))
+    v_p = sub(v, scale(dot(w, v), w))
+    return float(np.arctan2(dot(w, cross(u_p, v_p)), dot(u_p, v_p)))
 
 
-def sp2(
-    w1: Array, w2: Array, r: Array, p: Array, q: Array, tol: float = 1e-9
-) -> tuple[tuple[float, float], ...]:
-    """Subproblem 2: (θ1, θ2) with e^[ω1]θ1 e^[ω2]θ2 p = q, the axes meeting at r.
+@jit
+def sp2(w1: Vec, w2: Vec, u: Vec, v: Vec, tol: float) -> tuple[int, float, float, float, float]:
+    """Subproblem 2: (θ1, θ2) with e^[ω1]θ1 e^[ω2]θ2 u = v, the two axes through the origin.
 
     Returns:
-        Two pairs, one (the circles touch, within ``tol``), or none.
+        (count, θ1a, θ2a, θ1b, θ2b): two pairs, one (the circles touch within ``tol`` [m]) or none.
     """
-    u, v = p - r, q - r
-    c12 = float(w1 @ w2)
+    c12 = dot(w1, w2)
     den = c12 * c12 - 1.0
-    alpha = float(c12 * (w2 @ u) - w1 @ v) / den
-    beta = float(c12 * (w1 @ v) - w2 @ u) / den
-    cross = np.cross(w1, w2)
-    g2 = (float(u @ u) - alpha**2 - beta**2 - 2 * alpha * beta * c12) / float(cross @ cross)
-    if g2 < -tol * max(1.0, float(np.sqrt(u @ u))):
-        return ()
-    gamma = float(np.sqrt(max(g2, 0.0)))
-    signs = (1.0,) if gamma < tol else (1.0, -1.0)
-    out = []
-    for sign in signs:
-        c = r + alpha * w1 + beta * w2 + sign * gamma * cross
-        out.append((sp1(w1, r, c, q), sp1(w2, r, p, c)))
-    return tuple(out)
+    alpha = (c12 * dot(w2, u) - dot(w1, v)) / den
+    beta = (c12 * dot(w1, v) - dot(w2, u)) / den
+    w12 = cross(w1, w2)
+    uu = dot(u, u)
+    g2 = (uu - alpha * alpha - beta * beta - 2.0 * alpha * beta * c12) / dot(w12, w12)
+    if g2 < -tol * max(1.0, np.sqrt(uu)):
+        return 0, 0.0, 0.0, 0.0, 0.0
+    gamma = np.sqrt(max(g2, 0.0))
+    base = add(scale(alpha, w1), scale(beta, w2))
+    c_a = add(base, scale(gamma, w12))
+    if gamma < tol:
+        return 1, sp1(w1, c_a, v), sp1(w2, u, c_a), 0.0, 0.0
+    c_b = sub(base, scale(gamma, w12))
+    return 2, sp1(w1, c_a, v), sp1(w2, u, c_a), sp1(w1, c_b, v), sp1(w2, u, c_b)
 
 
-def sp3(
-    w: Array, r: Array, p: Array, q: Array, delta: float, tol: float = 1e-9
-) -> tuple[float, ...]:
-    """Subproblem 3: the θ with ‖e^[ω]θ p − q‖ = δ.
+@jit
+def sp3(w: Vec, u: Vec, v: Vec, delta: float, tol: float) -> tuple[int, float, float]:
+    """Subproblem 3: the θ with ‖e^[ω]θ u − v‖ = δ (u, v relative to a point on the axis).
 
     Returns:
-        Two angles, one (tangent, within ``tol``), or none.
+        (count, θa, θb): two angles, one (tangent within ``tol`` [m]) or none.
     """
-    u, v = p - r, q - r
-    u_p, v_p = u - w * (w @ u), v - w * (w @ v)
-    theta0 = float(np.arctan2(w @ np.cross(u_p, v_p), u_p @ v_p))
-    d2 = delta**2 - float(w @ (p - q)) ** 2
-    nu, nv = float(np.linalg.norm(u_p)), float(np.linalg.norm(v_p))
+    u_p = sub(u, scale(dot(w, u), w))
+    v_p = sub(v, scale(dot(w, v), w))
+    theta0 = np.arctan2(dot(w, cross(u_p, v_p)), dot(u_p, v_p))
+    along = dot(w, sub(u, v))
+    d2 = delta * delta - along * along
+    nu, nv = norm(u_p), norm(v_p)
     if nu < tol or nv < tol:
-        return ()
-    c = (nu**2 + nv**2 - d2) / (2 * nu * nv)
+        return 0, 0.0, 0.0
+    c = (nu * nu + nv * nv - d2) / (2.0 * nu * nv)
     slack = tol / min(nu, nv)
-    if abs(c) > 1 + slack:
-        return ()
-    if abs(c) >= 1 - slack:  # tangent: the two branches coincide
-        return (theta0 + (0.0 if c > 0 else np.pi),)
-    phi = float(np.arccos(c))
-    return (theta0 + phi, theta0 - phi)
+    if abs(c) > 1.0 + slack:
+        return 0, 0.0, 0.0
+    if abs(c) >= 1.0 - slack:  # tangent: the two branches coincide
+        return 1, theta0 + (0.0 if c > 0 else np.pi), 0.0
+    phi = np.arccos(c)
+    return 2, theta0 + phi, theta0 - phi
