@@ -8,6 +8,7 @@ model's ``qpos0``), so the product-of-exponentials formula takes the raw ``qpos`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -128,6 +129,13 @@ class Chain:
             q_lower=lower.astype(np.float64),
             q_upper=upper.astype(np.float64),
         )
+
+    @cached_property
+    def sample_box(self) -> tuple[Array, Array]:
+        """The box random starts draw from: the joint limits, ±π where a joint is unlimited."""
+        lo = np.where(np.isfinite(self.q_lower), self.q_lower, -np.pi)
+        hi = np.where(np.isfinite(self.q_upper), self.q_upper, np.pi)
+        return lo, hi
 
     def within_limits(self, q: npt.ArrayLike, tol: float = 0.0) -> bool:
         """Return whether q, shape (n,), lies inside the joint limits widened by ``tol``."""

@@ -14,8 +14,10 @@ import numpy.typing as npt
 from ik._jit import jit
 from ik.chain import Chain
 from ik.lie import exp_coefficients, exp_se3, hat3
+from ik.subproblems import Vec, add, cross, dot, rotate_cs, scale, sub
 
 Array = npt.NDArray[np.float64]
+Frame = tuple[Vec, Vec, Vec]  # rotation columns
 
 
 def _as_q(chain: Chain, q: npt.ArrayLike) -> Array:
@@ -113,6 +115,54 @@ def jacobian_body_kernel(B: Array, q: Array) -> Array:
         _exp_screw(B[:, i], -q[i], R_i, p_i)
         _compose(R, p, R_i, p_i)
     return J
+
+
+@jit
+def fk_jacobian_kernel(S: Array, M: Array, q: Array, J: Array) -> tuple[Frame, Vec]:
+    """Return T(q) as (rotation columns, position); write the tool point's Jacobian into J.
+
+    J (6, n) gets the world-frame Jacobian of the tool point, rows (ω; ṗ), ṗ = v_s + ω × p.
+    Allocation-free (tuples), for the iterative solvers' inner loops; J of shape (0, 0) skips the
+    Jacobian. S (6, n) unit screws (revolute |ω| = 1, prismatic ω = 0), M (4, 4), q (n,).
+    """
+    c0, c1, c2, p = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+    n = q.shape[0]
+    want_j = J.shape[0] == 6
+    for i in range(n):
+        w, v = (S[0, i], S[1, i], S[2, i]), (S[3, i], S[4, i], S[5, i])
+        if want_j:  # column i = [Ad_(R, p)] S_i (prefix before joint i)
+            wr = add(add(scale(w[0], c0), scale(w[1], c1)), scale(w[2], c2))
+            vr = add(add(add(scale(v[0], c0), scale(v[1], c1)), scale(v[2], c2)), cross(p, wr))
+            J[0, i], J[1, i], J[2, i] = wr
+            J[3, i], J[4, i], J[5, i] = vr
+        if dot(w, w) > 0.5:
+            c, s = np.cos(q[i]), np.sin(q[i])
+            r = cross(w, v)  # a point on the axis
+            p_i = add(sub(r, rotate_cs(w, c, s, r)), scale(dot(w, v) * q[i], w))
+            e0 = rotate_cs(w, c, s, (1.0, 0.0, 0.0))
+            e1 = rotate_cs(w, c, s, (0.0, 1.0, 0.0))
+            e2 = rotate_cs(w, c, s, (0.0, 0.0, 1.0))
+        else:
+            p_i = scale(q[i], v)
+            e0, e1, e2 = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+        p = add(p, add(add(scale(p_i[0], c0), scale(p_i[1], c1)), scale(p_i[2], c2)))
+        c0, c1, c2 = (
+            add(add(scale(e0[0], c0), scale(e0[1], c1)), scale(e0[2], c2)),
+            add(add(scale(e1[0], c0), scale(e1[1], c1)), scale(e1[2], c2)),
+            add(add(scale(e2[0], c0), scale(e2[1], c1)), scale(e2[2], c2)),
+        )
+    m_p = (M[0, 3], M[1, 3], M[2, 3])
+    p = add(p, add(add(scale(m_p[0], c0), scale(m_p[1], c1)), scale(m_p[2], c2)))
+    c0, c1, c2 = (
+        add(add(scale(M[0, 0], c0), scale(M[1, 0], c1)), scale(M[2, 0], c2)),
+        add(add(scale(M[0, 1], c0), scale(M[1, 1], c1)), scale(M[2, 1], c2)),
+        add(add(scale(M[0, 2], c0), scale(M[1, 2], c1)), scale(M[2, 2], c2)),
+    )
+    if want_j:
+        for i in range(n):
+            wr = (J[0, i], J[1, i], J[2, i])
+            J[3, i], J[4, i], J[5, i] = add((J[3, i], J[4, i], J[5, i]), cross(wr, p))
+    return (c0, c1, c2), p
 
 
 def fk(chain: Chain, q: npt.ArrayLike) -> Array:

@@ -62,30 +62,43 @@ def exp_so3(w: Array) -> Array:
 
 
 @jit
+def log_so3_tuple(R: Array) -> tuple[float, float, float]:
+    """Return the exponential coordinate ω̂θ of a rotation (3, 3) as a tuple, θ ∈ [0, π] [rad].
+
+    Accurate to machine precision at and near θ = 0 and θ = π; allocation-free.
+    """
+    x = 0.5 * (R[2, 1] - R[1, 2])
+    y = 0.5 * (R[0, 2] - R[2, 0])
+    z = 0.5 * (R[1, 0] - R[0, 1])
+    s = np.sqrt(x * x + y * y + z * z)  # sin θ
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)  # cos θ
+    theta = np.arctan2(s, c)
+    if theta < _SMALL:
+        k = 1.0 + theta * theta / 6.0  # θ / sin θ by series
+        return (x * k, y * k, z * k)
+    if s > _NEAR_PI or c > 0:
+        k = theta / s
+        return (x * k, y * k, z * k)
+    # θ near π: (R + Rᵀ)/2 − cos θ I = (1 − cos θ) ω̂ ω̂ᵀ; take its largest column.
+    d0, d1, d2 = R[0, 0] - c, R[1, 1] - c, R[2, 2] - c
+    k = 0 if d0 >= d1 and d0 >= d2 else (1 if d1 >= d2 else 2)
+    ax = 0.5 * (R[0, k] + R[k, 0]) - (c if k == 0 else 0.0)
+    ay = 0.5 * (R[1, k] + R[k, 1]) - (c if k == 1 else 0.0)
+    az = 0.5 * (R[2, k] + R[k, 2]) - (c if k == 2 else 0.0)
+    n = np.sqrt(ax * ax + ay * ay + az * az)
+    sign = 1.0 if ax * x + ay * y + az * z >= 0 else -1.0
+    k2 = sign * theta / n
+    return (ax * k2, ay * k2, az * k2)
+
+
+@jit
 def log_so3(R: Array) -> Array:
     """Return the exponential coordinate w = ω̂θ of a rotation, θ ∈ [0, π]; shape (3,) [rad].
 
     Accurate to machine precision at and near θ = 0 and θ = π.
     """
-    axis_sin = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = np.sqrt(axis_sin @ axis_sin)  # sin θ
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)  # cos θ
-    theta = np.arctan2(s, c)
-    if theta < _SMALL:
-        out: Array = axis_sin * (1.0 + theta * theta / 6.0)  # θ / sin θ by series
-        return out
-    if s > _NEAR_PI or c > 0:
-        out = axis_sin * (theta / s)
-        return out
-    # θ near π: (R + Rᵀ)/2 − cos θ I = (1 − cos θ) ω̂ ω̂ᵀ; take its largest column.
-    B = 0.5 * (R + R.T) - c * np.eye(3)
-    k = np.argmax(np.diag(B))
-    axis = B[:, k] / np.sqrt(B[k, k] * (1.0 - c))
-    axis = axis / np.sqrt(axis @ axis)
-    if axis @ axis_sin < 0:
-        axis = -axis
-    out = axis * theta
-    return out
+    x, y, z = log_so3_tuple(R)
+    return np.array([x, y, z])
 
 
 @jit

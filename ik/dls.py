@@ -1,0 +1,352 @@
+"""Robust numerical IK: damped least squares (Levenberg-Marquardt) inside the joint limits.
+
+Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e, with e = (ω_err, p_d − p): ω_err = log(R_d Rᵀ) and the
+position error, both in the world frame, and J the world-frame geometric Jacobian of the tool point
+(J_s with its linear rows moved to the tool point). λ adapts (Levenberg-Marquardt): a step that
+lowers ½‖e‖² is kept and λ shrinks, one that does not is undone and λ grows. Steps are limited to
+``step_limit`` [rad or m] and q is projected into the joint limits after every step, so a solution
+is always inside them. An attempt that stalls is restarted from a uniformly random q inside the
+limits, within a restart and a time budget. Success is strict: position and rotation errors below
+their tolerances (1e-10 m and 1e-10 rad by default).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+import numpy.typing as npt
+
+from ik._jit import jit
+from ik.chain import Chain
+from ik.kinematics import fk_jacobian_kernel, fk_kernel
+from ik.lie import inv_se3, log_se3, log_so3_tuple
+from ik.result import IKResult, Iterate
+from models.errors import ConfigError
+
+Array = npt.NDArray[np.float64]
+
+CONVERGED, EXHAUSTED, STALLED = 0, 1, 2
+_LAMBDA_MAX = 1e8  # damping past this: the attempt has stalled
+_WINDOW, _PROGRESS = 4, 0.5  # an attempt stalls when its cost has not halved in 4 iterations
+
+
+@dataclass(frozen=True)
+class DLSOptions:
+    """Settings of :func:`solve_dls`, validated on construction.
+
+    Attributes:
+        position_tolerance: success needs ‖p − p_d‖ below this [m].
+        rotation_tolerance: success needs the rotation error angle below this [rad].
+        max_iterations: iterations per attempt.
+        max_restarts: random restarts after the first attempt.
+        time_budget: wall-clock limit over all attempts [s]; None for no limit.
+        step_limit: largest joint change per iteration [rad or m].
+        initial_damping: λ at the start of each attempt.
+        seed: seed of the restart draws (the same seed gives the same result).
+    """
+
+    position_tolerance: float = 1e-10
+    rotation_tolerance: float = 1e-10
+    max_iterations: int = 100
+    max_restarts: int = 50
+    time_budget: float | None = None
+    step_limit: float = 1.0
+    initial_damping: float = 0.1
+    seed: int = 0
+
+    @cached_property
+    def settings(self) -> Array:
+        """(position tolerance, rotation tolerance, step limit, initial damping) for the kernel."""
+        return np.array(
+            [
+                self.position_tolerance,
+                self.rotation_tolerance,
+                self.step_limit,
+                self.initial_damping,
+            ]
+        )
+
+    def __post_init__(self) -> None:
+        """Reject non-positive tolerances, limits and budgets."""
+        for name in ("position_tolerance", "rotation_tolerance", "step_limit", "initial_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"DLSOptions.{name} must be a positive number, got {value}")
+        if self.max_iterations < 1 or self.max_restarts < 0:
+            raise ConfigError("DLSOptions: max_iterations must be ≥ 1 and max_restarts ≥ 0")
+        if self.time_budget is not None and not self.time_budget > 0:
+            raise ConfigError(f"DLSOptions.time_budget must be positive, got {self.time_budget}")
+
+
+@jit
+def _error(
+    S: Array, M: Array, q: Array, T_d: Array, e: Array, A: Array, J: Array
+) -> tuple[float, float]:
+    """Write e = (log(R_d Rᵀ), p_d − p) (6,) at q, and J (6, n) unless it is (0, 0).
+
+    Returns:
+        (‖p − p_d‖ [m], rotation error angle [rad]). A (3, 3) is scratch.
+    """
+    cols, p = fk_jacobian_kernel(S, M, q, J)
+    for r in range(3):
+        for c in range(3):
+            A[r, c] = T_d[r, 0] * cols[0][c] + T_d[r, 1] * cols[1][c] + T_d[r, 2] * cols[2][c]
+        e[3 + r] = T_d[r, 3] - p[r]
+    w = log_so3_tuple(A)
+    e[0], e[1], e[2] = w[0], w[1], w[2]
+    pos = np.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+    return pos, np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+
+
+@jit
+def _sq(x: Array) -> float:
+    """Return ‖x‖²."""
+    acc = 0.0
+    for v in x:
+        acc += v * v
+    return acc
+
+
+@jit
+def _damped_step(J: Array, e: Array, lam: float, dq: Array, A: Array, g: Array) -> None:
+    """Solve (JᵀJ + λI) dq = Jᵀe by Cholesky, in place; A (n, n) and g (n,) are scratch."""
+    n = J.shape[1]
+    for i in range(n):
+        acc = 0.0
+        for k in range(6):
+            acc += J[k, i] * e[k]
+        g[i] = acc
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(6):
+                acc += J[k, i] * J[k, j]
+            A[i, j] = acc
+        A[i, i] += lam
+    for j in range(n):  # A = L Lᵀ, L in the lower triangle
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        A[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / A[j, j]
+    for i in range(n):  # L y = g
+        s = g[i]
+        for k in range(i):
+            s -= A[i, k] * g[k]
+        g[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):  # Lᵀ dq = y
+        s = g[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * dq[k]
+        dq[i] = s / A[i, i]
+
+
+@jit
+def _attempt(
+    S: Array,
+    M: Array,
+    lower: Array,
+    upper: Array,
+    T_d: Array,
+    q: Array,
+    max_iterations: int,
+    tol_p: float,
+    tol_r: float,
+    step_limit: float,
+    lam: float,
+    history: Array,
+    h0: int,
+) -> tuple[int, int, float, float]:
+    """Run one LM attempt from q (n,), in place, recording iterates into history[h0:] if sized.
+
+    Returns:
+        (iterations, status CONVERGED/EXHAUSTED/STALLED, position error [m], rotation error [rad]).
+    """
+    n = q.shape[0]
+    e, e_new, dq, q_new = np.empty(6), np.empty(6), np.empty(n), np.empty(n)
+    A, J, no_j = np.empty((3, 3)), np.empty((6, n)), np.empty((0, 0))
+    N, g = np.empty((n, n)), np.empty(n)
+    for i in range(n):
+        q[i] = min(max(q[i], lower[i]), upper[i])
+    pos, rot = _error(S, M, q, T_d, e, A, J)
+    cost = _sq(e)
+    lam = max(lam * cost, 1e-12)  # scaled by the error (Sugihara): near a solution, Gauss-Newton
+    record = history.shape[0] > 0
+    recent = np.full(_WINDOW, np.inf)  # cost over the last iterations, for the progress test
+    for it in range(max_iterations + 1):
+        if record:
+            history[h0 + it] = q
+        if pos < tol_p and rot < tol_r:
+            return it, CONVERGED, pos, rot
+        if it == max_iterations:
+            break
+        if cost > _PROGRESS * recent[it % _WINDOW]:  # not halved in _WINDOW iterations: restart
+            return it, STALLED, pos, rot
+        recent[it % _WINDOW] = cost
+        while True:
+            _damped_step(J, e, lam, dq, N, g)
+            big = 0.0
+            for i in range(n):
+                big = max(big, abs(dq[i]))
+            shrink = step_limit / big if big > step_limit else 1.0
+            for i in range(n):
+                q_new[i] = min(max(q[i] + shrink * dq[i], lower[i]), upper[i])
+            pos_new, rot_new = _error(S, M, q_new, T_d, e_new, A, no_j)
+            cost_new = _sq(e_new)
+            if cost_new < cost:
+                lam = max(lam * 0.3, 1e-12)
+                break
+            lam *= 5.0
+            if lam > _LAMBDA_MAX:
+                return it, STALLED, pos, rot
+        q[:] = q_new
+        e[:] = e_new
+        pos, rot, cost = pos_new, rot_new, cost_new
+        fk_jacobian_kernel(S, M, q, J)
+    return max_iterations, EXHAUSTED, pos, rot
+
+
+@jit
+def attempts_kernel(
+    P: Array,
+    M: Array,
+    T_d: Array,
+    q: Array,
+    first: int,
+    attempts: int,
+    seed: int,
+    max_iterations: int,
+    settings: Array,
+    history: Array,
+) -> tuple[int, int, int, float, float]:
+    """Run attempts first..first+attempts−1; attempt k > 0 starts at a uniform draw in the box.
+
+    P (10, n) packs S_space (rows 0-5), the limits (6, 7) and the restart box (8, 9); settings are
+    (position tolerance, rotation tolerance, step limit, initial damping). q (n,) holds the start of
+    attempt 0 (when first is 0) and receives the best q found.
+
+    Returns:
+        (iterations, attempts run, status of the last, position error, rotation error) of the best.
+    """
+    n = q.shape[0]
+    S, lower, upper, box_lo, box_hi = P[:6], P[6], P[7], P[8], P[9]
+    tol_p, tol_r, step_limit, lam = settings[0], settings[1], settings[2], settings[3]
+    start, best = q.copy(), q.copy()
+    best_pos, best_rot, total, status = np.inf, np.inf, 0, EXHAUSTED
+    h0, seeded = 0, False
+    for k in range(attempts):
+        if first + k > 0:
+            if not seeded:  # once per call, and only when restarting
+                np.random.seed(seed + first)  # noqa: NPY002 (numba's generator: one per thread)
+                seeded = True
+            for i in range(n):
+                start[i] = np.random.uniform(box_lo[i], box_hi[i])  # noqa: NPY002
+        its, status, pos, rot = _attempt(
+            S,
+            M,
+            lower,
+            upper,
+            T_d,
+            start,
+            max_iterations,
+            tol_p,
+            tol_r,
+            step_limit,
+            lam,
+            history,
+            h0,
+        )
+        total += its
+        h0 += its + 1
+        if pos + rot < best_pos + best_rot:
+            best[:] = start
+            best_pos, best_rot = pos, rot
+        if status == CONVERGED:
+            q[:] = best
+            return total, k + 1, status, best_pos, best_rot
+    q[:] = best
+    return total, attempts, status, best_pos, best_rot
+
+
+@lru_cache(maxsize=64)
+def _packed(chain: Chain) -> Array:
+    """The chain's screw axes, limits and restart box packed for :func:`attempts_kernel`."""
+    lo, hi = chain.sample_box
+    return np.vstack([chain.S_space, chain.q_lower, chain.q_upper, lo, hi])
+
+
+_DEFAULT = DLSOptions()
+_NO_HISTORY = np.empty((0, 0))
+_CHUNK = 8  # attempts per compiled call between checks of the time budget
+
+
+def solve_dls(
+    chain: Chain,
+    T_sd: npt.ArrayLike,
+    q0: npt.ArrayLike | None = None,
+    options: DLSOptions = _DEFAULT,
+    record: bool = False,
+) -> IKResult:
+    """Solve for the tool pose ``T_sd`` inside the joint limits.
+
+    Args:
+        chain: the kinematic chain.
+        T_sd: desired tool pose in the world frame, shape (4, 4).
+        q0: initial guess, shape (n,) [rad or m] (projected into the limits); default the middle
+            of the limits.
+        options: tolerances and budgets.
+        record: keep every iterate of every attempt in ``history``.
+
+    Returns:
+        An :class:`IKResult`; ``success`` only when both errors are within tolerance (q is always
+        inside the limits). On failure q is the best attempt's.
+    """
+    opt = options
+    T_d = np.ascontiguousarray(T_sd, dtype=np.float64)
+    P = _packed(chain)
+    q = 0.5 * (P[8] + P[9]) if q0 is None else np.array(q0, dtype=np.float64)
+    deadline = None if opt.time_budget is None else time.perf_counter() + opt.time_budget
+    total_attempts = opt.max_restarts + 1
+    chunk = total_attempts if deadline is None else _CHUNK
+    history: list[Iterate] = []
+    iterations, used, status, pos, rot = 0, 0, EXHAUSTED, np.inf, np.inf
+    best_q = q
+    while used < total_attempts:
+        k = min(chunk, total_attempts - used)
+        buffer = np.empty(((opt.max_iterations + 1) * k, chain.n)) if record else _NO_HISTORY
+        q_chunk = q if used == 0 else np.empty(chain.n)  # later chunks start at random draws
+        its, ran, status, p_err, r_err = attempts_kernel(
+            P, chain.M, T_d, q_chunk, used, k, opt.seed, opt.max_iterations, opt.settings, buffer
+        )
+        iterations += its
+        used += ran
+        if record:
+            history.extend(_iterates(chain, buffer[: its + ran], T_d))
+        if p_err + r_err < pos + rot:
+            best_q, pos, rot = q_chunk, p_err, r_err
+        if status == CONVERGED:
+            return IKResult(
+                best_q, True, iterations, used - 1, pos, rot, "converged", tuple(history)
+            )
+        if deadline is not None and time.perf_counter() > deadline:
+            reason = f"time budget of {opt.time_budget} s spent after {used - 1} restarts"
+            return IKResult(best_q, False, iterations, used - 1, pos, rot, reason, tuple(history))
+    reason = f"not converged within {opt.max_restarts} restarts"
+    return IKResult(best_q, False, iterations, opt.max_restarts, pos, rot, reason, tuple(history))
+
+
+def _iterates(chain: Chain, qs: Array, T_d: Array) -> list[Iterate]:
+    """Iterates with the body error twist's norms, as the textbook solvers report them."""
+    out = []
+    for q in qs:
+        V_b = log_se3(inv_se3(fk_kernel(chain.S_space, chain.M, q)) @ T_d)
+        w, v = float(np.linalg.norm(V_b[:3])), float(np.linalg.norm(V_b[3:]))
+        out.append(Iterate(q.copy(), w, v))
+    return out
