@@ -15,9 +15,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import per_call_seconds
-
+# Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
+# package: put the repository root there instead.
+sys.path[0] = str(Path(__file__).resolve().parents[1])
+from benchmarks._timing import per_call_seconds
 from ik.chain import Chain
 from ik.kinematics import fk, fk_kernel, jacobian_body, jacobian_space, mujoco_jacobians
 from models.loader import load

@@ -250,27 +250,48 @@ def solve_kernel(
     return count, dropped, OK, flags
 
 
-@jit_parallel
-def solve_batch_kernel(
-    T: Array, prev: Array, G: Array, lower: Array, upper: Array
-) -> tuple[Array, IntArray, Array, IntArray]:
-    """Solve N poses T (N, 4, 4) near prev (N, 6), spread over the cores.
+Outputs = tuple[Array, IntArray, Array, IntArray]
 
-    Returns:
-        q (N, 8, 6), branch codes (N, 8), errors (N, 8, 2) and per-pose (count, dropped, status,
-        flags) (N, 4).
-    """
-    n = T.shape[0]
-    q_out = np.zeros((n, MAX_SOLUTIONS, 6))
-    branch_out = np.zeros((n, MAX_SOLUTIONS), dtype=np.int64)
-    err_out = np.zeros((n, MAX_SOLUTIONS, 2))
-    info_out = np.zeros((n, 4), dtype=np.int64)
-    for k in prange(n):
-        c, dr, st, fl = solve_kernel(
-            T[k], prev[k], G, lower, upper, q_out[k], branch_out[k], err_out[k]
-        )
-        info_out[k, 0], info_out[k, 1], info_out[k, 2], info_out[k, 3] = c, dr, st, fl
-    return q_out, branch_out, err_out, info_out
+
+@jit
+def _outputs(n: int) -> Outputs:
+    """Allocate q (n, 8, 6), branch codes (n, 8), errors (n, 8, 2) and info (n, 4)."""
+    return (
+        np.zeros((n, MAX_SOLUTIONS, 6)),
+        np.zeros((n, MAX_SOLUTIONS), dtype=np.int64),
+        np.zeros((n, MAX_SOLUTIONS, 2)),
+        np.zeros((n, 4), dtype=np.int64),
+    )
+
+
+@jit
+def _fill(
+    k: int, T: Array, prev: Array, G: Array, lower: Array, upper: Array, out: Outputs
+) -> None:
+    """Solve pose k into row k of the outputs; info = (count, dropped, status, flags)."""
+    q_out, branch_out, err_out, info_out = out
+    c, dr, st, fl = solve_kernel(
+        T[k], prev[k], G, lower, upper, q_out[k], branch_out[k], err_out[k]
+    )
+    info_out[k, 0], info_out[k, 1], info_out[k, 2], info_out[k, 3] = c, dr, st, fl
+
+
+@jit
+def solve_many_kernel(T: Array, prev: Array, G: Array, lower: Array, upper: Array) -> Outputs:
+    """Solve N poses T (N, 4, 4) near prev (N, 6) on this thread (small N: no thread start-up)."""
+    out = _outputs(T.shape[0])
+    for k in range(T.shape[0]):
+        _fill(k, T, prev, G, lower, upper, out)
+    return out
+
+
+@jit_parallel
+def solve_batch_kernel(T: Array, prev: Array, G: Array, lower: Array, upper: Array) -> Outputs:
+    """Solve N poses T (N, 4, 4) near prev (N, 6), spread over the cores."""
+    out = _outputs(T.shape[0])
+    for k in prange(T.shape[0]):
+        _fill(k, T, prev, G, lower, upper, out)
+    return out
 
 
 @jit

@@ -178,6 +178,21 @@ def fk(chain: Chain, q: npt.ArrayLike) -> Array:
     return fk_kernel(chain.S_space, chain.M, _as_q(chain, q))
 
 
+def point_jacobian(chain: Chain, q: npt.ArrayLike) -> Array:
+    """Return the world-frame Jacobian of the tool point: rows (ω; ṗ), ṗ = v_s + ω × p.
+
+    Args:
+        chain: the kinematic chain.
+        q: joint positions, shape (n,) [rad or m].
+
+    Returns:
+        J, shape (6, n).
+    """
+    J = np.empty((6, chain.n))
+    fk_jacobian_kernel(chain.S_space, chain.M, _as_q(chain, q), J)
+    return J
+
+
 def fk_body(chain: Chain, q: npt.ArrayLike) -> Array:
     """Return T_world_ee(q) by the body-form product M e^[B1]q1 ⋯ e^[Bn]qn, shape (4, 4)."""
     q = _as_q(chain, q)

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ik.chain import Chain
-from ik.kinematics import fk, jacobian_body, jacobian_space
+from ik.kinematics import fk, jacobian_body, jacobian_space, point_jacobian
 from ik.lie import adjoint, inv_se3, log_se3
 from ik.result import IKResult, Iterate, pose_errors
 
@@ -137,10 +137,8 @@ def newton_coordinates(
 
 
 def position_jacobian(chain: Chain, q: Array) -> Array:
-    """Return ∂p/∂q of the tool point in the world frame, shape (3, n): v_s − p × ω_s."""
-    J_s = jacobian_space(chain, q)
-    p = fk(chain, q)[:3, 3]
-    return np.asarray(J_s[3:] - np.cross(p, J_s[:3].T).T)
+    """Return ∂p/∂q of the tool point in the world frame, shape (3, n)."""
+    return point_jacobian(chain, q)[3:]
 
 
 def newton_position(

@@ -29,6 +29,7 @@ from models.errors import ConfigError
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 _TOL = kernel.TOL
+_PARALLEL_FROM = 64  # poses per batch from which threads pay for their start-up
 
 
 def _point_on_axis(S: Array) -> Array:
@@ -187,9 +188,8 @@ class PumaIK:
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
         c = self.chain
-        q, branch, err, info = kernel.solve_batch_kernel(
-            T, prev, self.geometry, c.q_lower, c.q_upper
-        )
+        solve = kernel.solve_batch_kernel if len(T) >= _PARALLEL_FROM else kernel.solve_many_kernel
+        q, branch, err, info = solve(T, prev, self.geometry, c.q_lower, c.q_upper)
         return PumaBatch(
             q, info[:, 0], branch, err[..., 0], err[..., 1], info[:, 1], info[:, 2], info[:, 3]
         )

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ik.chain import Chain
-from ik.kinematics import fk
+from ik.kinematics import fk, jacobian_body
 from ik.newton import newton_body, newton_position, newton_space
 
 # Example 6.1: the 2R arm, θ_d = (30°, 90°), initial guess θ0 = (0°, 30°), ε_ω = 1e-3, ε_v = 1e-4.
@@ -63,3 +65,17 @@ def test_not_converged_is_reported(planar_chain: Chain) -> None:
     assert not result.success
     assert "not converged" in result.reason
     assert result.position_error > 2.9
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_body_and_space_forms_round_trip_from_a_warm_start(puma_chain: Chain, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(puma_chain.q_lower, puma_chain.q_upper)
+    T = fk(puma_chain, q)
+    q0 = q + rng.uniform(-0.02, 0.02, 6)
+    for solve in (newton_body, newton_space):
+        result = solve(puma_chain, T, q0, 1e-12, 1e-12, 50)
+        if np.linalg.svd(jacobian_body(puma_chain, q), compute_uv=False)[-1] < 1e-2:
+            continue  # undamped Newton is not expected to behave at a singularity
+        assert result.success
+        assert result.position_error < 1e-10 and result.rotation_error < 1e-10

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -16,7 +18,7 @@ from models.loader import keyframe_qpos, load
 CHAIN = Chain.from_model(load("puma560").model)
 SOLVER = PumaIK.from_chain(CHAIN)
 # The same arm with every joint unlimited: all 8 solutions survive, so they can be counted.
-OPEN = Chain(**{**CHAIN.__dict__, "q_lower": np.full(6, -np.inf), "q_upper": np.full(6, np.inf)})
+OPEN = replace(CHAIN, q_lower=np.full(6, -np.inf), q_upper=np.full(6, np.inf))
 OPEN_SOLVER = PumaIK.from_chain(OPEN)
 
 
@@ -92,3 +94,22 @@ def test_nearest_picks_the_tracking_branch() -> None:
 def test_not_a_puma_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="six revolute"):
         PumaIK.from_chain(Chain.from_model(load("planar_2r").model))
+
+
+def test_batch_matches_single_poses_and_is_exact() -> None:
+    rng = np.random.default_rng(11)
+    Q = rng.uniform(CHAIN.q_lower, CHAIN.q_upper, (200, 6))
+    T = np.array([fk(CHAIN, q) for q in Q])
+    batch = SOLVER.solve_batch(T, Q)
+    for n in (0, 57, 199):
+        single = SOLVER.solve(T[n], Q[n])
+        assert [s.branch for s in batch.result(n).solutions] == [s.branch for s in single.solutions]
+        np.testing.assert_array_equal(batch.q[n, : batch.count[n]], [s.q for s in single.solutions])
+    found = np.arange(8)[None] < batch.count[:, None]
+    assert batch.count.min() >= 1
+    assert batch.position_error[found].max() < 1e-12
+    assert batch.rotation_error[found].max() < 1e-10
+    # the residuals the kernel reports are the real FK residuals
+    n, i = 57, 0
+    T_back = fk(CHAIN, batch.q[n, i])
+    assert abs(np.linalg.norm(T_back[:3, 3] - T[n, :3, 3]) - batch.position_error[n, i]) < 1e-14

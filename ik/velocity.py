@@ -1,0 +1,202 @@
+"""Inverse velocity kinematics: θ̇ = J†(θ)(V_d + K e) with a singularity-robust damped pseudoinverse.
+
+Twists here are the tool point's world-frame velocity (ω, ṗ), the frame of
+:func:`ik.kinematics.fk_jacobian_kernel`'s Jacobian J. The pseudoinverse is damped by a λ that
+rises smoothly from 0 as the smallest singular value σ_min falls below ``threshold`` ε:
+λ = λ_max (1 − (σ_min/ε)²)², continuous with its slope at ε (the classic λ² = (1 − (σ_min/ε)²)λ_max²
+of Nakamura & Hanafusa 1986 has an infinite slope there), so
+J† = Σ σ_i / (σ_i² + λ²) v_i u_iᵀ keeps joint rates bounded through singularities and equals the
+exact pseudoinverse away from them. The closed-loop term K e (e = (log(R_d Rᵀ), p_d − p)) pulls
+integrated setpoints back onto the path, so they do not drift. Joint rates are scaled down
+together (direction kept) to respect per-joint rate limits.
+
+:func:`finite_difference_rates` is the other method, differences of successive IK solutions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ik._jit import jit
+from ik.chain import Chain
+from ik.kinematics import fk_jacobian_kernel
+from ik.lie import log_so3_tuple
+from ik.result import wrap_angle
+from models.errors import ConfigError
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class VelocityIKOptions:
+    """Settings of :func:`velocity_ik`, validated on construction.
+
+    Attributes:
+        gain: closed-loop gain K on the pose error [1/s] (0 for open loop).
+        threshold: σ_min below which damping starts, ε [same unit as J].
+        max_damping: λ_max, the damping reached at σ_min = 0.
+        rate_limit: per-joint |θ̇| limits, shape (n,) [rad/s or m/s], or None.
+    """
+
+    gain: float = 20.0
+    threshold: float = 0.04
+    max_damping: float = 0.04
+    rate_limit: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        """Reject negative gains and non-positive thresholds or limits."""
+        if not (math.isfinite(self.gain) and self.gain >= 0):
+            raise ConfigError(f"VelocityIKOptions.gain must be ≥ 0, got {self.gain}")
+        for name in ("threshold", "max_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"VelocityIKOptions.{name} must be positive, got {value}")
+        if self.rate_limit is not None and not all(r > 0 for r in self.rate_limit):
+            raise ConfigError("VelocityIKOptions.rate_limit entries must be positive")
+
+
+@dataclass(frozen=True)
+class VelocityResult:
+    """One inverse-velocity solve.
+
+    Attributes:
+        qdot: joint rates, shape (n,) [rad/s or m/s].
+        damping: the λ used (0 away from singularities).
+        manipulability: Yoshikawa's w = √det(J Jᵀ) = ∏ σ_i.
+        condition: σ_max / σ_min of J (inf at a singularity).
+        position_error: ‖p_d − p‖ at q [m].
+        rotation_error: angle of R_d Rᵀ at q [rad].
+        rate_limited: the rates were scaled down to meet the limits.
+    """
+
+    qdot: Array
+    damping: float
+    manipulability: float
+    condition: float
+    position_error: float
+    rotation_error: float
+    rate_limited: bool
+
+
+@jit
+def velocity_kernel(
+    S: Array,
+    M: Array,
+    q: Array,
+    T_d: Array,
+    V_d: Array,
+    settings: Array,
+    rate_limit: Array,
+    qdot: Array,
+) -> tuple[float, float, float, float, float, bool]:
+    """Write θ̇ into qdot (n,); settings = (K, ε, λ_max); rate_limit (n,) or (0,).
+
+    Returns:
+        (λ, manipulability, condition, position error, rotation error, rate limited).
+    """
+    n = q.shape[0]
+    J = np.empty((6, n))
+    cols, p = fk_jacobian_kernel(S, M, q, J)
+    A = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            A[r, c] = T_d[r, 0] * cols[0][c] + T_d[r, 1] * cols[1][c] + T_d[r, 2] * cols[2][c]
+    w = log_so3_tuple(A)
+    gain, eps, lam_max = settings[0], settings[1], settings[2]
+    V = np.empty(6)
+    for r in range(3):
+        V[r] = V_d[r] + gain * w[r]
+        V[3 + r] = V_d[3 + r] + gain * (T_d[r, 3] - p[r])
+    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
+    k = sigma.shape[0]
+    s_min = sigma[k - 1] if k == min(6, n) else 0.0
+    lam = 0.0 if s_min >= eps else lam_max * (1.0 - (s_min / eps) ** 2) ** 2
+    lam2 = lam * lam
+    manip = 1.0
+    for i in range(k):
+        manip *= sigma[i]
+    coeff = np.empty(k)
+    for i in range(k):
+        ui = 0.0
+        for r in range(6):
+            ui += U[r, i] * V[r]
+        coeff[i] = sigma[i] / (sigma[i] * sigma[i] + lam2) * ui
+    for j in range(n):
+        acc = 0.0
+        for i in range(k):
+            acc += Vt[i, j] * coeff[i]
+        qdot[j] = acc
+    limited = False
+    if rate_limit.shape[0] == n:
+        ratio = 1.0
+        for j in range(n):
+            ratio = max(ratio, abs(qdot[j]) / rate_limit[j])
+        if ratio > 1.0:
+            limited = True
+            for j in range(n):
+                qdot[j] /= ratio
+    condition = sigma[0] / s_min if s_min > 0 else np.inf
+    pos = np.sqrt((T_d[0, 3] - p[0]) ** 2 + (T_d[1, 3] - p[1]) ** 2 + (T_d[2, 3] - p[2]) ** 2)
+    rot = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    return lam, manip, condition, pos, rot, limited
+
+
+_NO_LIMIT = np.empty(0)
+
+
+def velocity_ik(
+    chain: Chain,
+    q: npt.ArrayLike,
+    T_d: npt.ArrayLike,
+    V_d: npt.ArrayLike,
+    options: VelocityIKOptions | None = None,
+) -> VelocityResult:
+    """Return the joint rates that track the desired pose and twist.
+
+    Args:
+        chain: the kinematic chain.
+        q: current joint setpoint, shape (n,) [rad or m].
+        T_d: desired tool pose in the world frame, shape (4, 4).
+        V_d: desired tool-point twist (ω, ṗ) in the world frame, shape (6,) [rad/s, m/s].
+        options: gain, damping and rate limits; default :class:`VelocityIKOptions`.
+    """
+    opt = options or VelocityIKOptions()
+    limit = _NO_LIMIT if opt.rate_limit is None else np.asarray(opt.rate_limit, dtype=np.float64)
+    if limit.shape[0] not in (0, chain.n):
+        raise ConfigError(f"rate_limit needs {chain.n} entries, got {limit.shape[0]}")
+    qdot = np.empty(chain.n)
+    lam, manip, cond, pos, rot, limited = velocity_kernel(
+        chain.S_space,
+        chain.M,
+        np.asarray(q, dtype=np.float64),
+        np.ascontiguousarray(T_d, dtype=np.float64),
+        np.asarray(V_d, dtype=np.float64),
+        np.array([opt.gain, opt.threshold, opt.max_damping]),
+        limit,
+        qdot,
+    )
+    return VelocityResult(qdot, lam, manip, cond, pos, rot, limited)
+
+
+def finite_difference_rates(
+    q_prev: npt.ArrayLike, q_next: npt.ArrayLike, dt: float, revolute: npt.ArrayLike
+) -> Array:
+    """Return (q_next − q_prev) / dt, revolute differences wrapped into (−π, π].
+
+    Args:
+        q_prev: the previous IK solution, shape (n,).
+        q_next: the next IK solution, shape (n,).
+        dt: the time between them [s], > 0.
+        revolute: which joints are revolute, shape (n,) bool.
+    """
+    if not dt > 0:
+        raise ConfigError(f"dt must be positive, got {dt}")
+    a, b = np.asarray(q_prev, dtype=np.float64), np.asarray(q_next, dtype=np.float64)
+    d = b - a
+    for i in np.flatnonzero(np.asarray(revolute)):
+        d[i] = wrap_angle(float(d[i]))
+    return d / dt

@@ -1,0 +1,107 @@
+"""Robust numerical IK: strict success inside the limits, restarts, budgets, options validation."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ik.chain import Chain
+from ik.dls import DLSOptions, solve_dls
+from ik.kinematics import fk
+from ik.result import pose_errors
+
+SEEDS = st.integers(0, 2**32 - 1)
+
+
+@given(SEEDS)
+def test_random_start_round_trip_is_strict_and_inside_limits(puma_chain: Chain, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q_true = rng.uniform(puma_chain.q_lower, puma_chain.q_upper)
+    T = fk(puma_chain, q_true)
+    result = solve_dls(puma_chain, T, rng.uniform(puma_chain.q_lower, puma_chain.q_upper))
+    assert result.success, result.reason
+    assert result.position_error < 1e-10 and result.rotation_error < 1e-10
+    assert puma_chain.within_limits(result.q)
+    # the reported errors are the true ones
+    position, rotation = pose_errors(puma_chain, result.q, T)
+    assert abs(position - result.position_error) < 1e-12
+    assert abs(rotation - result.rotation_error) < 1e-12
+
+
+@given(SEEDS)
+def test_warm_start_converges_without_restarts(puma_chain: Chain, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q_true = rng.uniform(puma_chain.q_lower + 0.05, puma_chain.q_upper - 0.05)
+    result = solve_dls(puma_chain, fk(puma_chain, q_true), q_true + rng.uniform(-0.05, 0.05, 6))
+    assert result.success and result.restarts == 0 and result.iterations <= 30
+    np.testing.assert_allclose(result.q, q_true, atol=1e-6)  # looser near the elbow singularity
+
+
+def test_planar_position_is_solved_exactly(planar_chain: Chain) -> None:
+    T = fk(planar_chain, [0.3, 1.1])
+    result = solve_dls(planar_chain, T, [1.0, -0.5])
+    assert result.success
+    np.testing.assert_allclose(fk(planar_chain, result.q), T, atol=1e-10)
+
+
+def test_target_outside_limits_is_not_a_success(puma_chain: Chain) -> None:
+    # a pose the arm reaches only with j2 outside its range: every solution is excluded
+    limited = replace(
+        puma_chain, q_lower=puma_chain.q_lower.copy(), q_upper=puma_chain.q_upper.copy()
+    )
+    limited.q_lower[1], limited.q_upper[1] = 0.0, 0.1
+    T = fk(puma_chain, np.array([0.0, 1.2, -2.0, 0.0, 0.5, 0.0]))
+    result = solve_dls(limited, T, np.zeros(6), DLSOptions(max_restarts=5))
+    assert not result.success and result.restarts == 5
+    assert limited.within_limits(result.q)
+    assert "restarts" in result.reason
+
+
+def test_unreachable_fails_with_reason_and_no_nan(puma_chain: Chain) -> None:
+    T = np.eye(4)
+    T[:3, 3] = [3.0, 0.0, 0.5]
+    result = solve_dls(puma_chain, T, np.zeros(6), DLSOptions(max_restarts=3))
+    assert not result.success
+    assert np.isfinite(result.q).all() and result.position_error > 1.0
+
+
+def test_time_budget_stops_early(puma_chain: Chain) -> None:
+    T = np.eye(4)
+    T[:3, 3] = [3.0, 0.0, 0.5]
+    result = solve_dls(puma_chain, T, None, DLSOptions(max_restarts=10_000, time_budget=0.005))
+    assert not result.success and "time budget" in result.reason
+    assert result.restarts < 10_000
+
+
+def test_same_seed_same_result(puma_chain: Chain) -> None:
+    T = fk(puma_chain, np.array([0.5, 0.4, -2.5, 1.0, 0.7, -1.0]))
+    a = solve_dls(puma_chain, T, np.zeros(6), DLSOptions(seed=7))
+    b = solve_dls(puma_chain, T, np.zeros(6), DLSOptions(seed=7))
+    assert a.iterations == b.iterations and np.array_equal(a.q, b.q)
+
+
+def test_history_is_recorded_on_request(puma_chain: Chain) -> None:
+    q = np.array([0.5, 0.4, -2.5, 1.0, 0.7, -1.0])
+    result = solve_dls(puma_chain, fk(puma_chain, q), q + 0.1, record=True)
+    assert len(result.history) == result.iterations + result.restarts + 1
+    assert result.history[-1].v_b_norm < 1e-9
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("position_tolerance", 0.0),
+        ("step_limit", -1.0),
+        ("max_iterations", 0),
+        ("time_budget", 0.0),
+    ],
+)
+def test_bad_options_are_config_errors(field: str, value: float) -> None:
+    from models.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=field.split("_")[0]):
+        DLSOptions(**{field: value})  # type: ignore[arg-type]
