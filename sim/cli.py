@@ -13,6 +13,7 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
 from models.errors import IkservoError
+from sim.cli_gains import add_gains
 from sim.cli_ik import add_ik
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -47,7 +48,7 @@ def _add_demo(sub: _SubParsers) -> None:
     p.set_defaults(func=_cmd_demo)
 
 
-COMMANDS: list[Callable[[_SubParsers], None]] = [_add_demo, add_ik]
+COMMANDS: list[Callable[[_SubParsers], None]] = [_add_demo, add_ik, add_gains]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,216 @@
+"""Gain design with python-control: per-joint plants, predicted loops, pole placement.
+
+The per-joint plant comes from the model, the loop includes the filtered PID, and the prediction
+gives step_info and margins.
+
+Plant of joint i at configuration q: J ÿ + b ẏ = τ, with J = M_ii(q) (MuJoCo's mass matrix, which
+includes the armature) and b the joint damping; sampled with a zero-order hold at the servo period.
+The servo (see :mod:`controllers.pid`) is u = C_PI(z)(r − y) − C_D(z) ẏ with
+C_PI = kp + ki·dt·z/(z − 1) and C_D = kd·α z/(z − (1 − α)) (derivative on measurement, α the
+filter's); the loop L (broken at the plant input) and the setpoint response T are built in
+state space.
+
+Pole placement puts the continuous closed loop J s³ + (b + kd) s² + kp s + ki at
+(s² + 2ζω s + ω²)(s + pω), ω = 2π·bandwidth:
+kp = J ω² (1 + 2ζp), ki = J p ω³, kd = J ω (2ζ + p) − b.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from controllers.gains import PIDGains
+from ik.chain import Chain
+from models.errors import ConfigError
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class JointPlant:
+    """The linear model of one joint.
+
+    Attributes:
+        joint: the joint's name.
+        inertia: effective inertia J = M_ii(q) including armature [kg·m²].
+        damping: joint damping b [N·m·s/rad].
+        dt: the servo period the plant is sampled at [s].
+    """
+
+    joint: str
+    inertia: float
+    damping: float
+    dt: float
+
+    def continuous(self) -> control.StateSpace:
+        """Return the plant with outputs (y, ẏ) and input τ."""
+        A = [[0.0, 1.0], [0.0, -self.damping / self.inertia]]
+        return control.ss(A, [[0.0], [1.0 / self.inertia]], np.eye(2), np.zeros((2, 1)))
+
+    def discrete(self) -> tuple[control.TransferFunction, control.TransferFunction]:
+        """Return (P_y, P_v): τ → y and τ → ẏ, zero-order hold at dt."""
+        sys_d = control.sample_system(self.continuous(), self.dt, method="zoh")
+        return control.ss2tf(sys_d[0, 0]), control.ss2tf(sys_d[1, 0])
+
+
+@dataclass(frozen=True)
+class LoopPrediction:
+    """What the linear model predicts for one joint (names as python-control's step_info).
+
+    Attributes:
+        joint: the joint's name.
+        kp: proportional gain [N·m/rad].
+        ki: integral gain [N·m/(rad·s)].
+        kd: derivative gain [N·m·s/rad].
+        rise_time: 10-90 % rise time [s].
+        settling_time: 2 % settling time [s].
+        overshoot: overshoot [%].
+        gain_margin: gain margin (ratio; inf when the phase never crosses −180°).
+        phase_margin: phase margin [deg].
+        disk_margin: balanced disk margin α.
+        disk_gain_margin: disk-based gain margin (ratio).
+        disk_phase_margin: disk-based phase margin [deg].
+        stable: all closed-loop poles inside the unit circle.
+    """
+
+    joint: str
+    kp: float
+    ki: float
+    kd: float
+    rise_time: float
+    settling_time: float
+    overshoot: float
+    gain_margin: float
+    phase_margin: float
+    disk_margin: float
+    disk_gain_margin: float
+    disk_phase_margin: float
+    stable: bool
+
+
+def joint_plants(
+    model: mujoco.MjModel, chain: Chain, q: npt.ArrayLike, dt: float
+) -> list[JointPlant]:
+    """Return the plant of every chain joint at configuration q (n,) [rad], sampled at dt [s]."""
+    if not dt > 0:
+        raise ConfigError(f"servo period must be positive, got {dt}")
+    data = mujoco.MjData(model)
+    data.qpos[chain.qpos_adr] = np.asarray(q, dtype=np.float64)
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return [
+        JointPlant(name, float(M[d, d]), float(model.dof_damping[d]), dt)
+        for name, d in zip(chain.joint_names, chain.dof_adr, strict=True)
+    ]
+
+
+def loops(
+    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0
+) -> tuple[control.StateSpace, control.StateSpace]:
+    """Return (L, T): the loop broken at the plant input, and the setpoint-to-position loop.
+
+    Both are built in state space (states: the plant's y, ẏ, then the servo's I and D), exactly as
+    :func:`controllers.pid.servo_kernel` updates them: transfer-function arithmetic would put
+    nearly cancelling poles at z = 1 and lose them to round-off.
+    """
+    dt = plant.dt
+    alpha = dt / (filter_tau + dt)
+    sys_d = control.sample_system(plant.continuous(), dt, method="zoh")
+    Ad, Bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
+    k_e = kp + ki * dt  # the integral includes the current error
+    # servo: u = −k_e y − α kd ẏ + I + (1 − α) D + k_e r
+    #        I' = I + ki dt (r − y),  D' = (1 − α) D − α kd ẏ
+    K_x = np.array([[-k_e, -alpha * kd]])
+    K_s = np.array([[1.0, 1.0 - alpha]])
+    A_s = np.array([[1.0, 0.0], [0.0, 1.0 - alpha]])
+    B_s = np.array([[-ki * dt, 0.0], [0.0, -alpha * kd]])
+    A = np.block([[Ad + Bd @ K_x, Bd @ K_s], [B_s, A_s]])
+    B = np.vstack([Bd * k_e, [[ki * dt], [0.0]]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0]])
+    T = control.ss(A, B, C, 0.0, dt)
+    # L: from the plant input u to the servo's output −u, the loop open at u
+    A_L = np.block([[Ad, np.zeros((2, 2))], [B_s, A_s]])
+    B_L = np.vstack([Bd, np.zeros((2, 1))])
+    C_L = -np.hstack([K_x, K_s])
+    L = control.ss(A_L, B_L, C_L, 0.0, dt)
+    return L, T
+
+
+def predict(
+    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0
+) -> LoopPrediction:
+    """Return the predicted step_info, margins and stability of one joint's loop."""
+    L, T = loops(plant, kp, ki, kd, filter_tau)
+    stable = bool(np.all(np.abs(np.linalg.eigvals(np.asarray(T.A))) < 1.0))
+    info = control.step_info(T) if stable else {}
+    gm, pm, *_ = control.stability_margins(L)
+    omega = np.logspace(-2, np.log10(np.pi / plant.dt) - 1e-3, 2000)
+    dm, dgm, dpm = control.disk_margins(L, omega)
+    nan = float("nan")
+    return LoopPrediction(
+        plant.joint,
+        kp,
+        ki,
+        kd,
+        float(info.get("RiseTime", nan)),
+        float(info.get("SettlingTime", nan)),
+        float(info.get("Overshoot", nan)),
+        float(gm),
+        float(pm),
+        float(dm),
+        float(dgm),
+        float(dpm),
+        stable,
+    )
+
+
+def place_gains(
+    plant: JointPlant, bandwidth_hz: float, damping: float, pole_ratio: float = 1.0
+) -> tuple[float, float, float]:
+    """Return (kp, ki, kd) placing the closed loop's poles (see the module docstring).
+
+    Raises:
+        ConfigError: a non-positive bandwidth, damping or pole ratio, or a bandwidth past a
+            tenth of Nyquist.
+    """
+    if not (bandwidth_hz > 0 and damping > 0 and pole_ratio > 0):
+        raise ConfigError("bandwidth, damping and pole ratio must be positive")
+    if bandwidth_hz > 0.1 / (2 * plant.dt):
+        raise ConfigError(
+            f"bandwidth {bandwidth_hz} Hz is too high for a {plant.dt} s servo period "
+            f"(at most {0.05 / plant.dt:g} Hz, a tenth of Nyquist)"
+        )
+    w, J, p = 2 * np.pi * bandwidth_hz, plant.inertia, pole_ratio
+    kp = J * w * w * (1 + 2 * damping * p)
+    ki = J * p * w**3
+    kd = max(J * w * (2 * damping + p) - plant.damping, 0.0)
+    return float(kp), float(ki), float(kd)
+
+
+def design(
+    plants: list[JointPlant],
+    bandwidth_hz: npt.ArrayLike,
+    damping: npt.ArrayLike,
+    filter_tau: float = 0.0,
+) -> tuple[PIDGains, list[LoopPrediction]]:
+    """Place every joint's gains and predict their loops.
+
+    Args:
+        plants: one per joint, from :func:`joint_plants`.
+        bandwidth_hz: closed-loop bandwidth per joint (or one for all) [Hz].
+        damping: damping ratio ζ per joint (or one for all).
+        filter_tau: the servo's derivative filter time constant [s].
+    """
+    n = len(plants)
+    bw = np.broadcast_to(np.asarray(bandwidth_hz, dtype=np.float64), (n,))
+    zeta = np.broadcast_to(np.asarray(damping, dtype=np.float64), (n,))
+    gains = [place_gains(p, float(b), float(z)) for p, b, z in zip(plants, bw, zeta, strict=True)]
+    kp, ki, kd = (np.array(g) for g in zip(*gains, strict=True))
+    predictions = [predict(p, *g, filter_tau) for p, g in zip(plants, gains, strict=True)]
+    return PIDGains(kp, ki, kd), predictions

@@ -1,0 +1,195 @@
+"""``ikservo gains design`` and ``ikservo gains step``: gain design from the shell.
+
+``design`` prints a table per joint and writes a TOML snippet (``[servo.gains]``) that a scenario
+file accepts; ``step`` runs one joint's step in MuJoCo and prints predicted against simulated
+metrics, with a PNG plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tomllib
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from controllers.design import design, joint_plants, loops, predict
+from controllers.gains import PIDGains
+from controllers.step_test import simulate_joint_step
+from ik.chain import Chain
+from models.errors import ConfigError, UnknownNameError
+from models.loader import keyframe_qpos, load
+
+if TYPE_CHECKING:
+    import mujoco
+
+    _SubParsers = argparse._SubParsersAction[Any]
+else:
+    _SubParsers = argparse._SubParsersAction
+
+Array = npt.NDArray[np.float64]
+
+
+def _configuration(args: argparse.Namespace, model: mujoco.MjModel, chain: Chain) -> Array:
+    if args.q is None:
+        try:
+            return keyframe_qpos(model)[chain.qpos_adr]
+        except UnknownNameError:
+            return np.asarray(model.qpos0[chain.qpos_adr], dtype=np.float64)
+    if len(args.q) != chain.n:
+        raise ConfigError(f"--q: the model has {chain.n} joints, got {len(args.q)} values")
+    return np.deg2rad(np.array(args.q, dtype=np.float64))
+
+
+def _period(args: argparse.Namespace, model: mujoco.MjModel) -> float:
+    dt = float(model.opt.timestep) if args.dt is None else args.dt
+    steps = dt / model.opt.timestep
+    if dt <= 0 or abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise ConfigError(
+            f"--dt {dt}: the servo period must be a whole multiple of the physics timestep "
+            f"{model.opt.timestep} s"
+        )
+    return dt
+
+
+def _fmt(x: float, spec: str) -> str:
+    return format(x, spec) if math.isfinite(x) else "inf" if x > 0 else "nan"
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    loaded = load(args.model)
+    chain = Chain.from_model(loaded.model)
+    q = _configuration(args, loaded.model, chain)
+    dt = _period(args, loaded.model)
+    for name, values in (("--bandwidth", args.bandwidth), ("--damping", args.damping)):
+        if len(values) not in (1, chain.n):
+            raise ConfigError(
+                f"{name}: give 1 value or {chain.n} (one per joint), got {len(values)}"
+            )
+    plants = joint_plants(loaded.model, chain, q, dt)
+    gains, predictions = design(plants, args.bandwidth, args.damping, args.filter_tau)
+    where = np.rad2deg(q).round(2).tolist()
+    print(f"{loaded.name}: pole placement at the configuration q [deg] = {where}")
+    print(
+        f"{'joint':<6} {'J kg.m2':>8} {'Kp':>10} {'Ki':>11} {'Kd':>9} {'overshoot%':>10} "
+        f"{'settle s':>8} {'GM':>7} {'PM deg':>7} {'disk a':>7} {'DGM':>6} {'DPM deg':>7}"
+    )
+    for plant, p in zip(plants, predictions, strict=True):
+        print(
+            f"{p.joint:<6} {plant.inertia:8.4f} {p.kp:10.2f} {p.ki:11.2f} {p.kd:9.3f} "
+            f"{_fmt(p.overshoot, '10.1f')} {_fmt(p.settling_time, '8.3f')} "
+            f"{_fmt(p.gain_margin, '7.2f')} {_fmt(p.phase_margin, '7.1f')} "
+            f"{_fmt(p.disk_margin, '7.2f')} {_fmt(p.disk_gain_margin, '6.2f')} "
+            f"{_fmt(p.disk_phase_margin, '7.1f')}"
+        )
+    print("GM < 1 is a gain-reduction margin (the loop is only conditionally stable).")
+    out = Path(args.out)
+    text = (
+        f"# ikservo gains design {loaded.name} --bandwidth {' '.join(map(str, args.bandwidth))}"
+        f" --damping {' '.join(map(str, args.damping))}\n" + gains.to_toml()
+    )
+    out.write_text(text)
+    print(f"wrote {out} ([servo.gains], accepted by scenario files and `ikservo gains step`)")
+    return 0
+
+
+def read_gains(path: str, n: int) -> PIDGains:
+    """Read ``[servo.gains]`` (or top-level kp/ki/kd) from a TOML file.
+
+    Raises:
+        ConfigError: the file is missing, not TOML, or the gains are not n numbers ≥ 0.
+    """
+    try:
+        table: dict[str, Any] = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    gains = table.get("servo", {}).get("gains", table)
+    return PIDGains.from_mapping(gains, n, where=f"{path}: servo.gains")
+
+
+def _cmd_step(args: argparse.Namespace) -> int:
+    loaded = load(args.model)
+    model = loaded.model
+    chain = Chain.from_model(model)
+    if args.joint not in chain.joint_names:
+        raise UnknownNameError("joint", args.joint, list(chain.joint_names))
+    k = chain.joint_names.index(args.joint)
+    gains = read_gains(args.gains, chain.n)
+    q = _configuration(args, model, chain)
+    size = math.radians(args.size)
+    plant = joint_plants(model, chain, q, float(model.opt.timestep))[k]
+    predicted = predict(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    sim = simulate_joint_step(model, chain, gains, args.joint, size, args.duration, q)
+    print(f"{loaded.name} {args.joint}: {args.size} deg step, others held, gravity compensated")
+    print(f"{'metric':<22} {'predicted':>10} {'simulated':>10}")
+    for label, a, b in (
+        ("rise time [s]", predicted.rise_time, sim.rise_time),
+        ("settling time [s]", predicted.settling_time, sim.settling_time),
+        ("overshoot [%]", predicted.overshoot, sim.overshoot),
+    ):
+        print(f"{label:<22} {_fmt(a, '10.4f')} {_fmt(b, '10.4f')}")
+    print(f"{'steady-state error':<22} {'':>10} {sim.steady_state_error:10.2e} rad")
+    if sim.saturation_fraction > 0:
+        print(
+            f"the torque saturated in {sim.saturation_fraction:.1%} of the steps: the linear "
+            "prediction does not hold there (try a smaller --size)"
+        )
+    png = Path(args.png or f"step_{args.joint}.png")
+    _plot(png, plant, gains, k, sim.t, sim.y, size)
+    print(f"wrote {png}")
+    return 0
+
+
+def _plot(png: Path, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float) -> None:
+    import control
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    response = control.step_response(T, timepts=t)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, np.degrees(np.squeeze(response.outputs) * size), label="predicted (python-control)")
+    ax.plot(t, np.degrees(y), "--", label="simulated (MuJoCo)")
+    ax.axhline(math.degrees(size), color="grey", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{plant.joint} displacement [deg]")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+
+
+def add_gains(sub: _SubParsers) -> None:
+    """Register ``ikservo gains design`` and ``ikservo gains step``."""
+    gains = sub.add_parser("gains", help="design PID gains and check them in MuJoCo")
+    inner = gains.add_subparsers(dest="gains_command", metavar="ACTION", required=True)
+    d = inner.add_parser("design", help="pole placement per joint; writes a TOML snippet")
+    d.add_argument("model", help="model name or MJCF path")
+    d.add_argument(
+        "--bandwidth", type=float, nargs="+", required=True, help="closed-loop bandwidth [Hz]"
+    )
+    d.add_argument("--damping", type=float, nargs="+", required=True, help="damping ratio zeta")
+    d.add_argument("--q", type=float, nargs="+", help="configuration [deg] (default: home)")
+    d.add_argument("--dt", type=float, help="servo period [s] (default: the physics timestep)")
+    d.add_argument(
+        "--filter-tau", type=float, default=0.0, help="derivative filter [s] (default 0)"
+    )
+    d.add_argument("--out", default="gains.toml", help="TOML file to write (default gains.toml)")
+    d.set_defaults(func=_cmd_design)
+    s = inner.add_parser("step", help="one joint's step in MuJoCo: predicted vs simulated")
+    s.add_argument("model", help="model name or MJCF path")
+    s.add_argument("--joint", required=True, help="joint name")
+    s.add_argument("--gains", required=True, help="TOML file with [servo.gains]")
+    s.add_argument("--size", type=float, default=0.5, help="step [deg] (default 0.5)")
+    s.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (default 1)")
+    s.add_argument("--q", type=float, nargs="+", help="configuration [deg] (default: home)")
+    s.add_argument("--png", help="plot file (default step_JOINT.png)")
+    s.set_defaults(func=_cmd_step)
