@@ -207,10 +207,21 @@ def design(
         damping: damping ratio ζ per joint (or one for all).
         filter_tau: the servo's derivative filter time constant [s].
     """
+    gains = place_all(plants, bandwidth_hz, damping)
+    predictions = [
+        predict(p, float(gains.kp[i]), float(gains.ki[i]), float(gains.kd[i]), filter_tau)
+        for i, p in enumerate(plants)
+    ]
+    return gains, predictions
+
+
+def place_all(
+    plants: list[JointPlant], bandwidth_hz: npt.ArrayLike, damping: npt.ArrayLike
+) -> PIDGains:
+    """Place every joint's gains (:func:`place_gains`), without the predictions."""
     n = len(plants)
     bw = np.broadcast_to(np.asarray(bandwidth_hz, dtype=np.float64), (n,))
     zeta = np.broadcast_to(np.asarray(damping, dtype=np.float64), (n,))
     gains = [place_gains(p, float(b), float(z)) for p, b, z in zip(plants, bw, zeta, strict=True)]
     kp, ki, kd = (np.array(g) for g in zip(*gains, strict=True))
-    predictions = [predict(p, *g, filter_tau) for p, g in zip(plants, gains, strict=True)]
-    return PIDGains(kp, ki, kd), predictions
+    return PIDGains(kp, ki, kd)

@@ -307,6 +307,11 @@ class PIDServo:
         self.params[DT_TT] = np.divide(c.dt, tt, out=np.zeros(shape), where=np.isfinite(tt))
 
     @property
+    def kernel_modes(self) -> tuple[int, bool]:
+        """(anti-windup code, derivative on error) as :func:`servo_kernel` takes them."""
+        return self._aw, self._on_error
+
+    @property
     def gains(self) -> tuple[Array, Array, Array]:
         """Current (kp, ki, kd), each (B, n)."""
         return self.params[KP].copy(), self.params[KI_DT] / self.config.dt, self.params[KD].copy()

@@ -165,6 +165,31 @@ def fk_jacobian_kernel(S: Array, M: Array, q: Array, J: Array) -> tuple[Frame, V
     return (c0, c1, c2), p
 
 
+@jit
+def fk_many_kernel(S: Array, M: Array, Q: Array) -> Array:
+    """Return T(q) for every row of Q (m, n), shape (m, 4, 4); NaN rows give NaN poses."""
+    out = np.zeros((Q.shape[0], 4, 4))
+    no_j = np.empty((0, 0))
+    for k in range(Q.shape[0]):
+        cols, p = fk_jacobian_kernel(S, M, Q[k], no_j)
+        for r in range(3):
+            out[k, r, 0], out[k, r, 1], out[k, r, 2], out[k, r, 3] = (
+                cols[0][r],
+                cols[1][r],
+                cols[2][r],
+                p[r],
+            )
+        out[k, 3, 3] = 1.0
+    return out
+
+
+def fk_many(chain: Chain, Q: npt.ArrayLike) -> Array:
+    """Return T_world_ee for many configurations Q (..., n), shape (..., 4, 4)."""
+    Q = np.asarray(Q, dtype=np.float64)
+    flat = np.ascontiguousarray(Q.reshape(-1, chain.n))
+    return fk_many_kernel(chain.S_space, chain.M, flat).reshape(*Q.shape[:-1], 4, 4)
+
+
 def fk(chain: Chain, q: npt.ArrayLike) -> Array:
     """Return T_world_ee(q) by the space-form product of exponentials.
 

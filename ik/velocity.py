@@ -83,6 +83,53 @@ class VelocityResult:
 
 
 @jit
+def damping_for(sigma: Array, rank: int, eps: float, lam_max: float) -> tuple[float, float, float]:
+    """Return (λ, manipulability ∏σ_i, condition σ_max/σ_min) from J's singular values σ.
+
+    ``rank`` is min(rows, columns) of J: fewer singular values than that means σ_min = 0.
+    """
+    k = sigma.shape[0]
+    s_min = sigma[k - 1] if k == rank else 0.0
+    lam = 0.0 if s_min >= eps else lam_max * (1.0 - (s_min / eps) ** 2) ** 2
+    manip = 1.0
+    for i in range(k):
+        manip *= sigma[i]
+    return lam, manip, (sigma[0] / s_min if s_min > 0 else np.inf)
+
+
+@jit
+def damped_apply(U: Array, sigma: Array, Vt: Array, lam: float, x: Array, out: Array) -> None:
+    """Write Σ σ_i/(σ_i² + λ²) v_i u_iᵀ x into out (n,), from the SVD J = U Σ Vᵀ."""
+    k = sigma.shape[0]
+    coeff = np.empty(k)
+    for i in range(k):
+        ui = 0.0
+        for r in range(U.shape[0]):
+            ui += U[r, i] * x[r]
+        coeff[i] = sigma[i] / (sigma[i] * sigma[i] + lam * lam) * ui
+    for j in range(Vt.shape[1]):
+        acc = 0.0
+        for i in range(k):
+            acc += Vt[i, j] * coeff[i]
+        out[j] = acc
+
+
+@jit
+def damped_solve(
+    J: Array, V: Array, eps: float, lam_max: float, out: Array
+) -> tuple[float, float, float]:
+    """Write J† V into out (n,), J† damped as in the module docstring.
+
+    Returns:
+        (λ, manipulability ∏σ_i, condition σ_max/σ_min).
+    """
+    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
+    lam, manip, condition = damping_for(sigma, min(J.shape[0], J.shape[1]), eps, lam_max)
+    damped_apply(U, sigma, Vt, lam, V, out)
+    return lam, manip, condition
+
+
+@jit
 def velocity_kernel(
     S: Array,
     M: Array,
@@ -111,25 +158,7 @@ def velocity_kernel(
     for r in range(3):
         V[r] = V_d[r] + gain * w[r]
         V[3 + r] = V_d[3 + r] + gain * (T_d[r, 3] - p[r])
-    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
-    k = sigma.shape[0]
-    s_min = sigma[k - 1] if k == min(6, n) else 0.0
-    lam = 0.0 if s_min >= eps else lam_max * (1.0 - (s_min / eps) ** 2) ** 2
-    lam2 = lam * lam
-    manip = 1.0
-    for i in range(k):
-        manip *= sigma[i]
-    coeff = np.empty(k)
-    for i in range(k):
-        ui = 0.0
-        for r in range(6):
-            ui += U[r, i] * V[r]
-        coeff[i] = sigma[i] / (sigma[i] * sigma[i] + lam2) * ui
-    for j in range(n):
-        acc = 0.0
-        for i in range(k):
-            acc += Vt[i, j] * coeff[i]
-        qdot[j] = acc
+    lam, manip, condition = damped_solve(J, V, eps, lam_max, qdot)
     limited = False
     if rate_limit.shape[0] == n:
         ratio = 1.0
@@ -139,7 +168,6 @@ def velocity_kernel(
             limited = True
             for j in range(n):
                 qdot[j] /= ratio
-    condition = sigma[0] / s_min if s_min > 0 else np.inf
     pos = np.sqrt((T_d[0, 3] - p[0]) ** 2 + (T_d[1, 3] - p[1]) ** 2 + (T_d[2, 3] - p[2]) ** 2)
     rot = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     return lam, manip, condition, pos, rot, limited

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from models.errors import IkservoError
 from sim.cli_gains import add_gains
 from sim.cli_ik import add_ik
+from sim.cli_run import add_run
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 if TYPE_CHECKING:
@@ -48,7 +49,7 @@ def _add_demo(sub: _SubParsers) -> None:
     p.set_defaults(func=_cmd_demo)
 
 
-COMMANDS: list[Callable[[_SubParsers], None]] = [_add_demo, add_ik, add_gains]
+COMMANDS: list[Callable[[_SubParsers], None]] = [add_run, _add_demo, add_ik, add_gains]
 
 
 class _Parser(argparse.ArgumentParser):

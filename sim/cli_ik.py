@@ -20,6 +20,7 @@ from ik.newton import newton_body
 from ik.result import IKResult, Iterate, Solution, wrap_into_limits
 from models.errors import ConfigError, UnknownNameError
 from models.loader import keyframe_qpos, load
+from sim.trajectory import rpy_pose
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -29,26 +30,6 @@ else:
 Array = npt.NDArray[np.float64]
 EXIT_OK, EXIT_NONE = 0, 1
 NR_TOLERANCE, NR_MAX_ITERATIONS = 1e-10, 50
-
-
-def rpy_pose(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> Array:
-    """Return T (4, 4) with R = Rz(yaw)·Ry(pitch)·Rx(roll) [rad] and p = (x, y, z) [m]."""
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(roll),
-        math.sin(roll),
-        math.cos(pitch),
-        math.sin(pitch),
-        math.cos(yaw),
-        math.sin(yaw),
-    )
-    T = np.eye(4)
-    T[:3, :3] = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    T[:3, 3] = x, y, z
-    return T
 
 
 def _target(args: argparse.Namespace) -> Array:

@@ -11,7 +11,7 @@ import pytest
 from ik.chain import Chain
 from ik.kinematics import fk
 from sim.cli import main
-from sim.cli_ik import rpy_pose
+from sim.trajectory import rpy_pose
 
 POSE = ["--pose", "0.4", "0.15", "0.3", "0", "90", "0"]
 

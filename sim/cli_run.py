@@ -1,0 +1,163 @@
+"""``ikservo run`` and ``ikservo list``: headless scenario runs from the shell.
+
+``run`` validates everything before it writes anything, then writes ``DIR/metrics.json``,
+``DIR/recording.rrd`` and ``DIR/scenario.toml`` into a temporary folder that replaces DIR only
+when complete, so a failed run never leaves half-written output. Exit 0 on success, 1 when a
+simulation diverged, 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from models.errors import ConfigError
+
+if TYPE_CHECKING:
+    _SubParsers = argparse._SubParsersAction[Any]
+else:
+    _SubParsers = argparse._SubParsersAction
+
+EXIT_OK, EXIT_DIVERGED = 0, 1
+
+
+class _Bar:
+    """A progress bar on stderr when it is a terminal; silent when piped."""
+
+    def __init__(self, label: str) -> None:
+        self.label, self.on = label, sys.stderr.isatty()
+
+    def __call__(self, fraction: float) -> None:
+        if self.on:
+            filled = int(30 * fraction)
+            sys.stderr.write(
+                f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {fraction:4.0%}"
+            )
+            if fraction >= 1.0:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _finite(x: Any) -> Any:
+    """Replace NaN and infinities (not JSON) with None, recursively."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from sim import metrics as metrics_mod
+    from sim import recording
+    from sim.loop import run
+    from sim.plan import make_plan
+    from sim.scenario import load_scenario, to_tables
+    from sim.schema import dump_toml
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    scenario = load_scenario(args.scenario, args.set or [])
+    started = time.perf_counter()
+    plan = make_plan(scenario)
+    plan_seconds = time.perf_counter() - started
+    out = Path(args.out or Path("runs") / scenario.name)
+    data = run(plan, args.seeds, _Bar(f"{scenario.name}"))
+    ee = metrics_mod.ee_track(data)
+    per_sim = metrics_mod.compute(data, ee, plan_seconds)
+    ids = [recording.new_recording_id() for _ in per_sim]
+    names = ["recording.rrd"] + [f"recording_seed{m['seed']}.rrd" for m in per_sim[1:]]
+    for m, rid, name in zip(per_sim, ids, names, strict=True):
+        m["recording_id"], m["recording"] = rid, name
+    summary = _finite(metrics_mod.aggregate(per_sim))
+    toml = dump_toml(to_tables(scenario))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    tmp.chmod(0o755)
+    try:
+        record_start = time.perf_counter()
+        paths = [tmp / n for n in names]
+        recording.write(data, per_sim, toml, paths, ids, ee, connect=args.connect, spawn=args.spawn)
+        summary["recording_seconds"] = time.perf_counter() - record_start
+        (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (tmp / "scenario.toml").write_text(toml)
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary, out)
+    diverged = [m for m in per_sim if m["diverged"]]
+    for m in diverged:
+        print(f"ikservo: seed {m['seed']}: {m['divergence_reason']}", file=sys.stderr)
+    return EXIT_DIVERGED if diverged else EXIT_OK
+
+
+def _print_summary(m: dict[str, Any], out: Path) -> None:
+    rms, peak = m["ee_position_rms_m"] * 1e3, m["ee_position_max_m"] * 1e3
+    print(
+        f"EE position error: RMS {rms:.4f} mm, max {peak:.4f} mm;"
+        f" orientation RMS {m['ee_orientation_rms_rad']:.2e} rad"
+    )
+    print("joint error RMS [mrad]: " + ", ".join(f"{v * 1e3:.3f}" for v in m["joint_rms_rad"]))
+    print("torque saturation:      " + ", ".join(f"{v:.1%}" for v in m["saturation_fraction"]))
+    print(
+        f"IK failures: {m['ik_failures']}; {m['simulated_seconds']:.2f} s simulated in "
+        f"{m['wall_seconds']:.2f} s ({m['realtime_factor']:.1f}x real time)"
+    )
+    print(f"wrote {out}/metrics.json, {out}/scenario.toml and {out}/recording.rrd")
+    print(f"open it with: rerun {out}/recording.rrd  (or: ikservo inspect {out}/recording.rrd)")
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from sim.scenario import load_scenario, shipped
+
+    rows = []
+    for name, path in sorted(shipped().items()):
+        s = load_scenario(str(path))
+        rows.append({"name": name, "model": s.model.name, "description": s.description})
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        width = max(len(r["name"]) for r in rows)
+        for r in rows:
+            print(f"{r['name']:<{width}}  {r['description']}")
+    return EXIT_OK
+
+
+def add_run(sub: _SubParsers) -> None:
+    """Register ``ikservo run`` and ``ikservo list``."""
+    p = sub.add_parser("run", help="run a scenario headless; write metrics, recording, scenario")
+    p.add_argument("scenario", help="scenario file, or the name of a shipped one (ikservo list)")
+    p.add_argument("--out", help="output folder (default runs/NAME)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. trajectory.radius=0.05",
+    )
+    p.add_argument(
+        "--seeds", type=int, default=1, help="simulations in one batch, seeds seed..seed+N-1"
+    )
+    p.add_argument("--json", action="store_true", help="print the metrics JSON to stdout")
+    p.add_argument(
+        "--connect", metavar="URL", help="also stream to a Rerun viewer at this gRPC URL"
+    )
+    p.add_argument("--spawn", action="store_true", help="also start a local Rerun viewer")
+    p.set_defaults(func=_cmd_run)
+    lst = sub.add_parser("list", help="list the shipped scenarios")
+    lst.add_argument("--json", action="store_true", help="print a JSON list")
+    lst.set_defaults(func=_cmd_list)

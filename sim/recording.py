@@ -1,0 +1,357 @@
+"""Rerun recordings of runs: the only module that imports rerun.
+
+One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
+``sim_time`` (duration) and ``step`` (sequence). Everything is buffered by the loop and sent in
+columns (``send_columns``): one ``rr.log`` per step would cost more than the physics step.
+
+Entities:
+- ``meta/scenario``, ``meta/versions``, ``meta/metrics``, ``meta/gains`` — static text (TOML,
+  versions, the metrics JSON, the gains table);
+- ``world/arm/<body>`` — link poses over time (MuJoCo's quaternion (w, x, y, z) reordered to
+  Rerun's (x, y, z, w)), each with the model's visual geoms as static children;
+- ``world/desired_path``, ``world/actual_path`` — the tool paths; ``world/target``,
+  ``world/tool`` — the desired and actual tool frames over time;
+- ``ee/position_error`` [m], ``ee/orientation_error`` [rad];
+- ``joints/<j>/position`` (setpoint, position) [rad], ``error`` [rad], ``torque`` (τ, ±limit)
+  [N·m], ``terms`` (P, I, D, feedforward) [N·m], ``saturated``, ``gains`` (kp, ki, kd);
+- ``ik/iterations``, ``ik/residual`` (position [m], rotation [rad]), ``ik/damping``,
+  ``ik/manipulability`` — at the IK rate.
+Series names are logged once, statically. A default blueprint is stored in the file.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import uuid
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import rerun as rr
+import rerun.blueprint as rrb
+
+from sim.loop import RunData
+from sim.metrics import EETrack
+
+Array = npt.NDArray[np.float64]
+APPLICATION_ID = "ikservo"
+ARM_RATE_HZ = 100.0  # the 3D arm is sent at this rate (every series at the servo rate)
+_GEOMS = {
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+}
+
+
+def new_recording_id() -> str:
+    """Return a fresh recording id."""
+    return str(uuid.uuid4())
+
+
+def xyzw(quat_wxyz: Array) -> Array:
+    """Reorder MuJoCo quaternions (..., 4) (w, x, y, z) to Rerun's (x, y, z, w)."""
+    return np.asarray(quat_wxyz)[..., [1, 2, 3, 0]]
+
+
+@functools.cache
+def versions() -> str:
+    """The software versions, one per line."""
+    names = ("ikservo", "mujoco", "numpy", "control", "rerun-sdk", "numba")
+    return "\n".join(f"{n} {version(n)}" for n in names)
+
+
+def _times(t: Array) -> list[rr.TimeColumn]:
+    return [
+        rr.TimeColumn("sim_time", duration=t),
+        rr.TimeColumn("step", sequence=np.arange(t.size)),
+    ]
+
+
+class _Writer:
+    """Sends one simulation's data to one recording stream."""
+
+    def __init__(self, rec: rr.RecordingStream, data: RunData, sim: int) -> None:
+        self.rec, self.data, self.sim = rec, data, sim
+        self.times = _times(data.t)
+
+    def series(
+        self, path: str, values: Array, names: list[str], times: list[Any] | None = None
+    ) -> None:
+        values = np.asarray(values, dtype=np.float64)
+        rr.log(path, rr.SeriesLines(names=names), static=True, recording=self.rec)
+        rr.send_columns(
+            path,
+            indexes=times or self.times,
+            columns=rr.Scalars.columns(scalars=values),
+            recording=self.rec,
+        )
+
+    def gains(self, path: str, gains: Array) -> None:
+        """Send the gains (K, 3) only where they change (and at the ends): steps show as such."""
+        change = np.flatnonzero(np.any(np.diff(gains, axis=0) != 0, axis=1))
+        keep = np.unique(np.r_[0, change, change + 1, gains.shape[0] - 1])
+        times = [
+            rr.TimeColumn("sim_time", duration=self.data.t[keep]),
+            rr.TimeColumn("step", sequence=keep),
+        ]
+        self.series(path, gains[keep], ["kp", "ki", "kd"], times)
+
+    def meta(self, scenario_toml: str, metrics: dict[str, Any]) -> None:
+        rec, plan = self.rec, self.data.plan
+        rr.log(
+            "meta/scenario",
+            rr.TextDocument(scenario_toml, media_type="text/plain"),
+            static=True,
+            recording=rec,
+        )
+        rr.log("meta/versions", rr.TextDocument(versions()), static=True, recording=rec)
+        rr.log(
+            "meta/metrics",
+            rr.TextDocument(json.dumps(metrics, indent=1), media_type="text/plain"),
+            static=True,
+            recording=rec,
+        )
+        g = plan.gains
+        rows = "\n".join(
+            f"| {j} | {g.kp[i]:.6g} | {g.ki[i]:.6g} | {g.kd[i]:.6g} |"
+            for i, j in enumerate(plan.chain.joint_names)
+        )
+        table = "| joint | kp | ki | kd |\n|---|---|---|---|\n" + rows
+        rr.log(
+            "meta/gains",
+            rr.TextDocument(table, media_type="text/markdown"),
+            static=True,
+            recording=rec,
+        )
+
+    def joints(self) -> None:
+        d, plan, i = self.data, self.data.plan, self.sim
+        limits = plan.servo.torque_limit
+        for j, name in enumerate(plan.chain.joint_names):
+            base = f"joints/{name}"
+            q, q_des = d.q[i, :, j], d.q_des[:, j]
+            out = d.terms[i, :, :, j]  # (K, 6): τ, P, I, D, ff, saturated
+            self.series(f"{base}/position", np.stack([q_des, q], 1), ["setpoint", "position"])
+            self.series(f"{base}/error", q - q_des, ["error"])
+            lim = np.full(q.size, limits[j])
+            self.series(
+                f"{base}/torque",
+                np.stack([out[:, 0], lim, -lim], 1),
+                ["torque", "+limit", "-limit"],
+            )
+            self.series(f"{base}/terms", out[:, 1:5], ["P", "I", "D", "feedforward"])
+            self.series(f"{base}/saturated", out[:, 5], ["saturated"])
+            self.gains(f"{base}/gains", d.gains[:, :, j])
+
+    def end_effector(self, ee: EETrack) -> tuple[Array, Array]:
+        self.series("ee/position_error", ee.position[self.sim], ["position error [m]"])
+        self.series("ee/orientation_error", ee.rotation[self.sim], ["orientation error [rad]"])
+        return ee.T[self.sim], ee.T_d
+
+    def ik(self) -> None:
+        plan = self.data.plan
+        tr, times = plan.tracking, _times(plan.t_ik)
+        self.series("ik/iterations", tr.iterations.astype(np.float64), ["iterations"], times)
+        self.series(
+            "ik/residual",
+            np.stack([tr.position_error, tr.rotation_error], 1),
+            ["position [m]", "rotation [rad]"],
+            times,
+        )
+        self.series("ik/damping", tr.damping, ["damping"], times)
+        self.series("ik/manipulability", tr.manipulability, ["manipulability"], times)
+
+    def world(self, T: Array, T_d: Array) -> None:
+        rec, d = self.rec, self.data
+        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+        ok = np.isfinite(T[:, 0, 3])
+        rr.log(
+            "world/desired_path",
+            rr.LineStrips3D([T_d[:, :3, 3]], colors=[[60, 200, 90]]),
+            static=True,
+            recording=rec,
+        )
+        rr.log(
+            "world/actual_path",
+            rr.LineStrips3D([T[ok, :3, 3]], colors=[[230, 120, 40]]),
+            static=True,
+            recording=rec,
+        )
+        every = max(1, round(1.0 / (ARM_RATE_HZ * (d.t[1] - d.t[0]))))
+        idx = np.arange(0, d.t.size, every)
+        idx = idx[ok[idx]]
+        times = _times(d.t[idx])
+        times[1] = rr.TimeColumn("step", sequence=idx)
+        for path, poses in (("world/target", T_d[idx]), ("world/tool", T[idx])):
+            rr.log(path, rr.TransformAxes3D(0.08), static=True, recording=rec)
+            quat = matrix_to_xyzw(poses[:, :3, :3])
+            columns = rr.Transform3D.columns(translation=poses[:, :3, 3], quaternion=quat)
+            rr.send_columns(path, indexes=times, columns=columns, recording=rec)
+        self.arm(idx, times)
+
+    def arm(self, idx: Array, times: list[Any]) -> None:
+        rec, d, plan = self.rec, self.data, self.data.plan
+        model, chain = plan.loaded.model, plan.chain
+        data = mujoco.MjData(model)
+        xpos = np.empty((idx.size, model.nbody, 3))
+        xquat = np.empty((idx.size, model.nbody, 4))
+        for k, tick in enumerate(idx):
+            data.qpos[chain.qpos_adr] = d.q[self.sim, tick]
+            mujoco.mj_kinematics(model, data)
+            xpos[k], xquat[k] = data.xpos, data.xquat
+        for b in range(1, model.nbody):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+            path = f"world/arm/{name}"
+            columns = rr.Transform3D.columns(translation=xpos[:, b], quaternion=xyzw(xquat[:, b]))
+            rr.send_columns(path, indexes=times, columns=columns, recording=rec)
+            self.geoms(path, model, np.flatnonzero(model.geom_bodyid == b))
+
+    def geoms(self, path: str, model: mujoco.MjModel, ids: npt.NDArray[np.int64]) -> None:
+        """Log a body's visual geoms, one archetype per geom type, poses as instance poses."""
+        for kind in ("capsule", "cylinder", "box", "sphere", "ellipsoid"):
+            sel = [g for g in ids if _GEOMS.get(int(model.geom_type[g])) == kind]
+            if not sel:
+                continue
+            size, pos = model.geom_size[sel], model.geom_pos[sel]
+            quat = model.geom_quat[sel]
+            colors = (np.clip(model.geom_rgba[sel], 0, 1) * 255).astype(np.uint8)
+            q = xyzw(quat)
+            if kind == "capsule":  # Rerun's capsule starts at its origin and runs along +z
+                axis = np.array([_rotate(qq, [0.0, 0.0, 1.0]) for qq in quat])
+                start = pos - axis * size[:, 1:2]
+                shape: Any = rr.Capsules3D(
+                    lengths=2 * size[:, 1],
+                    radii=size[:, 0],
+                    translations=start,
+                    quaternions=q,
+                    colors=colors,
+                )
+            elif kind == "cylinder":
+                shape = rr.Cylinders3D(
+                    lengths=2 * size[:, 1],
+                    radii=size[:, 0],
+                    centers=pos,
+                    quaternions=q,
+                    colors=colors,
+                )
+            elif kind == "box":
+                shape = rr.Boxes3D(half_sizes=size, centers=pos, quaternions=q, colors=colors)
+            else:
+                radii = np.repeat(size[:, :1], 3, 1) if kind == "sphere" else size
+                shape = rr.Ellipsoids3D(half_sizes=radii, centers=pos, quaternions=q, colors=colors)
+            rr.log(f"{path}/{kind}s", shape, static=True, recording=self.rec)
+
+
+def _rotate(quat_wxyz: Array, v: list[float]) -> Array:
+    out = np.empty(3)
+    mujoco.mju_rotVecQuat(
+        out, np.asarray(v, dtype=np.float64), np.asarray(quat_wxyz, dtype=np.float64)
+    )
+    return out
+
+
+def matrix_to_xyzw(R: Array) -> Array:
+    """Rotation matrices (k, 3, 3) → unit quaternions (k, 4) in Rerun's (x, y, z, w) order."""
+    tr = np.trace(R, axis1=1, axis2=2)
+    q = np.empty((R.shape[0], 4))
+    w = np.sqrt(np.maximum(1.0 + tr, 0.0)) / 2  # Shepperd: pick the largest of w, x, y, z
+    q[:, 3] = w
+    q[:, 0] = np.copysign(
+        np.sqrt(np.maximum(1 + R[:, 0, 0] - R[:, 1, 1] - R[:, 2, 2], 0)) / 2,
+        R[:, 2, 1] - R[:, 1, 2],
+    )
+    q[:, 1] = np.copysign(
+        np.sqrt(np.maximum(1 - R[:, 0, 0] + R[:, 1, 1] - R[:, 2, 2], 0)) / 2,
+        R[:, 0, 2] - R[:, 2, 0],
+    )
+    q[:, 2] = np.copysign(
+        np.sqrt(np.maximum(1 - R[:, 0, 0] - R[:, 1, 1] + R[:, 2, 2], 0)) / 2,
+        R[:, 1, 0] - R[:, 0, 1],
+    )
+    unit: Array = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return unit
+
+
+def blueprint(joint_names: list[str]) -> rrb.Blueprint:
+    """The default layout: the 3D view beside the error plots, per-joint tabs, and the gains."""
+    joint_tabs = [
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"joints/{j}/position", name=f"{j} position"),
+            rrb.TimeSeriesView(origin=f"joints/{j}/error", name=f"{j} error"),
+            rrb.TimeSeriesView(origin=f"joints/{j}/torque", name=f"{j} torque"),
+            rrb.TimeSeriesView(origin=f"joints/{j}/terms", name=f"{j} P/I/D/ff"),
+            name=j,
+        )
+        for j in joint_names
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="world", name="arm"),
+                rrb.TextDocumentView(origin="meta/gains", name="gains"),
+                row_shares=[4, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="ee", name="end-effector error"),
+                rrb.Tabs(
+                    *joint_tabs,
+                    rrb.TimeSeriesView(origin="ik", name="IK"),
+                    rrb.TimeSeriesView(origin="joints", contents="joints/*/gains", name="gains"),
+                ),
+                row_shares=[1, 2],
+            ),
+        ),
+        collapse_panels=False,
+    )
+
+
+def write(
+    data: RunData,
+    metrics: list[dict[str, Any]],
+    scenario_toml: str,
+    paths: list[Path | None],
+    recording_ids: list[str],
+    ee: EETrack,
+    *,
+    connect: str | None = None,
+    spawn: bool = False,
+) -> None:
+    """Write one recording per simulation to ``paths[i]`` (None: stream only).
+
+    Args:
+        data: the run.
+        metrics: per-simulation metrics (stored in the recording).
+        scenario_toml: the resolved scenario.
+        paths: output file per simulation, or None.
+        recording_ids: explicit recording id per simulation.
+        ee: the end-effector track (from :func:`sim.metrics.ee_track`).
+        connect: a viewer's gRPC URL to stream to as well.
+        spawn: start a local viewer and stream to it as well.
+    """
+    plan = data.plan
+    for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+        sinks: list[Any] = []
+        if path is not None:
+            sinks.append(rr.FileSink(str(path)))
+        if connect is not None:
+            sinks.append(rr.GrpcSink(connect))
+        if sinks:
+            rec.set_sinks(*sinks)
+        if spawn:
+            rec.spawn(connect=True)
+        rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
+        rec.send_blueprint(blueprint(list(plan.chain.joint_names)))
+        w = _Writer(rec, data, i)
+        w.meta(scenario_toml, metrics[i])
+        w.joints()
+        T, T_d = w.end_effector(ee)
+        w.ik()
+        w.world(T, T_d)
+        rec.flush()
