@@ -13,8 +13,9 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@
 
+# The default scenario: a circle at 0.25 m/s; writes runs/circle/{metrics.json,recording.rrd,scenario.toml}.
 demo: $(BIN)/.installed
-	$(BIN)/ikservo demo
+	$(BIN)/ikservo run circle --out runs/circle
 
 test: $(BIN)/.installed lint typecheck pytest
 

@@ -31,25 +31,7 @@ def _version() -> str:
         return "0+unknown"
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from models.loader import load
-    from sim.hold import format_summary, hold_home
-
-    loaded = load(args.model)
-    pd_only = hold_home(loaded.model, duration=args.duration, gravity_compensation=False)
-    compensated = hold_home(loaded.model, duration=args.duration)
-    print(format_summary(loaded.name, pd_only, compensated))
-    return EXIT_OK
-
-
-def _add_demo(sub: _SubParsers) -> None:
-    p = sub.add_parser("demo", help="hold the arm's home pose under gravity and print a summary")
-    p.add_argument("--model", default="puma560", help="model name or MJCF path (default puma560)")
-    p.add_argument("--duration", type=float, default=2.0, help="simulated time [s] (default 2)")
-    p.set_defaults(func=_cmd_demo)
-
-
-COMMANDS: list[Callable[[_SubParsers], None]] = [add_run, _add_demo, add_ik, add_gains]
+COMMANDS: list[Callable[[_SubParsers], None]] = [add_run, add_ik, add_gains]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -106,17 +106,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_DIVERGED if diverged else EXIT_OK
 
 
+def _num(x: Any, scale: float = 1.0, spec: str = ".4f") -> str:
+    return "n/a" if x is None else format(x * scale, spec)
+
+
 def _print_summary(m: dict[str, Any], out: Path) -> None:
-    rms, peak = m["ee_position_rms_m"] * 1e3, m["ee_position_max_m"] * 1e3
     print(
-        f"EE position error: RMS {rms:.4f} mm, max {peak:.4f} mm;"
-        f" orientation RMS {m['ee_orientation_rms_rad']:.2e} rad"
+        f"EE position error: RMS {_num(m['ee_position_rms_m'], 1e3)} mm, "
+        f"max {_num(m['ee_position_max_m'], 1e3)} mm; "
+        f"orientation RMS {_num(m['ee_orientation_rms_rad'], spec='.2e')} rad"
     )
-    print("joint error RMS [mrad]: " + ", ".join(f"{v * 1e3:.3f}" for v in m["joint_rms_rad"]))
-    print("torque saturation:      " + ", ".join(f"{v:.1%}" for v in m["saturation_fraction"]))
+    print("joint error RMS [mrad]: " + ", ".join(_num(v, 1e3, ".3f") for v in m["joint_rms_rad"]))
+    print(
+        "torque saturation:      "
+        + ", ".join(_num(v, 1.0, ".1%") for v in m["saturation_fraction"])
+    )
     print(
         f"IK failures: {m['ik_failures']}; {m['simulated_seconds']:.2f} s simulated in "
-        f"{m['wall_seconds']:.2f} s ({m['realtime_factor']:.1f}x real time)"
+        f"{m['wall_seconds']:.2f} s ({_num(m['realtime_factor'], spec='.1f')}x real time)"
     )
     print(f"wrote {out}/metrics.json, {out}/scenario.toml and {out}/recording.rrd")
     print(f"open it with: rerun {out}/recording.rrd  (or: ikservo inspect {out}/recording.rrd)")

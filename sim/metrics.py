@@ -15,6 +15,7 @@ Required keys (users' scripts read them): ``ee_position_rms_m``, ``ee_position_m
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,7 +86,16 @@ def _rms(x: Array, axis: int | None = None) -> Any:
 def compute(
     data: RunData, ee: EETrack | None = None, plan_seconds: float = 0.0
 ) -> list[dict[str, Any]]:
-    """Return one metrics dict per simulation (JSON-ready: floats, ints, lists, strings)."""
+    """Return one metrics dict per simulation (JSON-ready: floats, ints, lists, strings).
+
+    A simulation that diverged has NaN after its last tick; its metrics cover what it ran.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices of a diverged run
+        return _compute(data, ee, plan_seconds)
+
+
+def _compute(data: RunData, ee: EETrack | None, plan_seconds: float) -> list[dict[str, Any]]:
     plan = data.plan
     chain = plan.chain
     ee = ee or ee_track(data)

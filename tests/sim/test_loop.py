@@ -1,0 +1,86 @@
+"""The loop: tracking quality, determinism alone vs in a batch, disturbances, divergence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.loop import _Simulations, _stop, run
+from sim.metrics import compute, ee_track
+from sim.plan import make_plan
+from sim.scenario import load_scenario
+
+REQUIRED = {
+    "ee_position_rms_m", "ee_position_max_m", "ee_orientation_rms_rad", "joint_rms_rad",
+    "saturation_fraction", "ik_failures", "realtime_factor",
+}  # fmt: skip
+
+
+def _metrics(name: str, overrides: list[str] = [], nsim: int = 1) -> list[dict]:  # noqa: B006
+    data = run(make_plan(load_scenario(name, overrides)), nsim)
+    return compute(data, ee_track(data))
+
+
+def test_circle_tracks_within_the_targets_and_feedforward_matters() -> None:
+    (m,) = _metrics("circle")
+    assert set(m) >= REQUIRED
+    assert m["peak_speed_m_s"] >= 0.25
+    assert m["ee_position_rms_m"] <= 0.2e-3 and m["ee_position_max_m"] <= 1e-3
+    assert m["ik_failures"] == 0 and not m["diverged"]
+    assert len(m["joint_rms_rad"]) == 6 and len(m["saturation_fraction"]) == 6
+    off = ['servo.feedforward.bias="off"', "servo.feedforward.inverse_dynamics=false"]
+    (pid,) = _metrics("circle", [*off, "servo.velocity_reference=false"])
+    assert pid["ee_position_rms_m"] > 10 * m["ee_position_rms_m"]
+
+
+def _strip(m: dict) -> dict:
+    return {
+        k: v for k, v in m.items() if k not in ("wall_seconds", "realtime_factor", "plan_seconds")
+    }
+
+
+def test_a_batch_gives_each_simulation_what_it_gives_alone() -> None:
+    batch = _metrics("disturbance_pulse", nsim=3)
+    alone = _metrics("disturbance_pulse", ["seed=2"])[0]
+    assert _strip(batch[2]) == _strip(alone)
+    assert batch[0]["ee_position_rms_m"] != batch[2]["ee_position_rms_m"]  # the noise differs
+    again = _metrics("disturbance_pulse", ["seed=2"])[0]
+    assert _strip(again) == _strip(alone)
+
+
+def test_payload_step_is_rejected_by_the_integral() -> None:
+    (m,) = _metrics("payload_step")
+    (rec,) = m["disturbances"]
+    assert rec["type"] == "payload" and rec["peak"] > 5e-4  # the drop is felt ...
+    assert rec["settling_time"] < 1.0 and rec["steady_state_error"] < 1e-6  # ... and removed
+
+
+@pytest.mark.parametrize("mode", ["dls", "velocity", "nr"])
+def test_every_ik_mode_tracks_the_circle(mode: str) -> None:
+    (m,) = _metrics("circle", [f'ik.mode="{mode}"', "rates.ik_dt=0.005"])
+    assert m["ee_position_max_m"] < 1e-3 and m["ik_failures"] == 0
+
+
+def test_velocity_mode_damps_through_the_wrist_singularity() -> None:
+    (m,) = _metrics("wrist_singularity")
+    assert m["ik_max_damping"] > 0 and m["ik_min_manipulability"] < 1e-3
+    assert max(m["joint_max_rad"]) < 0.01 and m["ee_position_max_m"] < 1e-3
+    # the closed form is exact at every tick, but θ4 and θ6 swing near θ5 = 0: the servo lags
+    (exact,) = _metrics("wrist_singularity", ['ik.mode="analytic"'])
+    assert max(exact["joint_max_rad"]) > 10 * max(m["joint_max_rad"])
+
+
+def test_divergence_stops_with_a_reason() -> None:
+    (m,) = _metrics("circle", ["max_joint_speed=0.01"])
+    assert m["diverged"] and "joint speed" in m["divergence_reason"]
+
+
+def test_only_the_failing_simulations_stop() -> None:
+    plan = make_plan(load_scenario("circle"))
+    sims = _Simulations(plan.loaded.model, 3)
+    sims.qvel[1, 2] = 100.0
+    diverged = np.full(3, -1)
+    reasons = [""] * 3
+    alive = _stop(sims, np.arange(3), {2: "mjWARN_BADQACC"}, 50.0, 0.5, diverged, reasons, 7)
+    assert alive.tolist() == [0] and diverged.tolist() == [-1, 7, 7]
+    assert "joint speed 100" in reasons[1] and "MuJoCo error" in reasons[2]
