@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from models.errors import IkservoError
 from sim.cli_gains import add_gains
 from sim.cli_ik import add_ik
+from sim.cli_inspect import add_inspect
 from sim.cli_run import add_run
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -31,7 +32,7 @@ def _version() -> str:
         return "0+unknown"
 
 
-COMMANDS: list[Callable[[_SubParsers], None]] = [add_run, add_ik, add_gains]
+COMMANDS: list[Callable[[_SubParsers], None]] = [add_run, add_inspect, add_ik, add_gains]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -85,7 +85,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     tmp.chmod(0o755)
     try:
         record_start = time.perf_counter()
-        paths = [tmp / n for n in names]
+        paths: list[Path | None] = [tmp / n for n in names]
         recording.write(data, per_sim, toml, paths, ids, ee, connect=args.connect, spawn=args.spawn)
         summary["recording_seconds"] = time.perf_counter() - record_start
         (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")

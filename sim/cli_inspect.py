@@ -1,0 +1,48 @@
+"""``ikservo inspect RUN.rrd`` and ``ikservo report RUN_DIR``: runs read back from their files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from models.errors import ConfigError
+
+if TYPE_CHECKING:
+    _SubParsers = argparse._SubParsersAction[Any]
+else:
+    _SubParsers = argparse._SubParsersAction
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from sim import recording, report
+
+    s = report.summary(recording.read(Path(args.recording)))
+    print(json.dumps(s) if args.json else report.format_summary(s))
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from sim import recording, report
+
+    run_dir = Path(args.run_dir)
+    rrd = run_dir / "recording.rrd" if run_dir.is_dir() else run_dir
+    if not rrd.is_file():
+        raise ConfigError(f"{args.run_dir}: no recording.rrd there (run `ikservo run` first)")
+    out = Path(args.out) if args.out else rrd.parent / "report"
+    for png in report.write_pngs(recording.read(rrd), out):
+        print(f"wrote {png}")
+    return 0
+
+
+def add_inspect(sub: _SubParsers) -> None:
+    """Register ``ikservo inspect`` and ``ikservo report``."""
+    p = sub.add_parser("inspect", help="print a recording's metrics and per-joint summary")
+    p.add_argument("recording", help="a .rrd file written by ikservo run")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_inspect)
+    r = sub.add_parser("report", help="write PNG plots of a run (no viewer needed)")
+    r.add_argument("run_dir", help="a run folder (with recording.rrd) or a .rrd file")
+    r.add_argument("--out", help="folder for the PNGs (default RUN_DIR/report)")
+    r.set_defaults(func=_cmd_report)
