@@ -32,6 +32,7 @@ from typing import Any
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -41,7 +42,7 @@ from sim.metrics import EETrack
 
 Array = npt.NDArray[np.float64]
 APPLICATION_ID = "ikservo"
-ARM_RATE_HZ = 100.0  # the 3D arm is sent at this rate (every series at the servo rate)
+ARM_RATE_HZ = 50.0  # the 3D arm and the tool frames are sent at this rate (series: servo rate)
 _GEOMS = {
     int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
     int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
@@ -80,29 +81,33 @@ class _Writer:
 
     def __init__(self, rec: rr.RecordingStream, data: RunData, sim: int) -> None:
         self.rec, self.data, self.sim = rec, data, sim
-        self.times = _times(data.t)
+        self.groups: dict[str, tuple[Array, npt.NDArray[np.int64], dict[str, Array]]] = {}
+        self.names: dict[str, list[str]] = {}
 
     def series(
-        self, path: str, values: Array, names: list[str], times: list[Any] | None = None
-    ) -> None:
-        values = np.asarray(values, dtype=np.float64)
-        rr.log(path, rr.SeriesLines(names=names), static=True, recording=self.rec)
-        rr.send_columns(
-            path,
-            indexes=times or self.times,
-            columns=rr.Scalars.columns(scalars=values),
-            recording=self.rec,
-        )
+        self, path: str, values: npt.ArrayLike, names: list[str], group: str = "servo",
+        t: Array | None = None, step: npt.NDArray[np.int64] | None = None,
+    ) -> None:  # fmt: skip
+        """Queue a time series (K, columns); groups share their sample times (servo ticks)."""
+        array = np.asarray(values, dtype=np.float64)
+        array = array.reshape(array.shape[0], -1)
+        if group not in self.groups:
+            t = self.data.t if t is None else t
+            self.groups[group] = (t, np.arange(t.size) if step is None else step, {})
+        self.groups[group][2][f"/{path}"] = array
+        self.names[f"/{path}"] = names
 
     def gains(self, path: str, gains: Array) -> None:
-        """Send the gains (K, 3) only where they change (and at the ends): steps show as such."""
+        """Queue the gains (K, 3) only where they change (and at the ends): steps show as such."""
         change = np.flatnonzero(np.any(np.diff(gains, axis=0) != 0, axis=1))
         keep = np.unique(np.r_[0, change, change + 1, gains.shape[0] - 1])
-        times = [
-            rr.TimeColumn("sim_time", duration=self.data.t[keep]),
-            rr.TimeColumn("step", sequence=keep),
-        ]
-        self.series(path, gains[keep], ["kp", "ki", "kd"], times)
+        self.series(path, gains[keep], ["kp", "ki", "kd"], path, self.data.t[keep], keep)
+
+    def send(self) -> None:
+        """Send every queued series: one Arrow record batch per group, and the names statically."""
+        for t, step, columns in self.groups.values():
+            rr.send_record_batch(_scalars_batch(t, step, columns), recording=self.rec)
+        rr.send_record_batch(_names_batch(self.names), recording=self.rec, index=None)
 
     def meta(self, scenario_toml: str, metrics: dict[str, Any]) -> None:
         rec, plan = self.rec, self.data.plan
@@ -158,16 +163,13 @@ class _Writer:
 
     def ik(self) -> None:
         plan = self.data.plan
-        tr, times = plan.tracking, _times(plan.t_ik)
-        self.series("ik/iterations", tr.iterations.astype(np.float64), ["iterations"], times)
-        self.series(
-            "ik/residual",
-            np.stack([tr.position_error, tr.rotation_error], 1),
-            ["position [m]", "rotation [rad]"],
-            times,
-        )
-        self.series("ik/damping", tr.damping, ["damping"], times)
-        self.series("ik/manipulability", tr.manipulability, ["manipulability"], times)
+        tr, t = plan.tracking, plan.t_ik
+        step = np.round(t / self.data.plan.rates.servo_dt).astype(np.int64)
+        residual = np.stack([tr.position_error, tr.rotation_error], 1)
+        self.series("ik/iterations", tr.iterations, ["iterations"], "ik", t, step)
+        self.series("ik/residual", residual, ["position [m]", "rotation [rad]"], "ik", t, step)
+        self.series("ik/damping", tr.damping, ["damping"], "ik", t, step)
+        self.series("ik/manipulability", tr.manipulability, ["manipulability"], "ik", t, step)
 
     def world(self, T: Array, T_d: Array) -> None:
         rec, d = self.rec, self.data
@@ -280,7 +282,65 @@ def matrix_to_xyzw(R: Array) -> Array:
     return unit
 
 
-def blueprint(joint_names: list[str]) -> rrb.Blueprint:
+def _scalars_batch(
+    t: Array, step: npt.NDArray[np.int64], columns: dict[str, Array]
+) -> pa.RecordBatch:
+    """An Arrow record batch of Scalars columns on the sim_time and step timelines."""
+    fields = [
+        pa.field(
+            "sim_time",
+            pa.duration("ns"),
+            metadata={"rerun:kind": "index", "rerun:index_name": "sim_time"},
+        ),
+        pa.field("step", pa.int64(), metadata={"rerun:kind": "index", "rerun:index_name": "step"}),
+    ]
+    arrays: list[pa.Array] = [
+        pa.array(np.round(t * 1e9).astype(np.int64), type=pa.duration("ns")),
+        pa.array(step.astype(np.int64)),
+    ]
+    for path, values in columns.items():
+        k, w = values.shape
+        offsets = pa.array(np.arange(0, k * w + 1, w, dtype=np.int32))
+        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
+        fields.append(
+            pa.field(
+                f"{path}:Scalars:scalars",
+                arr.type,
+                metadata=_component(path, "Scalars", "scalars", "Scalar"),
+            )
+        )
+        arrays.append(arr)
+    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def _names_batch(names: dict[str, list[str]]) -> pa.RecordBatch:
+    """A one-row static record batch of every series' SeriesLines names."""
+    fields, arrays = [], []
+    for path, labels in names.items():
+        arr = pa.array([labels], type=pa.list_(pa.string()))
+        fields.append(
+            pa.field(
+                f"{path}:SeriesLines:names",
+                arr.type,
+                metadata=_component(path, "SeriesLines", "names", "Name"),
+            )
+        )
+        arrays.append(arr)
+    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def _component(path: str, archetype: str, field: str, kind: str) -> dict[str, str]:
+    return {
+        "rerun:kind": "data",
+        "rerun:entity_path": path,
+        "rerun:archetype": f"rerun.archetypes.{archetype}",
+        "rerun:component": f"{archetype}:{field}",
+        "rerun:component_type": f"rerun.components.{kind}",
+    }
+
+
+@functools.cache
+def blueprint(joint_names: tuple[str, ...]) -> rrb.Blueprint:
     """The default layout: the 3D view beside the error plots, per-joint tabs, and the gains."""
     joint_tabs = [
         rrb.Vertical(
@@ -349,13 +409,14 @@ def write(
         if spawn:
             rec.spawn(connect=True)
         rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
-        rec.send_blueprint(blueprint(list(plan.chain.joint_names)))
+        rec.send_blueprint(blueprint(tuple(plan.chain.joint_names)))
         w = _Writer(rec, data, i)
         w.meta(scenario_toml, metrics[i])
         w.joints()
         T, T_d = w.end_effector(ee)
         w.ik()
         w.world(T, T_d)
+        w.send()
         rec.flush()
 
 
@@ -394,7 +455,8 @@ def read(path: Path) -> Recorded:
         server = rr.server.Server(host="127.0.0.1", port=0, datasets={"run": [str(path)]})
     except Exception as exc:  # rerun raises its own error types for unreadable files
         raise ConfigError(f"{path}: not a Rerun recording ({exc})") from None
-    dataset = server.client().get_dataset("run")
+    client = server.client()  # keep it: the dataset's queries need it alive
+    dataset = client.get_dataset("run")
     static = dataset.filter_contents(["/meta/**", "/world/desired_path", "/world/actual_path"])
     meta = static.reader(index=None).to_pandas()
     if meta.empty or "/meta/metrics:TextDocument:text" not in meta:
