@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -16,7 +18,7 @@ REQUIRED = {
 }  # fmt: skip
 
 
-def _metrics(name: str, overrides: list[str] = [], nsim: int = 1) -> list[dict]:  # noqa: B006
+def _metrics(name: str, overrides: list[str] = [], nsim: int = 1) -> list[dict[str, Any]]:  # noqa: B006
     data = run(make_plan(load_scenario(name, overrides)), nsim)
     return compute(data, ee_track(data))
 
@@ -33,7 +35,7 @@ def test_circle_tracks_within_the_targets_and_feedforward_matters() -> None:
     assert pid["ee_position_rms_m"] > 10 * m["ee_position_rms_m"]
 
 
-def _strip(m: dict) -> dict:
+def _strip(m: dict[str, Any]) -> dict[str, Any]:
     return {
         k: v for k, v in m.items() if k not in ("wall_seconds", "realtime_factor", "plan_seconds")
     }
