@@ -29,7 +29,7 @@ from sim.plan import make_plan
 from sim.scenario import load_scenario, to_tables
 from sim.schema import dump_toml
 
-DESIRED_BIAS = ['servo.feedforward.bias="desired"']
+MEASURED_BIAS = ['servo.feedforward.bias="measured"']
 
 
 def _best(f, repeat: int = 3) -> float:  # type: ignore[no-untyped-def]
@@ -55,10 +55,10 @@ def main() -> None:
     print(f"{'loop (circle, closed-form IK at 1 kHz)':<58} {'us/step':>8} {'x bare rate':>11}")
     walls = {}
     for label, overrides, nsim, ref in (
-        ("1 sim, bias at the measured state (shipped default)", [], 1, bare),
-        ("1 sim, bias at the desired state", DESIRED_BIAS, 1, bare),
-        ("64 sims, bias at the measured state", [], 64, bare64),
-        ("64 sims, bias at the desired state", DESIRED_BIAS, 64, bare64),
+        ("1 sim, bias at the desired state (shipped)", [], 1, bare),
+        ("1 sim, bias at the measured state", MEASURED_BIAS, 1, bare),
+        ("64 sims, bias at the desired state (shipped)", [], 64, bare64),
+        ("64 sims, bias at the measured state", MEASURED_BIAS, 64, bare64),
     ):
         plan = make_plan(load_scenario("circle", overrides))
         run(plan, nsim)  # warm up
@@ -90,9 +90,7 @@ def main() -> None:
         f"recording: {t_rec * 1e3:.0f} ms for a {t_run * 1e3:.0f} ms run (plan + loop + metrics): "
         f"+{t_rec / t_run:.0%}"
     )
-    with_recording = (
-        walls["1 sim, bias at the measured state (shipped default)"] + t_rec
-    ) / base.t_ik.size
+    with_recording = (walls["1 sim, bias at the desired state (shipped)"] + t_rec) / base.t_ik.size
     print(
         f"1 sim, shipped default, loop + recording: {with_recording * 1e6:.1f} us/step, "
         f"{bare / with_recording:.2f}x the bare step rate"
@@ -101,9 +99,10 @@ def main() -> None:
     off = ['servo.feedforward.bias="off"', "servo.feedforward.inverse_dynamics=false"]
     for label, overrides in (
         ("PID + velocity reference + inverse dynamics (shipped)", []),
+        ("PID + velocity reference + inverse dynamics, bias at measured q", MEASURED_BIAS),
         (
-            "PID + velocity reference + gravity/bias at measured q",
-            ["servo.feedforward.inverse_dynamics=false"],
+            "PID + velocity reference + bias at the measured q only",
+            [*MEASURED_BIAS, "servo.feedforward.inverse_dynamics=false"],
         ),
         ("PID + velocity reference, no feedforward", off),
         ("PID alone (setpoints only)", [*off, "servo.velocity_reference=false"]),

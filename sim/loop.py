@@ -27,6 +27,7 @@ from sim.plan import Plan
 
 Array = npt.NDArray[np.float64]
 Progress = Callable[[float], None]
+_RESET_CHECK = 10  # servo ticks between checks for simulations MuJoCo has silently reset
 
 
 @dataclass(frozen=True)
@@ -92,11 +93,13 @@ class _Simulations:
             self.qpos, self.qvel = self.data.qpos[None], self.data.qvel[None]
             self.ctrl, self.xfrc = self.data.ctrl[None], self.data.xfrc_applied[None]
             self.bias = self.data.qfrc_bias[None]
+            self.warnings = self.data.warning.number  # a live view of MuJoCo's warning counters
         else:
             self.batch = mujoco.batch.Batch(model, nsim, nthread=0)
             b = self.batch
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
             self.xfrc, self.bias = b.bind("xfrc_applied"), b.bind("qfrc_bias")
+            self.time = b.bind("time")
 
     def forward_velocity(self) -> None:
         """Compute position- and velocity-dependent quantities (qfrc_bias) without stepping."""
@@ -117,6 +120,20 @@ class _Simulations:
         except mujoco.batch.SimulationError as exc:
             return {int(i): self.batch.error(int(i)) for i in exc.ids}
         return {}
+
+    def resets(self, alive: npt.NDArray[np.int64], t_now: float) -> dict[int, str]:
+        """Return the live simulations MuJoCo has reset since the start, {sim: why}.
+
+        MuJoCo resets a simulation whose state blows up (NaN, huge values) and only warns: a
+        warning counter that rose, or a clock that is not at t_now [s], is such a reset.
+        """
+        if self.batch is None:
+            if not self.warnings.any():
+                return {}
+            names = [mujoco.mjtWarning(int(i)).name for i in np.flatnonzero(self.warnings)]
+            return {0: f"MuJoCo warning {', '.join(names)}: the simulation was reset"}
+        late = alive[np.abs(self.time[alive] - t_now) > 0.25 * self.model.opt.timestep]
+        return {int(i): "MuJoCo reset it after a warning (NaN or huge values)" for i in late}
 
     def set_payload(self, body: int, mass: float, radius: float = 0.04) -> None:
         """Change the payload's mass (a solid sphere) in every simulation."""
@@ -193,6 +210,8 @@ def run(plan: Plan, nsim: int = 1, progress: Progress | None = None) -> RunData:
         if k == ticks - 1:
             break
         errors = sims.step(alive, rates.substeps)
+        if k % _RESET_CHECK == 0 or k == ticks - 2:
+            errors |= sims.resets(alive, t[k + 1])
         if errors or not ok:
             alive = _stop(sims, alive, errors, bound, t[k + 1], diverged, reasons, k + 1)
             live[:] = diverged < 0

@@ -85,7 +85,7 @@ class ServoSpec:
     slew_rate: float | None = None
     integral_limit: list[float] | None = None
     velocity_reference: bool = True
-    bias: str = "measured"
+    bias: str = "desired"
     inverse_dynamics: bool = True
 
 
@@ -297,7 +297,7 @@ def _servo(t: Table) -> ServoSpec:
         slew_rate=t.optional_number("slew_rate", lo=0.0, lo_open=True),
         integral_limit=t.optional_numbers("integral_limit", lo=0.0),
         velocity_reference=t.boolean("velocity_reference", True),
-        bias=ff.string("bias", "measured", BIAS_MODES),
+        bias=ff.string("bias", "desired", BIAS_MODES),
         inverse_dynamics=ff.boolean("inverse_dynamics", True),
     )
     ff.done()

@@ -86,3 +86,17 @@ def test_only_the_failing_simulations_stop() -> None:
     alive = _stop(sims, np.arange(3), {2: "mjWARN_BADQACC"}, 50.0, 0.5, diverged, reasons, 7)
     assert alive.tolist() == [0] and diverged.tolist() == [-1, 7, 7]
     assert "joint speed 100" in reasons[1] and "MuJoCo error" in reasons[2]
+
+
+@pytest.mark.parametrize("nsim", [1, 2])
+def test_a_simulation_mujoco_resets_is_caught(nsim: int) -> None:
+    plan = make_plan(load_scenario("circle"))
+    sims = _Simulations(plan.loaded.model, nsim)
+    dt = plan.rates.physics_dt
+    assert sims.step(np.arange(nsim), 1) == {}
+    assert sims.resets(np.arange(nsim), dt) == {}
+    sims.qvel[nsim - 1] = 1e12  # MuJoCo resets it and only warns
+    assert sims.step(np.arange(nsim), 1) == {}
+    errors = sims.resets(np.arange(nsim), 2 * dt)
+    assert list(errors) == [nsim - 1]
+    assert "warning" in errors[nsim - 1] or "reset" in errors[nsim - 1]
