@@ -90,7 +90,12 @@ def main() -> None:
         k[0] = (k[0] + 1) % n
         puma.nearest(T[k[0]], Q[k[0]])
 
+    def one_as_arrays() -> None:
+        k[0] = (k[0] + 1) % n
+        puma.solve_arrays(T[k[0]], Q[k[0]])
+
     single = per_call_seconds(one_closed_form, number=500)
+    arrays = per_call_seconds(one_as_arrays, number=500)
     nearest = per_call_seconds(one_nearest, number=500)
     batch_times = []
     for _ in range(7):
@@ -107,7 +112,8 @@ def main() -> None:
 
     rows = [
         ("mj_kinematics+mj_comPos+mj_jacSite (baseline)", 1.0, base, base, None),
-        ("closed form, all solutions, records (solve)", 1.0, single, single, None),
+        ("closed form, all solutions as arrays (solve_arrays)", 1.0, arrays, arrays, None),
+        ("closed form, all solutions as records (solve)", 1.0, single, single, None),
         ("closed form, nearest to q_prev (tracking)", 1.0, nearest, nearest, None),
         (f"closed form, batched x{n}, per pose", 1.0, batched, batched, None),
     ]

@@ -42,7 +42,8 @@ B6, BX = 16, 17  # ω6 and a unit vector ⟂ ω6, both in the tool frame
 XP = 18  # that unit vector ⟂ ω6 in the world frame at q = 0
 RM = 19  # rows 19-21: R of M (the tool pose at q = 0); row 22: p of M
 PM = 22
-ROWS = 23
+LOWER, UPPER = 23, 25  # rows 23-24: lower joint limits, rows 25-26: upper (3 per row) [rad]
+ROWS = 27
 
 # Status and singularity flags returned by the kernel.
 OK, WRIST_OUT_OF_REACH, NO_SHOULDER = 0, 1, 2
@@ -107,23 +108,28 @@ def _residual(G: Array, cs: Array, arm: Frame, T: Array) -> tuple[float, float]:
 
 
 @jit
-def _wrap_into_limits(
-    q: Array, prev: Array, lower: Array, upper: Array, start: int, stop: int
-) -> bool:
-    """Shift angles start..stop−1 by 2πk into [lower, upper] nearest to prev, in place.
+def _limit(G: Array, row: int, i: int) -> float:
+    """Joint i's limit from the packed rows starting at ``row`` (3 joints per row)."""
+    return float(G[row + i // 3, i % 3])
+
+
+@jit
+def _wrap_into_limits(q: Array, prev: Array, G: Array, start: int, stop: int) -> bool:
+    """Shift angles start..stop−1 by 2πk into their limits (packed in G) nearest to prev, in place.
 
     Returns:
         False when some joint has no representative inside its range.
     """
     for i in range(start, stop):
+        lo, hi = _limit(G, LOWER, i), _limit(G, UPPER, i)
         base = prev[i] + wrap_to_pi(q[i] - prev[i])
-        if lower[i] <= base <= upper[i]:
+        if lo <= base <= hi:
             q[i] = base
             continue
         best, found = 0.0, False
         for k in (-2, -1, 1, 2):
             c = base + k * _TWO_PI
-            if lower[i] <= c <= upper[i] and (not found or abs(c - prev[i]) < abs(best - prev[i])):
+            if lo <= c <= hi and (not found or abs(c - prev[i]) < abs(best - prev[i])):
                 best, found = c, True
         if not found:
             return False
@@ -164,8 +170,6 @@ def solve_kernel(
     T: Array,
     prev: Array,
     G: Array,
-    lower: Array,
-    upper: Array,
     q_out: Array,
     branch_out: IntArray,
     err_out: Array,
@@ -211,7 +215,7 @@ def solve_kernel(
             gx = rotate_cs(w2, c3, -s3, rotate_cs(w1, c2, -s2, rotate_cs(w0, c1, -s1, dx_s)))
             aligned = norm(sub(d, scale(dot(w3, d), w3))) < TOL
             q[0], q[1], q[2] = t1, t2, t3
-            if not _wrap_into_limits(q, prev, lower, upper, 0, 3):
+            if not _wrap_into_limits(q, prev, G, 0, 3):
                 dropped += 1 if aligned else 2  # both wrist solutions share this arm
                 continue
             q1, q2, q3 = q[0], q[1], q[2]
@@ -234,7 +238,7 @@ def solve_kernel(
                     c4, s4 = np.cos(t4), np.sin(t4)
                 q[0], q[1], q[2], q[3], q[4], q[5] = q1, q2, q3, t4, t5, t6
                 flip = int(wrap_to_pi(t5) < 0)
-                if not _wrap_into_limits(q, prev, lower, upper, 3, 6):
+                if not _wrap_into_limits(q, prev, G, 3, 6):
                     dropped += 1
                     continue
                 if _is_duplicate(q_out, count, q):
@@ -265,44 +269,38 @@ def _outputs(n: int) -> Outputs:
 
 
 @jit
-def _fill(
-    k: int, T: Array, prev: Array, G: Array, lower: Array, upper: Array, out: Outputs
-) -> None:
+def _fill(k: int, T: Array, prev: Array, G: Array, out: Outputs) -> None:
     """Solve pose k into row k of the outputs; info = (count, dropped, status, flags)."""
     q_out, branch_out, err_out, info_out = out
-    c, dr, st, fl = solve_kernel(
-        T[k], prev[k], G, lower, upper, q_out[k], branch_out[k], err_out[k]
-    )
+    c, dr, st, fl = solve_kernel(T[k], prev[k], G, q_out[k], branch_out[k], err_out[k])
     info_out[k, 0], info_out[k, 1], info_out[k, 2], info_out[k, 3] = c, dr, st, fl
 
 
 @jit
-def solve_many_kernel(T: Array, prev: Array, G: Array, lower: Array, upper: Array) -> Outputs:
+def solve_many_kernel(T: Array, prev: Array, G: Array) -> Outputs:
     """Solve N poses T (N, 4, 4) near prev (N, 6) on this thread (small N: no thread start-up)."""
     out = _outputs(T.shape[0])
     for k in range(T.shape[0]):
-        _fill(k, T, prev, G, lower, upper, out)
+        _fill(k, T, prev, G, out)
     return out
 
 
 @jit_parallel
-def solve_batch_kernel(T: Array, prev: Array, G: Array, lower: Array, upper: Array) -> Outputs:
+def solve_batch_kernel(T: Array, prev: Array, G: Array) -> Outputs:
     """Solve N poses T (N, 4, 4) near prev (N, 6), spread over the cores."""
     out = _outputs(T.shape[0])
     for k in prange(T.shape[0]):
-        _fill(k, T, prev, G, lower, upper, out)
+        _fill(k, T, prev, G, out)
     return out
 
 
 @jit
-def nearest_kernel(
-    T: Array, prev: Array, G: Array, lower: Array, upper: Array
-) -> tuple[Array, int, float, float, int]:
+def nearest_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, float, float, int]:
     """Return the solution nearest to prev: (q (6,), branch code, errors [m, rad], found 0/1)."""
     q = np.zeros((MAX_SOLUTIONS, 6))
     branch = np.zeros(MAX_SOLUTIONS, dtype=np.int64)
     err = np.zeros((MAX_SOLUTIONS, 2))
-    count = solve_kernel(T, prev, G, lower, upper, q, branch, err)[0]
+    count = solve_kernel(T, prev, G, q, branch, err)[0]
     best, best_d = 0, np.inf
     for m in range(count):
         d = 0.0
@@ -311,3 +309,20 @@ def nearest_kernel(
         if d < best_d:
             best, best_d = m, d
     return q[best].copy(), branch[best], err[best, 0], err[best, 1], int(count > 0)
+
+
+@jit
+def solve_one_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, int, int]:
+    """Solve one pose; return (rows, dropped, status, flags).
+
+    rows (k, 9): q, branch code, position and rotation errors of each solution.
+    """
+    q = np.zeros((MAX_SOLUTIONS, 6))
+    branch = np.zeros(MAX_SOLUTIONS, dtype=np.int64)
+    err = np.zeros((MAX_SOLUTIONS, 2))
+    count, dropped, status, flags = solve_kernel(T, prev, G, q, branch, err)
+    out = np.empty((count, 9))
+    for m in range(count):
+        out[m, :6] = q[m]
+        out[m, 6], out[m, 7], out[m, 8] = branch[m], err[m, 0], err[m, 1]
+    return out, dropped, status, flags

@@ -129,6 +129,34 @@ class PumaBatch:
         )
 
 
+@dataclass(frozen=True, slots=True)
+class PumaArrays:
+    """The k solutions of one pose (from :meth:`PumaIK.solve_arrays`).
+
+    Attributes:
+        rows: one row per solution inside the joint ranges, shape (k, 9): q (6) [rad], branch
+            code (see :func:`branch_label`), position error [m], rotation error [rad].
+        dropped_outside_limits: solutions with no representative inside the ranges.
+        status: 0 reachable, 1 wrist centre out of reach, 2 no shoulder solution.
+        flags: singularity bits (see :func:`describe`).
+    """
+
+    rows: Array
+    dropped_outside_limits: int
+    status: int
+    flags: int
+
+    @property
+    def q(self) -> Array:
+        """The solutions, shape (k, 6) [rad]."""
+        return self.rows[:, :6]
+
+    @property
+    def reason(self) -> str:
+        """Why, in words (as :attr:`ClosedFormResult.reason`)."""
+        return describe(len(self.rows), self.dropped_outside_limits, self.status, self.flags)
+
+
 @dataclass(frozen=True)
 class PumaIK:
     """The closed-form solver of one PUMA-type chain.
@@ -171,6 +199,8 @@ class PumaIK:
         G[kernel.ELBOW] = r[2] + w[2] * (w[2] @ (p_12 - r[2])) - p_12
         G[kernel.B6], G[kernel.BX], G[kernel.XP] = R_M.T @ w[5], R_M.T @ perp, perp
         G[kernel.RM : kernel.RM + 3], G[kernel.PM] = R_M, p_M
+        G[kernel.LOWER : kernel.LOWER + 2] = chain.q_lower.reshape(2, 3)
+        G[kernel.UPPER : kernel.UPPER + 2] = chain.q_upper.reshape(2, 3)
         return cls(chain, G)
 
     def solve_batch(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None) -> PumaBatch:
@@ -187,9 +217,8 @@ class PumaIK:
             if q_prev is None
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
-        c = self.chain
         solve = kernel.solve_batch_kernel if len(T) >= _PARALLEL_FROM else kernel.solve_many_kernel
-        q, branch, err, info = solve(T, prev, self.geometry, c.q_lower, c.q_upper)
+        q, branch, err, info = solve(T, prev, self.geometry)
         return PumaBatch(
             q, info[:, 0], branch, err[..., 0], err[..., 1], info[:, 1], info[:, 2], info[:, 3]
         )
@@ -205,14 +234,19 @@ class PumaIK:
         prev = None if q_prev is None else np.asarray(q_prev, dtype=np.float64)[None]
         return self.solve_batch(np.asarray(T_sd, dtype=np.float64)[None], prev).result(0)
 
+    def solve_arrays(self, T_sd: Array, q_prev: Array) -> PumaArrays:
+        """Every solution of one pose as arrays: the fast single-pose call (no records).
+
+        Args:
+            T_sd: the desired tool pose, shape (4, 4), float64.
+            q_prev: the previous configuration, shape (6,), float64.
+        """
+        rows, dropped, status, flags = kernel.solve_one_kernel(T_sd, q_prev, self.geometry)
+        return PumaArrays(rows, dropped, status, flags)
+
     def nearest(self, T_sd: Array, q_prev: Array) -> Solution | None:
         """Return the solution nearest to ``q_prev`` (Euclidean, wrapped angles), or None."""
-        c = self.chain
         q, code, position, rotation, found = kernel.nearest_kernel(
-            np.asarray(T_sd, dtype=np.float64),
-            np.asarray(q_prev, dtype=np.float64),
-            self.geometry,
-            c.q_lower,
-            c.q_upper,
+            np.asarray(T_sd, dtype=np.float64), np.asarray(q_prev, dtype=np.float64), self.geometry
         )
         return Solution(q, branch_label(code), position, rotation) if found else None

@@ -111,13 +111,13 @@ def _rates(
 
 @jit
 def _track_puma_kernel(
-    T: Array, V: Array, A: Array, q0: Array, G: Array, lower: Array, upper: Array,
+    T: Array, V: Array, A: Array, q0: Array, G: Array,
     S: Array, M: Array, settings: Array, out: Array, info: Array,
 ) -> None:  # fmt: skip
     """Closed form per tick; out (3, K, n) = (q, q̇, q̈), info (K, 5) = (ok, pos, rot, λ, w)."""
     prev = q0.copy()
     for k in range(T.shape[0]):
-        q, _, _, _, found = nearest_kernel(T[k], prev, G, lower, upper)
+        q, _, _, _, found = nearest_kernel(T[k], prev, G)
         if not found:
             q = prev.copy()
         lam, manip, pos, rot = _rates(S, M, q, T[k], V[k], A[k], settings, out[1, k], out[2, k])
@@ -181,9 +181,7 @@ def track(
     puma = _puma_or_none(chain) if mode == "analytic" else None
     if puma is not None:
         G = puma.geometry
-        _track_puma_kernel(
-            T, V, A, start, G, chain.q_lower, chain.q_upper, S, M, open_loop, out, info
-        )
+        _track_puma_kernel(T, V, A, start, G, S, M, open_loop, out, info)
     elif mode == "velocity":
         closed = np.array([gain, opt.threshold, opt.max_damping])
         _track_velocity_kernel(T, V, A, start, S, M, closed, dt, out, info)

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from ik.chain import Chain
 from ik.kinematics import fk
-from ik.puma import PumaIK
+from ik.puma import PumaIK, branch_label
 from models.errors import ConfigError
 from models.loader import keyframe_qpos, load
 
@@ -113,3 +113,14 @@ def test_batch_matches_single_poses_and_is_exact() -> None:
     n, i = 57, 0
     T_back = fk(CHAIN, batch.q[n, i])
     assert abs(np.linalg.norm(T_back[:3, 3] - T[n, :3, 3]) - batch.position_error[n, i]) < 1e-14
+
+
+def test_solve_arrays_is_solve_without_records() -> None:
+    q = _random_q(5)
+    T = fk(CHAIN, q)
+    fast, full = SOLVER.solve_arrays(T, q), SOLVER.solve(T, q)
+    np.testing.assert_array_equal(fast.q, [s.q for s in full.solutions])
+    assert [branch_label(int(c)) for c in fast.rows[:, 6]] == [s.branch for s in full.solutions]
+    np.testing.assert_array_equal(fast.rows[:, 7], [s.position_error for s in full.solutions])
+    assert fast.reason == full.reason
+    assert fast.dropped_outside_limits == full.dropped_outside_limits
