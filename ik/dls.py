@@ -22,8 +22,8 @@ import numpy.typing as npt
 
 from ik._jit import jit
 from ik.chain import Chain
-from ik.kinematics import fk_jacobian_kernel, fk_kernel
-from ik.lie import inv_se3, log_se3, log_so3_tuple
+from ik.kinematics import error_twist, fk_jacobian_kernel, fk_kernel
+from ik.lie import inv_se3, log_se3
 from ik.result import IKResult, Iterate
 from models.errors import ConfigError
 
@@ -83,21 +83,15 @@ class DLSOptions:
 
 
 @jit
-def _error(
-    S: Array, M: Array, q: Array, T_d: Array, e: Array, A: Array, J: Array
-) -> tuple[float, float]:
+def _error(S: Array, M: Array, q: Array, T_d: Array, e: Array, J: Array) -> tuple[float, float]:
     """Write e = (log(R_d Rᵀ), p_d − p) (6,) at q, and J (6, n) unless it is (0, 0).
 
     Returns:
-        (‖p − p_d‖ [m], rotation error angle [rad]). A (3, 3) is scratch.
+        (‖p − p_d‖ [m], rotation error angle [rad]).
     """
     cols, p = fk_jacobian_kernel(S, M, q, J)
-    for r in range(3):
-        for c in range(3):
-            A[r, c] = T_d[r, 0] * cols[0][c] + T_d[r, 1] * cols[1][c] + T_d[r, 2] * cols[2][c]
-        e[3 + r] = T_d[r, 3] - p[r]
-    w = log_so3_tuple(A)
-    e[0], e[1], e[2] = w[0], w[1], w[2]
+    w, dp = error_twist(cols, p, T_d)
+    e[0], e[1], e[2], e[3], e[4], e[5] = w[0], w[1], w[2], dp[0], dp[1], dp[2]
     pos = np.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
     return pos, np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
 
@@ -171,11 +165,11 @@ def _attempt(
     """
     n = q.shape[0]
     e, e_new, dq, q_new = np.empty(6), np.empty(6), np.empty(n), np.empty(n)
-    A, J, no_j = np.empty((3, 3)), np.empty((6, n)), np.empty((0, 0))
+    J, no_j = np.empty((6, n)), np.empty((0, 0))
     N, g = np.empty((n, n)), np.empty(n)
     for i in range(n):
         q[i] = min(max(q[i], lower[i]), upper[i])
-    pos, rot = _error(S, M, q, T_d, e, A, J)
+    pos, rot = _error(S, M, q, T_d, e, J)
     cost = _sq(e)
     lam = max(lam * cost, 1e-12)  # scaled by the error (Sugihara): near a solution, Gauss-Newton
     record = history.shape[0] > 0
@@ -198,7 +192,7 @@ def _attempt(
             shrink = step_limit / big if big > step_limit else 1.0
             for i in range(n):
                 q_new[i] = min(max(q[i] + shrink * dq[i], lower[i]), upper[i])
-            pos_new, rot_new = _error(S, M, q_new, T_d, e_new, A, no_j)
+            pos_new, rot_new = _error(S, M, q_new, T_d, e_new, no_j)
             cost_new = _sq(e_new)
             if cost_new < cost:
                 lam = max(lam * 0.3, 1e-12)

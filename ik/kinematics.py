@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from ik._jit import jit
 from ik.chain import Chain
-from ik.lie import exp_coefficients, exp_se3, hat3
+from ik.lie import exp_coefficients, exp_se3, hat3, log_so3_tuple
 from ik.subproblems import Vec, add, cross, dot, rotate_cs, scale, sub
 
 Array = npt.NDArray[np.float64]
@@ -163,6 +163,20 @@ def fk_jacobian_kernel(S: Array, M: Array, q: Array, J: Array) -> tuple[Frame, V
             wr = (J[0, i], J[1, i], J[2, i])
             J[3, i], J[4, i], J[5, i] = add((J[3, i], J[4, i], J[5, i]), cross(wr, p))
     return (c0, c1, c2), p
+
+
+@jit
+def error_twist(cols: Frame, p: Vec, T_d: Array) -> tuple[Vec, Vec]:
+    """Return (log(R_d Rᵀ), p_d − p), world frame, of the pose (rotation columns, p) against T_d.
+
+    The first part is the rotation (axis·angle [rad]) that carries R onto R_d; both vanish at
+    the target. Used by the iterative solvers and inverse velocity kinematics.
+    """
+    A = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            A[r, c] = T_d[r, 0] * cols[0][c] + T_d[r, 1] * cols[1][c] + T_d[r, 2] * cols[2][c]
+    return log_so3_tuple(A), (T_d[0, 3] - p[0], T_d[1, 3] - p[1], T_d[2, 3] - p[2])
 
 
 @jit

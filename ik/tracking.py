@@ -21,8 +21,7 @@ from ik._puma_kernel import nearest_kernel
 from ik.chain import Chain
 from ik.closed_form import closed_form_solver
 from ik.dls import DLSOptions, solve_dls
-from ik.kinematics import fk_jacobian_kernel
-from ik.lie import log_so3_tuple
+from ik.kinematics import error_twist, fk_jacobian_kernel
 from ik.newton import newton_body
 from ik.puma import PumaIK
 from ik.velocity import VelocityIKOptions, damped_apply, damping_for
@@ -81,16 +80,12 @@ def _rates(
     n = q.shape[0]
     J, J2, q2 = np.empty((6, n)), np.empty((6, n)), np.empty(n)
     cols, p = fk_jacobian_kernel(S, M, q, J)
-    R_err = np.empty((3, 3))
-    for r in range(3):
-        for c in range(3):
-            R_err[r, c] = T[r, 0] * cols[0][c] + T[r, 1] * cols[1][c] + T[r, 2] * cols[2][c]
-    w = log_so3_tuple(R_err)
+    w, dp = error_twist(cols, p, T)
     gain = settings[0]
     x = np.empty(6)
     for r in range(3):
         x[r] = V[r] + gain * w[r]
-        x[3 + r] = V[3 + r] + gain * (T[r, 3] - p[r])
+        x[3 + r] = V[3 + r] + gain * dp[r]
     top = 0 if n >= 6 else 3  # arms with fewer than 6 joints track the tool point only
     Jr = np.ascontiguousarray(J[top:])
     U, sigma, Vt = np.linalg.svd(Jr, full_matrices=False)
@@ -105,7 +100,7 @@ def _rates(
             acc -= (J2[r, i] - J[r, i]) / _H * qd[i]
         x[r] = acc
     damped_apply(U, sigma, Vt, lam, x[top:], qdd)
-    pos = np.sqrt((T[0, 3] - p[0]) ** 2 + (T[1, 3] - p[1]) ** 2 + (T[2, 3] - p[2]) ** 2)
+    pos = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
     return lam, manip, pos, np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
 
 

@@ -23,8 +23,7 @@ import numpy.typing as npt
 
 from ik._jit import jit
 from ik.chain import Chain
-from ik.kinematics import fk_jacobian_kernel
-from ik.lie import log_so3_tuple
+from ik.kinematics import error_twist, fk_jacobian_kernel
 from ik.result import wrap_angle
 from models.errors import ConfigError
 
@@ -148,16 +147,12 @@ def velocity_kernel(
     n = q.shape[0]
     J = np.empty((6, n))
     cols, p = fk_jacobian_kernel(S, M, q, J)
-    A = np.empty((3, 3))
-    for r in range(3):
-        for c in range(3):
-            A[r, c] = T_d[r, 0] * cols[0][c] + T_d[r, 1] * cols[1][c] + T_d[r, 2] * cols[2][c]
-    w = log_so3_tuple(A)
+    w, dp = error_twist(cols, p, T_d)
     gain, eps, lam_max = settings[0], settings[1], settings[2]
     V = np.empty(6)
     for r in range(3):
         V[r] = V_d[r] + gain * w[r]
-        V[3 + r] = V_d[3 + r] + gain * (T_d[r, 3] - p[r])
+        V[3 + r] = V_d[3 + r] + gain * dp[r]
     lam, manip, condition = damped_solve(J, V, eps, lam_max, qdot)
     limited = False
     if rate_limit.shape[0] == n:
@@ -168,7 +163,7 @@ def velocity_kernel(
             limited = True
             for j in range(n):
                 qdot[j] /= ratio
-    pos = np.sqrt((T_d[0, 3] - p[0]) ** 2 + (T_d[1, 3] - p[1]) ** 2 + (T_d[2, 3] - p[2]) ** 2)
+    pos = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
     rot = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     return lam, manip, condition, pos, rot, limited
 

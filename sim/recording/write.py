@@ -1,4 +1,4 @@
-"""Rerun recordings of runs: the only module that imports rerun.
+"""Writing Rerun recordings of runs (see :mod:`sim.recording`).
 
 One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
 ``sim_time`` (duration) and ``step`` (sequence). Everything is buffered by the loop and sent in
@@ -24,7 +24,6 @@ from __future__ import annotations
 import functools
 import json
 import uuid
-from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -32,13 +31,12 @@ from typing import Any
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from models.errors import ConfigError
 from sim.loop import RunData
 from sim.metrics import EETrack
+from sim.recording.columns import matrix_to_xyzw, names_batch, rotate_by, scalars_batch, xyzw
 
 Array = npt.NDArray[np.float64]
 APPLICATION_ID = "ikservo"
@@ -55,11 +53,6 @@ _GEOMS = {
 def new_recording_id() -> str:
     """Return a fresh recording id."""
     return str(uuid.uuid4())
-
-
-def xyzw(quat_wxyz: Array) -> Array:
-    """Reorder MuJoCo quaternions (..., 4) (w, x, y, z) to Rerun's (x, y, z, w)."""
-    return np.asarray(quat_wxyz)[..., [1, 2, 3, 0]]
 
 
 @functools.cache
@@ -106,8 +99,8 @@ class _Writer:
     def send(self) -> None:
         """Send every queued series: one Arrow record batch per group, and the names statically."""
         for t, step, columns in self.groups.values():
-            rr.send_record_batch(_scalars_batch(t, step, columns), recording=self.rec)
-        rr.send_record_batch(_names_batch(self.names), recording=self.rec, index=None)
+            rr.send_record_batch(scalars_batch(t, step, columns), recording=self.rec)
+        rr.send_record_batch(names_batch(self.names), recording=self.rec, index=None)
 
     def meta(self, scenario_toml: str, metrics: dict[str, Any]) -> None:
         rec, plan = self.rec, self.data.plan
@@ -227,7 +220,7 @@ class _Writer:
             colors = (np.clip(model.geom_rgba[sel], 0, 1) * 255).astype(np.uint8)
             q = xyzw(quat)
             if kind == "capsule":  # Rerun's capsule starts at its origin and runs along +z
-                axis = np.array([_rotate(qq, [0.0, 0.0, 1.0]) for qq in quat])
+                axis = np.array([rotate_by(qq, [0.0, 0.0, 1.0]) for qq in quat])
                 start = pos - axis * size[:, 1:2]
                 shape: Any = rr.Capsules3D(
                     lengths=2 * size[:, 1],
@@ -250,93 +243,6 @@ class _Writer:
                 radii = np.repeat(size[:, :1], 3, 1) if kind == "sphere" else size
                 shape = rr.Ellipsoids3D(half_sizes=radii, centers=pos, quaternions=q, colors=colors)
             rr.log(f"{path}/{kind}s", shape, static=True, recording=self.rec)
-
-
-def _rotate(quat_wxyz: Array, v: list[float]) -> Array:
-    out = np.empty(3)
-    mujoco.mju_rotVecQuat(
-        out, np.asarray(v, dtype=np.float64), np.asarray(quat_wxyz, dtype=np.float64)
-    )
-    return out
-
-
-def matrix_to_xyzw(R: Array) -> Array:
-    """Rotation matrices (k, 3, 3) → unit quaternions (k, 4) in Rerun's (x, y, z, w) order."""
-    tr = np.trace(R, axis1=1, axis2=2)
-    q = np.empty((R.shape[0], 4))
-    w = np.sqrt(np.maximum(1.0 + tr, 0.0)) / 2  # Shepperd: pick the largest of w, x, y, z
-    q[:, 3] = w
-    q[:, 0] = np.copysign(
-        np.sqrt(np.maximum(1 + R[:, 0, 0] - R[:, 1, 1] - R[:, 2, 2], 0)) / 2,
-        R[:, 2, 1] - R[:, 1, 2],
-    )
-    q[:, 1] = np.copysign(
-        np.sqrt(np.maximum(1 - R[:, 0, 0] + R[:, 1, 1] - R[:, 2, 2], 0)) / 2,
-        R[:, 0, 2] - R[:, 2, 0],
-    )
-    q[:, 2] = np.copysign(
-        np.sqrt(np.maximum(1 - R[:, 0, 0] - R[:, 1, 1] + R[:, 2, 2], 0)) / 2,
-        R[:, 1, 0] - R[:, 0, 1],
-    )
-    unit: Array = q / np.linalg.norm(q, axis=1, keepdims=True)
-    return unit
-
-
-def _scalars_batch(
-    t: Array, step: npt.NDArray[np.int64], columns: dict[str, Array]
-) -> pa.RecordBatch:
-    """An Arrow record batch of Scalars columns on the sim_time and step timelines."""
-    fields = [
-        pa.field(
-            "sim_time",
-            pa.duration("ns"),
-            metadata={"rerun:kind": "index", "rerun:index_name": "sim_time"},
-        ),
-        pa.field("step", pa.int64(), metadata={"rerun:kind": "index", "rerun:index_name": "step"}),
-    ]
-    arrays: list[pa.Array] = [
-        pa.array(np.round(t * 1e9).astype(np.int64), type=pa.duration("ns")),
-        pa.array(step.astype(np.int64)),
-    ]
-    for path, values in columns.items():
-        k, w = values.shape
-        offsets = pa.array(np.arange(0, k * w + 1, w, dtype=np.int32))
-        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
-        fields.append(
-            pa.field(
-                f"{path}:Scalars:scalars",
-                arr.type,
-                metadata=_component(path, "Scalars", "scalars", "Scalar"),
-            )
-        )
-        arrays.append(arr)
-    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
-
-
-def _names_batch(names: dict[str, list[str]]) -> pa.RecordBatch:
-    """A one-row static record batch of every series' SeriesLines names."""
-    fields, arrays = [], []
-    for path, labels in names.items():
-        arr = pa.array([labels], type=pa.list_(pa.string()))
-        fields.append(
-            pa.field(
-                f"{path}:SeriesLines:names",
-                arr.type,
-                metadata=_component(path, "SeriesLines", "names", "Name"),
-            )
-        )
-        arrays.append(arr)
-    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
-
-
-def _component(path: str, archetype: str, field: str, kind: str) -> dict[str, str]:
-    return {
-        "rerun:kind": "data",
-        "rerun:entity_path": path,
-        "rerun:archetype": f"rerun.archetypes.{archetype}",
-        "rerun:component": f"{archetype}:{field}",
-        "rerun:component_type": f"rerun.components.{kind}",
-    }
 
 
 @functools.cache
@@ -418,80 +324,3 @@ def write(
         w.world(T, T_d)
         w.send()
         rec.flush()
-
-
-@dataclass(frozen=True)
-class Recorded:
-    """What one recording file holds, read back without a viewer.
-
-    Attributes:
-        recording_id: the recording's id.
-        metrics: the run's metrics as stored in ``meta/metrics``.
-        scenario: the resolved scenario TOML.
-        versions: the software versions it was written with.
-        t: servo tick times [s], shape (K,).
-        series: each time series by entity path, shape (K, columns).
-        paths: the desired and actual tool paths, (m, 3) each [m].
-    """
-
-    recording_id: str
-    metrics: dict[str, Any]
-    scenario: str
-    versions: str
-    t: Array
-    series: dict[str, Array]
-    paths: dict[str, Array]
-
-
-def read(path: Path) -> Recorded:
-    """Read a ``.rrd`` file back through rerun's server and dataset API.
-
-    Raises:
-        ConfigError: the file is missing or is not an ikservo recording.
-    """
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such recording")
-    try:
-        server = rr.server.Server(host="127.0.0.1", port=0, datasets={"run": [str(path)]})
-    except Exception as exc:  # rerun raises its own error types for unreadable files
-        raise ConfigError(f"{path}: not a Rerun recording ({exc})") from None
-    client = server.client()  # keep it: the dataset's queries need it alive
-    dataset = client.get_dataset("run")
-    static = dataset.filter_contents(["/meta/**", "/world/desired_path", "/world/actual_path"])
-    meta = static.reader(index=None).to_pandas()
-    if meta.empty or "/meta/metrics:TextDocument:text" not in meta:
-        raise ConfigError(f"{path}: not an ikservo recording (no meta/metrics)")
-    row = meta.iloc[0]
-
-    def text(entity: str) -> str:
-        return str(row[f"/meta/{entity}:TextDocument:text"][0])
-
-    paths = {
-        name: np.array(
-            [list(p) for p in row[f"/world/{name}:LineStrips3D:strips"][0]], dtype=np.float64
-        )
-        for name in ("desired_path", "actual_path")
-    }
-    series_paths = ["/ee/**", "/joints/**", "/ik/**"]
-    frame = dataset.filter_contents(series_paths).reader(index="sim_time").to_pandas()
-    frame = frame.sort_values("step")
-    t = np.asarray(frame["sim_time"].dt.total_seconds(), dtype=np.float64)
-    series = {}
-    for column in frame.columns:
-        if column.endswith(":Scalars:scalars"):
-            values = frame[column].to_list()
-            width = max((len(v) for v in values if v is not None), default=0)
-            arr = np.full((len(values), width), np.nan)
-            for k, v in enumerate(values):
-                if v is not None and len(v) == width:
-                    arr[k] = v
-            series[column.split(":", 1)[0]] = arr
-    return Recorded(
-        str(row["rerun_segment_id"]),
-        json.loads(text("metrics")),
-        text("scenario"),
-        text("versions"),
-        t,
-        series,
-        paths,
-    )

@@ -1,0 +1,23 @@
+"""Rerun recordings of runs. This package is the only place that imports rerun.
+
+One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
+``sim_time`` (duration) and ``step`` (sequence). :func:`write` sends buffered data in columns
+(Arrow record batches and ``send_columns``; one ``rr.log`` per step would cost more than the
+physics step); :func:`read` reads a file back through ``rr.server.Server``. The entities are
+listed in :mod:`sim.recording.write`.
+"""
+
+from sim.recording.columns import matrix_to_xyzw, xyzw
+from sim.recording.read import Recorded, read
+from sim.recording.write import APPLICATION_ID, blueprint, new_recording_id, write
+
+__all__ = [
+    "APPLICATION_ID",
+    "Recorded",
+    "blueprint",
+    "matrix_to_xyzw",
+    "new_recording_id",
+    "read",
+    "write",
+    "xyzw",
+]
