@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from controllers.pid import servo_kernel
+from controllers.pid import servo_step_kernel
 from ik._jit import jit
 
 Array = npt.NDArray[np.float64]
@@ -70,18 +70,7 @@ def control(
                 ff += bias[b, vel[j]]
             inputs[4, b, j] = ff
     out = out_buf[k]
-    servo_kernel(
-        params,
-        state,
-        inputs[0],
-        inputs[1],
-        inputs[2],
-        inputs[3],
-        inputs[4],
-        out,
-        anti_windup,
-        on_error,
-    )
+    servo_step_kernel(params, state, inputs, out, anti_windup, on_error)
     for b in range(N):
         for j in range(n):
             ctrl[b, act[j]] = out[0, b, j]
