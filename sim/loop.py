@@ -42,7 +42,7 @@ class RunData:
         q_des: position setpoints the servo got, shape (K, n) [rad].
         qd_des: setpoint rates, shape (K, n) [rad/s].
         terms: servo outputs per tick, shape (N, K, 6, n): τ, P, I, D, τ_ff, saturated.
-        gains: (kp, ki, kd) per tick, shape (K, 3, n) (constant unless changed mid-run).
+        gains: (kp, ki, kd) per simulation and tick, shape (N, K, 3, n).
         diverged: the tick at which each simulation stopped, −1 when it ran to the end, (N,).
         reasons: why each diverged simulation stopped ("" otherwise).
         wall_seconds: wall time of the loop (planning excluded) [s].
@@ -147,8 +147,20 @@ class _Simulations:
             self.batch.set_const()
 
 
-def run(plan: Plan, nsim: int = 1, progress: Progress | None = None) -> RunData:
-    """Run the plan for ``nsim`` simulations (seeds ``seed`` … ``seed + nsim − 1``)."""
+def run(
+    plan: Plan,
+    nsim: int = 1,
+    progress: Progress | None = None,
+    gains: tuple[Array, Array, Array] | None = None,
+) -> RunData:
+    """Run the plan for ``nsim`` simulations (seeds ``seed`` … ``seed + nsim − 1``).
+
+    Args:
+        plan: from :func:`sim.plan.make_plan`.
+        nsim: simulations in the batch.
+        progress: called with the fraction done, about every 1 % of the run.
+        gains: per-simulation (kp, ki, kd), each (nsim, n), for a gain sweep; default the plan's.
+    """
     model, chain, rates = plan.loaded.model, plan.chain, plan.rates
     sv = plan.scenario.servo
     sims = _Simulations(model, nsim)
@@ -158,6 +170,8 @@ def run(plan: Plan, nsim: int = 1, progress: Progress | None = None) -> RunData:
     sims.qpos[:, pos] = plan.q0
     ticks = round(plan.t_ik[-1] / dt) + 1
     servo = PIDServo(plan.gains, plan.servo, nsim)
+    if gains is not None:
+        servo.set_gains(gains)
     servo.reset(np.broadcast_to(plan.q0, (nsim, n)))
     noise = _noise(plan, nsim, ticks)
     events = _events(plan, dt)
@@ -224,12 +238,12 @@ def run(plan: Plan, nsim: int = 1, progress: Progress | None = None) -> RunData:
         q_buf[diverged[i] :, i] = qd_buf[diverged[i] :, i] = out_buf[diverged[i] :, :, i] = np.nan
     if progress is not None:
         progress(1.0)
-    g = plan.gains
+    kp, ki, kd = servo.gains  # (N, n) each
     return RunData(
         plan, t, q_buf.transpose(1, 0, 2), qd_buf.transpose(1, 0, 2), setpoints[:, 0],
         setpoints[:, 1], out_buf.transpose(2, 0, 1, 3),
-        np.broadcast_to(np.stack([g.kp, g.ki, g.kd]), (ticks, 3, n)), diverged, tuple(reasons),
-        wall,
+        np.broadcast_to(np.stack([kp, ki, kd], 1)[:, None], (nsim, ticks, 3, n)), diverged,
+        tuple(reasons), wall,
     )  # fmt: skip
 
 

@@ -4,12 +4,12 @@ One recording per simulation, application id ``ikservo``, an explicit recording 
 ``sim_time`` (duration) and ``step`` (sequence). :func:`write` sends buffered data in columns
 (Arrow record batches and ``send_columns``; one ``rr.log`` per step would cost more than the
 physics step); :func:`read` reads a file back through ``rr.server.Server``. The entities are
-listed in :mod:`sim.recording.write`.
+listed in :mod:`sim.recording.writer`.
 """
 
 from sim.recording.columns import matrix_to_xyzw, xyzw
-from sim.recording.read import Recorded, read
-from sim.recording.write import APPLICATION_ID, blueprint, new_recording_id, write
+from sim.recording.reader import Recorded, read
+from sim.recording.writer import APPLICATION_ID, blueprint, new_recording_id, write
 
 __all__ = [
     "APPLICATION_ID",

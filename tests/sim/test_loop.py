@@ -100,3 +100,15 @@ def test_a_simulation_mujoco_resets_is_caught(nsim: int) -> None:
     errors = sims.resets(np.arange(nsim), 2 * dt)
     assert list(errors) == [nsim - 1]
     assert "warning" in errors[nsim - 1] or "reset" in errors[nsim - 1]
+
+
+def test_a_gain_sweep_runs_in_one_batch() -> None:
+    plan = make_plan(load_scenario("payload_step", ["duration=2.0"]))
+    scale = np.array([0.5, 1.0, 2.0])[:, None]
+    g = plan.gains
+    data = run(plan, 3, gains=(g.kp * scale, g.ki * scale, g.kd * scale))
+    alone = run(plan)
+    np.testing.assert_array_equal(data.q[1], alone.q[0])  # the unscaled member is the plain run
+    assert data.gains[2, 0, 0, 0] == 2 * g.kp[0]
+    peaks = [m["disturbances"][0]["peak"] for m in compute(data)]
+    assert peaks[0] > peaks[1] > peaks[2]  # stiffer gains reject the payload drop better

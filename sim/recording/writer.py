@@ -147,7 +147,7 @@ class _Writer:
             )
             self.series(f"{base}/terms", out[:, 1:5], ["P", "I", "D", "feedforward"])
             self.series(f"{base}/saturated", out[:, 5], ["saturated"])
-            self.gains(f"{base}/gains", d.gains[:, :, j])
+            self.gains(f"{base}/gains", d.gains[i, :, :, j])
 
     def end_effector(self, ee: EETrack) -> tuple[Array, Array]:
         self.series("ee/position_error", ee.position[self.sim], ["position error [m]"])
