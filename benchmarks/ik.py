@@ -94,8 +94,13 @@ def main() -> None:
         k[0] = (k[0] + 1) % n
         puma.solve_arrays(T[k[0]], Q[k[0]])
 
+    def one_as_bare_arrays() -> None:
+        k[0] = (k[0] + 1) % n
+        puma.solve_arrays(T[k[0]], Q[k[0]], residuals=False)
+
     single = per_call_seconds(one_closed_form, number=500)
     arrays = per_call_seconds(one_as_arrays, number=500)
+    bare_arrays = per_call_seconds(one_as_bare_arrays, number=500)
     nearest = per_call_seconds(one_nearest, number=500)
     batch_times = []
     for _ in range(7):
@@ -103,6 +108,13 @@ def main() -> None:
         batch = puma.solve_batch(T, Q)
         batch_times.append((time.perf_counter() - start) / n)
     batched = float(np.median(batch_times))
+    bare_times = []
+    for _ in range(7):
+        start = time.perf_counter()
+        bare = puma.solve_batch(T, Q, residuals=False)
+        bare_times.append((time.perf_counter() - start) / n)
+    batched_bare = float(np.median(bare_times))
+    assert np.array_equal(bare.q, batch.q)  # the same solutions, residuals checked below
     found = np.arange(8)[None] < batch.count[:, None]
     residual_p = float(batch.position_error[found].max())
     residual_r = float(batch.rotation_error[found].max())
@@ -113,9 +125,17 @@ def main() -> None:
     rows = [
         ("mj_kinematics+mj_comPos+mj_jacSite (baseline)", 1.0, base, base, None),
         ("closed form, all solutions as arrays (solve_arrays)", 1.0, arrays, arrays, None),
+        ("closed form, as arrays, no residuals", 1.0, bare_arrays, bare_arrays, None),
         ("closed form, all solutions as records (solve)", 1.0, single, single, None),
         ("closed form, nearest to q_prev (tracking)", 1.0, nearest, nearest, None),
         (f"closed form, batched x{n}, per pose", 1.0, batched, batched, None),
+        (
+            f"closed form, batched x{n}, per pose, no residuals",
+            1.0,
+            batched_bare,
+            batched_bare,
+            None,
+        ),
     ]
     for label, starts in (("warm", warm), ("random", random_start)):
 

@@ -54,6 +54,7 @@ _TWO_PI = 2.0 * np.pi
 
 
 Frame = tuple[Vec, Vec, Vec, Vec]  # rotation columns x, y, z and the origin
+_IDENTITY: Frame = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 
 
 @jit
@@ -72,9 +73,7 @@ def _apply_joints(G: Array, cs: Array, start: int, f: Frame) -> Frame:
 @jit
 def _arm_frame(G: Array, cs: Array) -> Frame:
     """Return e^[S1]θ1 e^[S2]θ2 e^[S3]θ3 as a frame (cs: (3, 2) cos, sin), shared by its wrists."""
-    return _apply_joints(
-        G, cs, 0, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
-    )
+    return _apply_joints(G, cs, 0, _IDENTITY)
 
 
 @jit
@@ -173,8 +172,11 @@ def solve_kernel(
     q_out: Array,
     branch_out: IntArray,
     err_out: Array,
+    residuals: bool = True,
 ) -> tuple[int, int, int, int]:
     """Solve one pose T (4, 4) near prev (6,); write up to 8 solutions into q_out (8, 6).
+
+    With ``residuals`` each solution's FK residual goes into err_out (8, 2); without, NaN.
 
     Returns:
         (count, dropped outside the limits, status, singularity flags).
@@ -220,7 +222,7 @@ def solve_kernel(
                 continue
             q1, q2, q3 = q[0], q[1], q[2]
             cs[0, 0], cs[0, 1], cs[1, 0], cs[1, 1], cs[2, 0], cs[2, 1] = c1, s1, c2, s2, c3, s3
-            arm_frame = _arm_frame(G, cs)
+            arm_frame = _arm_frame(G, cs) if residuals else _IDENTITY
             if aligned:  # axis 6 along axis 4: only θ4 ± θ6 is determined
                 flags |= WRIST_ALIGNED
                 nw, t4a, t4b = 1, prev[3], 0.0
@@ -247,7 +249,10 @@ def solve_kernel(
                 cs_w[0, 0], cs_w[0, 1], cs_w[1, 0], cs_w[1, 1] = c4, s4, c5, s5
                 cs_w[2, 0], cs_w[2, 1] = np.cos(t6), np.sin(t6)
                 branch_out[count] = arm + flip
-                err_out[count, 0], err_out[count, 1] = _residual(G, cs_w, arm_frame, T)
+                if residuals:
+                    err_out[count, 0], err_out[count, 1] = _residual(G, cs_w, arm_frame, T)
+                else:
+                    err_out[count, 0], err_out[count, 1] = np.nan, np.nan
                 count += 1
     if not shoulder:
         return 0, 0, NO_SHOULDER, flags
@@ -269,28 +274,28 @@ def _outputs(n: int) -> Outputs:
 
 
 @jit
-def _fill(k: int, T: Array, prev: Array, G: Array, out: Outputs) -> None:
+def _fill(k: int, T: Array, prev: Array, G: Array, out: Outputs, residuals: bool) -> None:
     """Solve pose k into row k of the outputs; info = (count, dropped, status, flags)."""
     q_out, branch_out, err_out, info_out = out
-    c, dr, st, fl = solve_kernel(T[k], prev[k], G, q_out[k], branch_out[k], err_out[k])
+    c, dr, st, fl = solve_kernel(T[k], prev[k], G, q_out[k], branch_out[k], err_out[k], residuals)
     info_out[k, 0], info_out[k, 1], info_out[k, 2], info_out[k, 3] = c, dr, st, fl
 
 
 @jit
-def solve_many_kernel(T: Array, prev: Array, G: Array) -> Outputs:
+def solve_many_kernel(T: Array, prev: Array, G: Array, residuals: bool) -> Outputs:
     """Solve N poses T (N, 4, 4) near prev (N, 6) on this thread (small N: no thread start-up)."""
     out = _outputs(T.shape[0])
     for k in range(T.shape[0]):
-        _fill(k, T, prev, G, out)
+        _fill(k, T, prev, G, out, residuals)
     return out
 
 
 @jit_parallel
-def solve_batch_kernel(T: Array, prev: Array, G: Array) -> Outputs:
+def solve_batch_kernel(T: Array, prev: Array, G: Array, residuals: bool) -> Outputs:
     """Solve N poses T (N, 4, 4) near prev (N, 6), spread over the cores."""
     out = _outputs(T.shape[0])
     for k in prange(T.shape[0]):
-        _fill(k, T, prev, G, out)
+        _fill(k, T, prev, G, out, residuals)
     return out
 
 
@@ -312,7 +317,9 @@ def nearest_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, float, 
 
 
 @jit
-def solve_one_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, int, int]:
+def solve_one_kernel(
+    T: Array, prev: Array, G: Array, residuals: bool
+) -> tuple[Array, int, int, int]:
     """Solve one pose; return (rows, dropped, status, flags).
 
     rows (k, 9): q, branch code, position and rotation errors of each solution.
@@ -320,7 +327,7 @@ def solve_one_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, int, 
     q = np.zeros((MAX_SOLUTIONS, 6))
     branch = np.zeros(MAX_SOLUTIONS, dtype=np.int64)
     err = np.zeros((MAX_SOLUTIONS, 2))
-    count, dropped, status, flags = solve_kernel(T, prev, G, q, branch, err)
+    count, dropped, status, flags = solve_kernel(T, prev, G, q, branch, err, residuals)
     out = np.empty((count, 9))
     for m in range(count):
         out[m, :6] = q[m]

@@ -203,13 +203,17 @@ class PumaIK:
         G[kernel.UPPER : kernel.UPPER + 2] = chain.q_upper.reshape(2, 3)
         return cls(chain, G)
 
-    def solve_batch(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None) -> PumaBatch:
+    def solve_batch(
+        self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None, residuals: bool = True
+    ) -> PumaBatch:
         """Solve N poses in one compiled call.
 
         Args:
             T_sd: desired tool poses in the world frame, shape (N, 4, 4).
             q_prev: previous configurations, shape (N, 6) (default zeros): free joints at
                 singularities keep their values and angles wrap nearest to them.
+            residuals: compute each solution's FK residual (about a fifth of the cost); without,
+                the errors are NaN.
         """
         T = np.ascontiguousarray(T_sd, dtype=np.float64)
         prev = (
@@ -218,7 +222,7 @@ class PumaIK:
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
         solve = kernel.solve_batch_kernel if len(T) >= _PARALLEL_FROM else kernel.solve_many_kernel
-        q, branch, err, info = solve(T, prev, self.geometry)
+        q, branch, err, info = solve(T, prev, self.geometry, residuals)
         return PumaBatch(
             q, info[:, 0], branch, err[..., 0], err[..., 1], info[:, 1], info[:, 2], info[:, 3]
         )
@@ -234,14 +238,17 @@ class PumaIK:
         prev = None if q_prev is None else np.asarray(q_prev, dtype=np.float64)[None]
         return self.solve_batch(np.asarray(T_sd, dtype=np.float64)[None], prev).result(0)
 
-    def solve_arrays(self, T_sd: Array, q_prev: Array) -> PumaArrays:
+    def solve_arrays(self, T_sd: Array, q_prev: Array, residuals: bool = True) -> PumaArrays:
         """Every solution of one pose as arrays: the fast single-pose call (no records).
 
         Args:
             T_sd: the desired tool pose, shape (4, 4), float64.
             q_prev: the previous configuration, shape (6,), float64.
+            residuals: compute each solution's FK residual; without, the errors are NaN.
         """
-        rows, dropped, status, flags = kernel.solve_one_kernel(T_sd, q_prev, self.geometry)
+        rows, dropped, status, flags = kernel.solve_one_kernel(
+            T_sd, q_prev, self.geometry, residuals
+        )
         return PumaArrays(rows, dropped, status, flags)
 
     def nearest(self, T_sd: Array, q_prev: Array) -> Solution | None:

@@ -109,6 +109,9 @@ def test_batch_matches_single_poses_and_is_exact() -> None:
     assert batch.count.min() >= 1
     assert batch.position_error[found].max() < 1e-12
     assert batch.rotation_error[found].max() < 1e-10
+    bare = SOLVER.solve_batch(T, Q, residuals=False)
+    np.testing.assert_array_equal(bare.q, batch.q)
+    assert np.isnan(bare.position_error[found]).all()
     # the residuals the kernel reports are the real FK residuals
     n, i = 57, 0
     T_back = fk(CHAIN, batch.q[n, i])
