@@ -231,7 +231,10 @@ def solve_kernel(
                 nw, t4a, t5a, t4b, t5b = sp2(w3, w4, w5, d, 1e-12)
             for i in range(nw):
                 t4, t5 = (t4a, t5a) if i == 0 else (t4b, t5b)
-                c4, s4, c5, s5 = np.cos(t4), np.sin(t4), np.cos(t5), np.sin(t5)
+                c4, s4 = np.cos(t4), np.sin(t4)
+                if not aligned:  # θ5 again, well conditioned near θ5 = 0 where sp2 is not
+                    t5 = sp1(w4, w5, rotate_cs(w3, c4, -s4, d))
+                c5, s5 = np.cos(t5), np.sin(t5)
                 t6 = sp1(w5, x, rotate_cs(w4, c5, -s5, rotate_cs(w3, c4, -s4, gx)))
                 if aligned:
                     sign = 1.0 if dot(rotate_cs(w4, c5, s5, w5), w3) > 0 else -1.0
