@@ -211,16 +211,16 @@ def solve_kernel(
             shoulder = True
             t1, t2 = (t1a, t2a) if j == 0 else (t1b, t2b)
             c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
-            arm = _branch_code(G, c1, s1, c2, s2, rel)
             # R_G = R_123ᵀ R_sd R_Mᵀ = e^[ω4]θ4 e^[ω5]θ5 e^[ω6]θ6 about the wrist centre.
             d = rotate_cs(w2, c3, -s3, rotate_cs(w1, c2, -s2, rotate_cs(w0, c1, -s1, d6_s)))
-            gx = rotate_cs(w2, c3, -s3, rotate_cs(w1, c2, -s2, rotate_cs(w0, c1, -s1, dx_s)))
             aligned = norm(sub(d, scale(dot(w3, d), w3))) < TOL
             q[0], q[1], q[2] = t1, t2, t3
             if not _wrap_into_limits(q, prev, G, 0, 3):
                 dropped += 1 if aligned else 2  # both wrist solutions share this arm
                 continue
             q1, q2, q3 = q[0], q[1], q[2]
+            arm = _branch_code(G, c1, s1, c2, s2, rel)
+            gx = rotate_cs(w2, c3, -s3, rotate_cs(w1, c2, -s2, rotate_cs(w0, c1, -s1, dx_s)))
             cs[0, 0], cs[0, 1], cs[1, 0], cs[1, 1], cs[2, 0], cs[2, 1] = c1, s1, c2, s2, c3, s3
             arm_frame = _arm_frame(G, cs) if residuals else _IDENTITY
             if aligned:  # axis 6 along axis 4: only θ4 ± θ6 is determined
