@@ -30,6 +30,13 @@ def _tracking(rec: Recorded) -> npt.NDArray[np.bool_]:
     return mask
 
 
+def _step_mean(t: Array, sparse: Array) -> float:
+    """Mean over the ticks of a piecewise-constant series sent only where it changes."""
+    known = np.isfinite(sparse)
+    index = np.searchsorted(t[known], t, side="right") - 1  # the last value sent at or before t
+    return float(np.mean(sparse[known][np.clip(index, 0, None)]))
+
+
 def summary(rec: Recorded) -> dict[str, Any]:
     """Per-joint error RMS and max [rad], saturation fraction and last gains, from the series."""
     on = _tracking(rec)
@@ -116,10 +123,13 @@ def write_pngs(rec: Recorded, folder: Path) -> list[Path]:
 
     fig, axes = plt.subplots(len(joints), 1, figsize=(8, 1.6 * len(joints)), sharex=True)
     for ax, j in zip(np.atleast_1d(axes), joints, strict=True):
-        tau = rec.series[f"/joints/{j}/torque"]
-        ax.plot(t, tau[:, 0], label="torque")
-        ax.plot(t, tau[:, 1], "r--", lw=0.8, label="limits")
-        ax.plot(t, tau[:, 2], "r--", lw=0.8)
+        ax.plot(t, rec.series[f"/joints/{j}/torque"][:, 0], label="torque")
+        limit = rec.series[f"/joints/{j}/torque_limits"]
+        for column in (0, 1):
+            line = np.interp(
+                t, t[np.isfinite(limit[:, column])], limit[np.isfinite(limit[:, column]), column]
+            )
+            ax.plot(t, line, "r--", lw=0.8, label="limits" if column == 0 else None)
         ax.set_ylabel(f"{j} [N.m]")
     np.atleast_1d(axes)[0].legend(loc="upper right")
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")

@@ -52,7 +52,10 @@ def matrix_to_xyzw(R: Array) -> Array:
 def scalars_batch(
     t: Array, step: npt.NDArray[np.int64], columns: dict[str, Array]
 ) -> pa.RecordBatch:
-    """An Arrow record batch of Scalars columns on the sim_time and step timelines."""
+    """An Arrow record batch of Scalars columns on the sim_time and step timelines.
+
+    Rows of a column that are all NaN become nulls: that entity has no value at that time.
+    """
     fields = [
         pa.field(
             "sim_time",
@@ -68,7 +71,9 @@ def scalars_batch(
     for path, values in columns.items():
         k, w = values.shape
         offsets = pa.array(np.arange(0, k * w + 1, w, dtype=np.int32))
-        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
+        empty = np.isnan(values).all(axis=1)
+        mask = pa.array(empty) if empty.any() else None
+        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()), mask=mask)
         fields.append(
             pa.field(
                 f"{path}:Scalars:scalars",

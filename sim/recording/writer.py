@@ -12,8 +12,9 @@ Entities:
 - ``world/desired_path``, ``world/actual_path`` — the tool paths; ``world/target``,
   ``world/tool`` — the desired and actual tool frames over time;
 - ``ee/position_error`` [m], ``ee/orientation_error`` [rad];
-- ``joints/<j>/position`` (setpoint, position) [rad], ``error`` [rad], ``torque`` (τ, ±limit)
-  [N·m], ``terms`` (P, I, D, feedforward) [N·m], ``saturated``, ``gains`` (kp, ki, kd);
+- ``joints/<j>/position`` (setpoint, position) [rad], ``error`` [rad], ``torque`` [N·m],
+  ``torque_limits`` (±limit), ``terms`` (P, I, D, feedforward) [N·m], ``saturated``, ``gains``
+  (kp, ki, kd); the last three are piecewise constant and sent where they change;
 - ``ik/iterations``, ``ik/residual`` (position [m], rotation [rad]), ``ik/damping``,
   ``ik/manipulability`` — at the IK rate.
 Series names are logged once, statically. A default blueprint is stored in the file.
@@ -40,7 +41,7 @@ from sim.recording.columns import matrix_to_xyzw, names_batch, rotate_by, scalar
 
 Array = npt.NDArray[np.float64]
 APPLICATION_ID = "ikservo"
-ARM_RATE_HZ = 50.0  # the 3D arm and the tool frames are sent at this rate (series: servo rate)
+ARM_RATE_HZ = 25.0  # the 3D arm and the tool frames are sent at this rate (series: servo rate)
 _GEOMS = {
     int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
     int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
@@ -76,6 +77,7 @@ class _Writer:
         self.rec, self.data, self.sim = rec, data, sim
         self.groups: dict[str, tuple[Array, npt.NDArray[np.int64], dict[str, Array]]] = {}
         self.names: dict[str, list[str]] = {}
+        self.sparse: dict[str, tuple[npt.NDArray[np.int64], Array]] = {}
 
     def series(
         self, path: str, values: npt.ArrayLike, names: list[str], group: str = "servo",
@@ -90,16 +92,31 @@ class _Writer:
         self.groups[group][2][f"/{path}"] = array
         self.names[f"/{path}"] = names
 
-    def gains(self, path: str, gains: Array) -> None:
-        """Queue the gains (K, 3) only where they change (and at the ends): steps show as such."""
-        change = np.flatnonzero(np.any(np.diff(gains, axis=0) != 0, axis=1))
-        keep = np.unique(np.r_[0, change, change + 1, gains.shape[0] - 1])
-        self.series(path, gains[keep], ["kp", "ki", "kd"], path, self.data.t[keep], keep)
+    def steps(self, path: str, values: Array, names: list[str]) -> None:
+        """Queue a piecewise-constant series (K, m) only where it changes (and at both ends).
+
+        The samples on each side of a change keep its step shape in the plots; gains and the
+        saturation flags change rarely, so this sends a few rows instead of K.
+        """
+        values = values.reshape(values.shape[0], -1)
+        change = np.flatnonzero(np.any(np.diff(values, axis=0) != 0, axis=1))
+        keep = np.unique(np.r_[0, change, change + 1, values.shape[0] - 1])
+        self.sparse[f"/{path}"] = (keep, values[keep])
+        self.names[f"/{path}"] = names
 
     def send(self) -> None:
         """Send every queued series: one Arrow record batch per group, and the names statically."""
         for t, step, columns in self.groups.values():
             rr.send_record_batch(scalars_batch(t, step, columns), recording=self.rec)
+        if self.sparse:  # one batch on the union of their change points, nulls elsewhere
+            rows = np.unique(np.concatenate([keep for keep, _ in self.sparse.values()]))
+            columns = {}
+            for path, (keep, values) in self.sparse.items():
+                full = np.full((rows.size, values.shape[1]), np.nan)
+                full[np.searchsorted(rows, keep)] = values
+                columns[path] = full
+            batch = scalars_batch(self.data.t[rows], rows, columns)
+            rr.send_record_batch(batch, recording=self.rec)
         rr.send_record_batch(names_batch(self.names), recording=self.rec, index=None)
 
     def meta(self, scenario_toml: str, metrics: dict[str, Any]) -> None:
@@ -139,15 +156,12 @@ class _Writer:
             out = d.terms[i, :, :, j]  # (K, 6): τ, P, I, D, ff, saturated
             self.series(f"{base}/position", np.stack([q_des, q], 1), ["setpoint", "position"])
             self.series(f"{base}/error", q - q_des, ["error"])
-            lim = np.full(q.size, limits[j])
-            self.series(
-                f"{base}/torque",
-                np.stack([out[:, 0], lim, -lim], 1),
-                ["torque", "+limit", "-limit"],
-            )
+            self.series(f"{base}/torque", out[:, 0], ["torque"])
+            limit = np.full((q.size, 2), [limits[j], -limits[j]])
+            self.steps(f"{base}/torque_limits", limit, ["+limit", "-limit"])
             self.series(f"{base}/terms", out[:, 1:5], ["P", "I", "D", "feedforward"])
-            self.series(f"{base}/saturated", out[:, 5], ["saturated"])
-            self.gains(f"{base}/gains", d.gains[i, :, :, j])
+            self.steps(f"{base}/saturated", out[:, 5], ["saturated"])
+            self.steps(f"{base}/gains", d.gains[i, :, :, j], ["kp", "ki", "kd"])
 
     def end_effector(self, ee: EETrack) -> tuple[Array, Array]:
         self.series("ee/position_error", ee.position[self.sim], ["position error [m]"])
@@ -252,7 +266,11 @@ def blueprint(joint_names: tuple[str, ...]) -> rrb.Blueprint:
         rrb.Vertical(
             rrb.TimeSeriesView(origin=f"joints/{j}/position", name=f"{j} position"),
             rrb.TimeSeriesView(origin=f"joints/{j}/error", name=f"{j} error"),
-            rrb.TimeSeriesView(origin=f"joints/{j}/torque", name=f"{j} torque"),
+            rrb.TimeSeriesView(
+                origin=f"joints/{j}",
+                contents=[f"joints/{j}/torque", f"joints/{j}/torque_limits"],
+                name=f"{j} torque",
+            ),
             rrb.TimeSeriesView(origin=f"joints/{j}/terms", name=f"{j} P/I/D/ff"),
             name=j,
         )
