@@ -40,11 +40,6 @@ class FeedforwardConfig:
         if self.bias not in BIAS_MODES:
             raise ConfigError(f"feedforward bias {self.bias!r}: allowed {', '.join(BIAS_MODES)}")
 
-    @property
-    def active(self) -> bool:
-        """Some term is on."""
-        return self.bias != "off" or self.inverse_dynamics
-
 
 class Feedforward:
     """Computes τ_ff for the chain's joints on scratch data.

@@ -17,12 +17,6 @@ Array = npt.NDArray[np.float64]
 
 
 @jit
-def vec(a: Array) -> Vec:
-    """Return the first three entries of an array as a tuple."""
-    return (a[0], a[1], a[2])
-
-
-@jit
 def row(A: Array, i: int) -> Vec:
     """Return the first three entries of row i of a 2-D array as a tuple (no view is made)."""
     return (A[i, 0], A[i, 1], A[i, 2])

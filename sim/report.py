@@ -50,8 +50,8 @@ def summary(rec: Recorded) -> dict[str, Any]:
                 "joint": j,
                 "error_rms_rad": float(np.sqrt(np.nanmean(error**2))),
                 "error_max_rad": float(np.nanmax(np.abs(error))),
-                "saturation_fraction": float(
-                    np.nanmean(rec.series[f"/joints/{j}/saturated"][:, 0])
+                "saturation_fraction": _step_mean(
+                    rec.t, rec.series[f"/joints/{j}/saturated"][:, 0]
                 ),
                 "kp": float(last[0]),
                 "ki": float(last[1]),

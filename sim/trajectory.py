@@ -62,11 +62,6 @@ def time_scaling(kind: str, t: Array, duration: float, accel_fraction: float = 0
     return np.stack([s, sd / duration, sdd / duration**2])
 
 
-def peak_speed_factor(kind: str, accel_fraction: float = 0.25) -> float:
-    """Return max ṡ·T of a time scaling (1.5 cubic, 1.875 quintic, 1/(1 − a) trapezoidal)."""
-    return {"cubic": 1.5, "quintic": 1.875}.get(kind, 1.0 / (1.0 - accel_fraction))
-
-
 @dataclass(frozen=True)
 class Samples:
     """A trajectory sampled at k times.

@@ -73,3 +73,12 @@ def test_quaternion_orders() -> None:
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ])  # fmt: skip
         np.testing.assert_allclose(back, Ri, atol=1e-12)
+
+
+def test_step_mean_counts_a_sparse_flag_over_every_tick() -> None:
+    from sim.report import _step_mean
+
+    t = np.arange(10.0)
+    flag = np.full(10, np.nan)
+    flag[[0, 3, 4, 8, 9]] = [0.0, 0.0, 1.0, 1.0, 0.0]  # 0 until 3, 1 from 4 to 8, 0 at 9
+    assert _step_mean(t, flag) == pytest.approx(5 / 10)
