@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import json
+import sys
 import uuid
 from importlib.metadata import version
 from pathlib import Path
@@ -320,25 +321,55 @@ def write(
         connect: a viewer's gRPC URL to stream to as well.
         spawn: start a local viewer and stream to it as well.
     """
-    plan = data.plan
     for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-        sinks: list[Any] = []
         if path is not None:
-            sinks.append(rr.FileSink(str(path)))
-        if connect is not None:
-            sinks.append(rr.GrpcSink(connect))
-        if sinks:
-            rec.set_sinks(*sinks)
+            rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+            rec.set_sinks(rr.FileSink(str(path)))
+            _send(rec, data, i, metrics[i], scenario_toml, ee)
+            rec.flush()
+        if connect is not None or spawn:
+            _stream_live(data, i, metrics[i], scenario_toml, ee, rid, connect, spawn)
+
+
+LIVE_TIMEOUT = 5.0  # [s] to wait for a live viewer before going on without it
+
+
+def _stream_live(
+    data: RunData, i: int, metrics: dict[str, Any], toml: str, ee: EETrack, rid: str,
+    connect: str | None, spawn: bool,
+) -> None:  # fmt: skip
+    """Send the same recording to a live viewer; a viewer that cannot be reached only warns.
+
+    It is a stream of its own, so the file never waits for the network.
+    """
+    live = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+    try:
         if spawn:
-            rec.spawn(connect=True)
-        rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
-        rec.send_blueprint(blueprint(tuple(plan.chain.joint_names)))
-        w = _Writer(rec, data, i)
-        w.meta(scenario_toml, metrics[i])
-        w.joints()
-        T, T_d = w.end_effector(ee)
-        w.ik()
-        w.world(T, T_d)
-        w.send()
-        rec.flush()
+            live.spawn(connect=True)
+        else:
+            assert connect is not None
+            live.set_sinks(rr.GrpcSink(connect))
+        _send(live, data, i, metrics, toml, ee)
+        live.flush(timeout_sec=LIVE_TIMEOUT)
+    except Exception as exc:  # rerun raises its own errors for unreachable viewers
+        where = "a spawned viewer" if spawn else connect
+        print(f"ikservo: warning: could not stream to {where}: {exc}", file=sys.stderr)
+    finally:
+        live.disconnect()
+
+
+def _send(
+    rec: rr.RecordingStream, data: RunData, i: int, metrics: dict[str, Any], toml: str,
+    ee: EETrack,
+) -> None:  # fmt: skip
+    """Send simulation i's whole recording to one stream."""
+    plan = data.plan
+    rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
+    rec.send_blueprint(blueprint(tuple(plan.chain.joint_names)))
+    w = _Writer(rec, data, i)
+    w.meta(toml, metrics)
+    w.joints()
+    T, T_d = w.end_effector(ee)
+    w.ik()
+    w.world(T, T_d)
+    w.send()
