@@ -45,6 +45,29 @@ class _Bar:
             sys.stderr.flush()
 
 
+_OURS = {"metrics.json", "scenario.toml", "report"}
+
+
+def _check_replaceable(out: Path) -> None:
+    """Refuse to replace a folder that is not an earlier run (it would be deleted)."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder")
+    names = {p.name for p in out.iterdir()}
+    foreign = {
+        n
+        for n in names
+        if n not in _OURS and not (n.startswith("recording") and n.endswith(".rrd"))
+    }
+    if foreign:
+        listed = ", ".join(sorted(foreign)[:3])
+        raise ConfigError(
+            f"--out {out}: holds files that are not an ikservo run ({listed}); "
+            "give an empty or a new folder"
+        )
+
+
 def _finite(x: Any) -> Any:
     """Replace NaN and infinities (not JSON) with None, recursively."""
     if isinstance(x, float) and not math.isfinite(x):
@@ -71,6 +94,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     plan = make_plan(scenario)
     plan_seconds = time.perf_counter() - started
     out = Path(args.out or Path("runs") / scenario.name)
+    _check_replaceable(out)
     data = run(plan, args.seeds, _Bar(f"{scenario.name}"))
     ee = metrics_mod.ee_track(data)
     per_sim = metrics_mod.compute(data, ee, plan_seconds)

@@ -102,3 +102,12 @@ def test_bad_flag_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
         main(["run", "circle", "--seeds", "abc"])
     assert exit_bad.value.code == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_out_that_holds_other_files_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "thesis.tex").write_text("precious")
+    assert main(["run", "payload_step", "--out", str(tmp_path)]) == 2
+    assert "not an ikservo run" in capsys.readouterr().err
+    assert (tmp_path / "thesis.tex").read_text() == "precious"
