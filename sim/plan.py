@@ -188,7 +188,10 @@ def make_plan(s: Scenario) -> Plan:
     first = int(np.argmax(on_path))
     start_mode = "dls" if s.ik_mode == "velocity" else s.ik_mode
     zero = np.zeros((1, 6))
-    start = track(chain, start_mode, samples.T[first : first + 1], zero, zero, q0, rates.ik_dt)
+    try:
+        start = track(chain, start_mode, samples.T[first : first + 1], zero, zero, q0, rates.ik_dt)
+    except ConfigError as exc:
+        raise ScenarioError(f"{s.source}: ik.mode: {exc}") from None
     if not start.success[0]:
         raise _unreachable(
             s, tr.approach_time, samples.T[first, :3, 3], "the start pose is out of reach"
