@@ -112,3 +112,10 @@ def test_a_gain_sweep_runs_in_one_batch() -> None:
     assert data.gains[2, 0, 0, 0] == 2 * g.kp[0]
     peaks = [m["disturbances"][0]["peak"] for m in compute(data)]
     assert peaks[0] > peaks[1] > peaks[2]  # stiffer gains reject the payload drop better
+
+
+def test_slower_servo_and_ik_rates_nest_and_track() -> None:
+    (m,) = _metrics("circle", ["rates.servo_dt=0.002", "rates.ik_dt=0.004"])
+    assert m["ee_position_max_m"] < 1e-3 and not m["diverged"]
+    plan = make_plan(load_scenario("circle", ["rates.servo_dt=0.002", "rates.ik_dt=0.004"]))
+    assert (plan.rates.substeps, plan.rates.servo_per_ik) == (2, 2)
