@@ -148,14 +148,19 @@ def _initial(s: Scenario, model: mujoco.MjModel, chain: Chain) -> Array:
 
 
 def _models(s: Scenario) -> tuple[LoadedModel, LoadedModel]:
-    """The plant (with a placeholder payload body when one is dropped on it) and the nominal."""
-    payload_step = any(d.type == "payload" for d in s.disturbances)
+    """Return (plant, nominal): the same model unless a payload is dropped on the plant.
+
+    Then the plant carries a placeholder payload body that the nominal model does not have.
+    """
+    payload_step = any(d.type == "payload" for d in s.disturbances) and s.model.payload_kg == 0
     m = s.model
     try:
         nominal = load(m.name, payload_kg=m.payload_kg, tool_length=m.tool_length,
                        tool_mass_kg=m.tool_mass_kg)  # fmt: skip
-        plant = load(m.name, payload_kg=max(m.payload_kg, 1e-9 if payload_step else 0.0),
-                     tool_length=m.tool_length, tool_mass_kg=m.tool_mass_kg)  # fmt: skip
+        if not payload_step:
+            return nominal, nominal  # the loop copies the plant before changing it
+        plant = load(m.name, payload_kg=1e-9, tool_length=m.tool_length,
+                     tool_mass_kg=m.tool_mass_kg)  # fmt: skip
     except IkservoError as exc:
         raise ScenarioError(f"{s.source}: model: {exc}") from None
     return plant, nominal
