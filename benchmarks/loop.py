@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from sim.schema import dump_toml
 MEASURED_BIAS = ['servo.feedforward.bias="measured"']
 
 
-def _best(f, repeat: int = 3) -> float:  # type: ignore[no-untyped-def]
+def _best(f: Callable[[], object], repeat: int = 3) -> float:
     times = []
     for _ in range(repeat):
         start = time.perf_counter()

@@ -9,6 +9,7 @@ recording every trial.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import control
@@ -55,11 +56,10 @@ class StepResponse:
     saturation_fraction: float = 0.0
 
 
-def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains, **options: object) -> PIDServo:
+def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains) -> PIDServo:
     """Return a servo for the chain at the physics rate, torque limits read from the model."""
     limits = torque_limits(model, joint_actuators(model, chain.joint_ids))
-    config = ServoConfig(dt=float(model.opt.timestep), torque_limit=limits, **options)  # type: ignore[arg-type]
-    return PIDServo(gains, config)
+    return PIDServo(gains, ServoConfig(dt=float(model.opt.timestep), torque_limit=limits))
 
 
 def simulate_joint_step(
@@ -194,7 +194,7 @@ def manual_tuning(
     gains = [0.0, 0.0, 0.0]  # kp, ki, kd
     trials: list[TuningTrial] = []
 
-    def run(stage: str, index: int, first: float, goal: object) -> None:
+    def run(stage: str, index: int, first: float, goal: Callable[[StepResponse], bool]) -> None:
         value = first
         for _ in range(max_trials):
             gains[index] = value
@@ -203,7 +203,7 @@ def manual_tuning(
             r = simulate_joint_step(
                 model, chain, PIDGains(kp, ki, kd), joint, size, duration, start, False
             )
-            ok = bool(goal(r))  # type: ignore[operator]
+            ok = bool(goal(r))
             trials.append(TuningTrial(stage, gains[0], gains[1], gains[2], r, ok))
             if ok:
                 return

@@ -11,6 +11,7 @@ in one call (compiled for the closed form and the velocity mode).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,7 +212,10 @@ def _puma_or_none(chain: Chain) -> PumaIK | None:
         return None
 
 
-def _per_tick_solver(chain: Chain, mode: str):  # type: ignore[no-untyped-def]
+TickSolver = Callable[[Array, Array], tuple[Array, bool, int]]
+
+
+def _per_tick_solver(chain: Chain, mode: str) -> TickSolver:
     """Return solve(T, q_prev) -> (q, success, iterations) for the Python-level modes."""
     if mode == "analytic":
         closed = closed_form_solver(chain)
