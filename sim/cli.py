@@ -7,6 +7,7 @@ traceback. Subcommands register themselves in :data:`COMMANDS`.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -68,6 +69,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except IkservoError as exc:
         print(f"ikservo: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # the reader went away (`ikservo ... | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     return code
 
 
