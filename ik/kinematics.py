@@ -75,16 +75,18 @@ def _ad_column(R: Array, p: Array, S_i: Array, out: Array) -> None:
 @jit
 def fk_kernel(S: Array, M: Array, q: Array) -> Array:
     """Space-form PoE: e^[S1]q1 ⋯ e^[Sn]qn M. S (6, n), M (4, 4), q (n,); returns (4, 4)."""
-    R, p = np.eye(3), np.zeros(3)
-    R_i, p_i = np.empty((3, 3)), np.empty(3)
-    for i in range(q.shape[0]):
-        _exp_screw(S[:, i], q[i], R_i, p_i)
-        _compose(R, p, R_i, p_i)
-    _compose(R, p, M[:3, :3], M[:3, 3])
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p
+    T = np.empty((4, 4))
+    cols, p = fk_jacobian_kernel(S, M, q, np.empty((0, 0)))
+    _pose_into(T, cols, p)
     return T
+
+
+@jit
+def _pose_into(T: Array, cols: Frame, p: Vec) -> None:
+    """Write the homogeneous transform of (rotation columns, p) into T (4, 4)."""
+    for r in range(3):
+        T[r, 0], T[r, 1], T[r, 2], T[r, 3] = cols[0][r], cols[1][r], cols[2][r], p[r]
+    T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
 @jit
@@ -182,18 +184,11 @@ def error_twist(cols: Frame, p: Vec, T_d: Array) -> tuple[Vec, Vec]:
 @jit
 def fk_many_kernel(S: Array, M: Array, Q: Array) -> Array:
     """Return T(q) for every row of Q (m, n), shape (m, 4, 4); NaN rows give NaN poses."""
-    out = np.zeros((Q.shape[0], 4, 4))
+    out = np.empty((Q.shape[0], 4, 4))
     no_j = np.empty((0, 0))
     for k in range(Q.shape[0]):
         cols, p = fk_jacobian_kernel(S, M, Q[k], no_j)
-        for r in range(3):
-            out[k, r, 0], out[k, r, 1], out[k, r, 2], out[k, r, 3] = (
-                cols[0][r],
-                cols[1][r],
-                cols[2][r],
-                p[r],
-            )
-        out[k, 3, 3] = 1.0
+        _pose_into(out[k], cols, p)
     return out
 
 
