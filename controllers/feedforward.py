@@ -105,3 +105,30 @@ class Feedforward:
                 tau += self._bias(d, qdesb, qddesb)
             self.tau[b] = tau
         return self.tau
+
+    def setpoint_part(self, q_des: Array, qd_des: Array, qdd_des: Array) -> Array:
+        """The feedforward that depends on the setpoints only, for K samples (K, n) each.
+
+        One mj_inverse per sample gives τ_id(q_d, q̇_d, q̈_d) and the bias b(q_d, q̇_d) together.
+        With ``bias="measured"`` the bias part is excluded: it is added online from the measured
+        state (by :meth:`compute`, or by a caller that batches it).
+
+        Returns:
+            τ_ff, shape (K, n) [N·m].
+        """
+        c, m = self.config, self.model
+        out = np.zeros((q_des.shape[0], len(self.dof_adr)))
+        if not c.inverse_dynamics and c.bias != "desired":
+            return out
+        d, qpos, dof = self._data[0], self.qpos_adr, self.dof_adr
+        d.qacc[:] = 0.0
+        for k in range(q_des.shape[0]):
+            d.qpos[qpos], d.qvel[dof], d.qacc[dof] = q_des[k], qd_des[k], qdd_des[k]
+            mujoco.mj_inverse(m, d)
+            if not c.inverse_dynamics:
+                out[k] = d.qfrc_bias[dof]
+            elif c.bias == "desired":
+                out[k] = d.qfrc_inverse[dof]
+            else:
+                out[k] = d.qfrc_inverse[dof] - d.qfrc_bias[dof]
+        return out

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from controllers.design import joint_plants, place_all
+from controllers.feedforward import Feedforward, FeedforwardConfig
 from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import ServoConfig
 from ik.chain import Chain
@@ -232,7 +233,13 @@ def make_plan(s: Scenario) -> Plan:
         gains = _gains(s, nominal.model, chain, q0, rates.servo_dt)
     except ConfigError as exc:
         raise ScenarioError(f"{s.source}: servo: {exc}") from None
-    tau_ff = _desired_feedforward(s, nominal.model, chain, tracking)
+    feedforward = Feedforward(
+        nominal.model,
+        chain.qpos_adr,
+        chain.dof_adr,
+        FeedforwardConfig(sv.bias, sv.inverse_dynamics),
+    )
+    tau_ff = feedforward.setpoint_part(tracking.q, tracking.qd, tracking.qdd)
     return Plan(
         s, plant, nominal.model, chain, rates, q0, t_ik, tracking, desired, on_path, path,
         tau_ff, gains, config, actuators,
@@ -268,30 +275,3 @@ def _gains(s: Scenario, model: mujoco.MjModel, chain: Chain, q0: Array, dt: floa
         (5.0, 0.8) if sv.design is None else (sv.design["bandwidth"], sv.design["damping"])
     )
     return place_all(joint_plants(model, chain, q0, dt), bandwidth, damping)
-
-
-def _desired_feedforward(s: Scenario, model: mujoco.MjModel, chain: Chain, tr: Tracking) -> Array:
-    """The feedforward that depends on the setpoints only, at the IK ticks, shape (K, n).
-
-    One mj_inverse of the nominal model per tick gives τ_id(q_d, q̇_d, q̈_d) and the bias
-    b(q_d, q̇_d); with the bias compensated at the measured state, the loop adds b(q, q̇) online
-    and this part excludes it.
-    """
-    sv = s.servo
-    K = tr.q.shape[0]
-    out = np.zeros((K, chain.n))
-    if not sv.inverse_dynamics and sv.bias != "desired":
-        return out
-    data = mujoco.MjData(model)
-    qpos, dof = chain.qpos_adr, chain.dof_adr
-    for k in range(K):
-        data.qpos[qpos], data.qvel[dof], data.qacc[dof] = tr.q[k], tr.qd[k], tr.qdd[k]
-        mujoco.mj_inverse(model, data)
-        bias = data.qfrc_bias[dof]
-        if not sv.inverse_dynamics:
-            out[k] = bias
-        elif sv.bias == "desired":
-            out[k] = data.qfrc_inverse[dof]
-        else:
-            out[k] = data.qfrc_inverse[dof] - bias
-    return out

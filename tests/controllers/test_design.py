@@ -87,5 +87,13 @@ def test_feedforward_matches_mujoco(puma: mujoco.MjModel, puma_chain: Chain) -> 
     np.testing.assert_allclose(ff.compute(q, qd, 0 * q, 0 * q, 0 * q)[0], bias, atol=1e-10)
     ff = Feedforward(puma, *adr, FeedforwardConfig(bias="desired"))
     np.testing.assert_allclose(ff.compute(0 * q, 0 * q, q, qd, 0 * q)[0], bias, atol=1e-10)
+    for config in (FeedforwardConfig("desired", True), FeedforwardConfig("desired", False)):
+        ff = Feedforward(puma, *adr, config)
+        part = ff.setpoint_part(q[None], qd[None], qdd[None])[0]
+        np.testing.assert_allclose(part, ff.compute(0 * q, 0 * q, q, qd, qdd)[0], atol=1e-10)
+    measured = Feedforward(puma, *adr, FeedforwardConfig("measured", True))
+    np.testing.assert_allclose(
+        measured.setpoint_part(q[None], qd[None], qdd[None])[0], inverse - bias, atol=1e-10
+    )
     with pytest.raises(ConfigError, match="bias"):
         FeedforwardConfig(bias="gravity")
