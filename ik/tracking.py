@@ -22,10 +22,16 @@ from ik._puma_kernel import nearest_kernel
 from ik.chain import Chain
 from ik.closed_form import closed_form_solver
 from ik.dls import DLSOptions, solve_dls
-from ik.kinematics import error_twist, fk_jacobian_kernel
+from ik.kinematics import fk_jacobian_kernel
 from ik.newton import newton_body
 from ik.puma import PumaIK
-from ik.velocity import VelocityIKOptions, damped_apply, damping_for
+from ik.velocity import (
+    VelocityIKOptions,
+    commanded_twist,
+    damped_apply,
+    damping_for,
+    task_rows,
+)
 from models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
@@ -75,21 +81,13 @@ def _rates(
 ) -> tuple[float, float, float, float]:
     """Write q̇ = J†(V + K e) and q̈ = J†(A − J̇q̇); return (λ, manipulability, pos, rot errors).
 
-    settings = (K, ε, λ_max); one SVD of J serves both solves. Chains with fewer than six joints
-    (the planar 2R arm) use the linear rows only: their orientation follows from the position.
+    settings = (K, ε, λ_max); one SVD of J serves both solves; the rows are :func:`task_rows`.
     """
     n = q.shape[0]
-    J, J2, q2 = np.empty((6, n)), np.empty((6, n)), np.empty(n)
-    cols, p = fk_jacobian_kernel(S, M, q, J)
-    w, dp = error_twist(cols, p, T)
-    gain = settings[0]
-    x = np.empty(6)
-    for r in range(3):
-        x[r] = V[r] + gain * w[r]
-        x[3 + r] = V[3 + r] + gain * dp[r]
-    top = 0 if n >= 6 else 3  # arms with fewer than 6 joints track the tool point only
-    Jr = np.ascontiguousarray(J[top:])
-    U, sigma, Vt = np.linalg.svd(Jr, full_matrices=False)
+    J, J2, q2, x = np.empty((6, n)), np.empty((6, n)), np.empty(n), np.empty(6)
+    pos, rot = commanded_twist(S, M, q, T, V, settings[0], J, x)
+    top = task_rows(n)
+    U, sigma, Vt = np.linalg.svd(np.ascontiguousarray(J[top:]), full_matrices=False)
     lam, manip, _ = damping_for(sigma, min(6 - top, n), settings[1], settings[2])
     damped_apply(U, sigma, Vt, lam, x[top:], qd)
     for i in range(n):
@@ -101,8 +99,7 @@ def _rates(
             acc -= (J2[r, i] - J[r, i]) / _H * qd[i]
         x[r] = acc
     damped_apply(U, sigma, Vt, lam, x[top:], qdd)
-    pos = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-    return lam, manip, pos, np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    return lam, manip, pos, rot
 
 
 @jit

@@ -129,6 +129,32 @@ def damped_solve(
 
 
 @jit
+def commanded_twist(
+    S: Array, M: Array, q: Array, T_d: Array, V_d: Array, gain: float, J: Array, x: Array
+) -> tuple[float, float]:
+    """Write J(q) (6, n) and the commanded twist x = V_d + K e (6,); return (‖p_d − p‖, angle).
+
+    e = (log(R_d Rᵀ), p_d − p) is the pose error at q, world frame.
+    """
+    cols, p = fk_jacobian_kernel(S, M, q, J)
+    w, dp = error_twist(cols, p, T_d)
+    for r in range(3):
+        x[r] = V_d[r] + gain * w[r]
+        x[3 + r] = V_d[3 + r] + gain * dp[r]
+    pos = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
+    return pos, np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+
+
+@jit
+def task_rows(n: int) -> int:
+    """Return the first row of J an n-joint arm tracks: 0 (all six) or 3 (the linear rows).
+
+    Below six joints (the planar arm) the orientation follows from the position.
+    """
+    return 0 if n >= 6 else 3
+
+
+@jit
 def velocity_kernel(
     S: Array,
     M: Array,
@@ -145,15 +171,11 @@ def velocity_kernel(
         (λ, manipulability, condition, position error, rotation error, rate limited).
     """
     n = q.shape[0]
-    J = np.empty((6, n))
-    cols, p = fk_jacobian_kernel(S, M, q, J)
-    w, dp = error_twist(cols, p, T_d)
-    gain, eps, lam_max = settings[0], settings[1], settings[2]
-    V = np.empty(6)
-    for r in range(3):
-        V[r] = V_d[r] + gain * w[r]
-        V[3 + r] = V_d[3 + r] + gain * dp[r]
-    lam, manip, condition = damped_solve(J, V, eps, lam_max, qdot)
+    J, V = np.empty((6, n)), np.empty(6)
+    pos, rot = commanded_twist(S, M, q, T_d, V_d, settings[0], J, V)
+    top = task_rows(n)
+    Jr = np.ascontiguousarray(J[top:])
+    lam, manip, condition = damped_solve(Jr, V[top:], settings[1], settings[2], qdot)
     limited = False
     if rate_limit.shape[0] == n:
         ratio = 1.0
@@ -163,8 +185,6 @@ def velocity_kernel(
             limited = True
             for j in range(n):
                 qdot[j] /= ratio
-    pos = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-    rot = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     return lam, manip, condition, pos, rot, limited
 
 
