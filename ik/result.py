@@ -103,6 +103,21 @@ def pose_errors(chain: Chain, q: Array, T_target: Array) -> tuple[float, float]:
     return position, rotation
 
 
+def pose_errors_many(T: Array, T_d: Array) -> tuple[Array, Array]:
+    """Position [m] and rotation-angle [rad] errors of poses T (..., 4, 4) against T_d.
+
+    The vectorized form of :func:`pose_errors` (the angle from the trace and the skew part of
+    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`).
+    """
+    position = np.linalg.norm(T[..., :3, 3] - T_d[..., :3, 3], axis=-1)
+    R = np.einsum("...ji,...jk->...ik", T[..., :3, :3], T_d[..., :3, :3])
+    skew = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+    )
+    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    return position, np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), cos)
+
+
 def wrap_angle(angle: float, near: float = 0.0) -> float:
     """Return ``angle`` [rad] shifted by a multiple of 2π into (near − π, near + π]."""
     return float(np.mod(angle - near + np.pi, 2 * np.pi) - np.pi + near)

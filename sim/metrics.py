@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ik.kinematics import fk_many
+from ik.result import pose_errors_many
 from sim.loop import RunData
 from sim.trajectory import Samples
 
@@ -41,17 +42,6 @@ def desired_at(data: RunData) -> Samples:
         samples.twist[before] = 0.0
         samples.accel[before] = 0.0
     return samples
-
-
-def pose_errors(T: Array, T_d: Array) -> tuple[Array, Array]:
-    """Position [m] and rotation-angle [rad] errors of poses T (..., 4, 4) against T_d."""
-    position = np.linalg.norm(T[..., :3, 3] - T_d[..., :3, 3], axis=-1)
-    R = np.einsum("...ji,...jk->...ik", T[..., :3, :3], T_d[..., :3, :3])
-    skew = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
-    )
-    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
-    return position, np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), cos)
 
 
 @dataclass(frozen=True)
@@ -75,7 +65,7 @@ def ee_track(data: RunData) -> EETrack:
     """Return the actual and desired tool poses and their errors (FK of the recorded q)."""
     T_d = desired_at(data).T
     T = fk_many(data.plan.chain, data.q)
-    position, rotation = pose_errors(T, T_d[None])
+    position, rotation = pose_errors_many(T, T_d[None])
     return EETrack(T, T_d, position, rotation)
 
 
