@@ -20,7 +20,7 @@ from controllers.feedforward import Feedforward, FeedforwardConfig
 from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import ServoConfig
 from ik.chain import Chain
-from ik.kinematics import fk
+from ik.kinematics import fk, fk_many
 from ik.tracking import Tracking, track
 from models.errors import ConfigError, IkservoError
 from models.loader import LoadedModel, keyframe_qpos, load
@@ -214,7 +214,7 @@ def make_plan(s: Scenario) -> Plan:
             s, float(t_ik[on][k]), samples.T[on][k, :3, 3], "the path leaves the workspace"
         )
     tracking = _with_approach(follow, q0, q_start, t_ik[~on], tr.approach_time, chain)
-    T_app = np.array([fk(chain, q) for q in tracking.q[~on]]).reshape(-1, 4, 4)
+    T_app = fk_many(chain, tracking.q[~on])
     desired = Samples(
         t_ik,
         np.concatenate([T_app, samples.T[on]]),
