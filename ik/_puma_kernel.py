@@ -43,7 +43,8 @@ XP = 18  # that unit vector ⟂ ω6 in the world frame at q = 0
 RM = 19  # rows 19-21: R of M (the tool pose at q = 0); row 22: p of M
 PM = 22
 LOWER, UPPER = 23, 25  # rows 23-24: lower joint limits, rows 25-26: upper (3 per row) [rad]
-ROWS = 27
+FLIP = 27  # [1, 0, 0] when the wrist's second solution is (θ4 + π, −θ5, θ6 + π), else zeros
+ROWS = 28
 
 # Status and singularity flags returned by the kernel.
 OK, WRIST_OUT_OF_REACH, NO_SHOULDER = 0, 1, 2
@@ -229,18 +230,25 @@ def solve_kernel(
                 t5a, t5b = sp1(w4, w5, rotate(w3, -prev[3], d)), 0.0
             else:
                 nw, t4a, t5a, t4b, t5b = sp2(w3, w4, w5, d, 1e-12)
+            flip_rule = G[FLIP, 0] > 0.5 and not aligned
+            t4 = t5 = t6 = c4 = s4 = c5 = s5 = c6 = s6 = 0.0
             for i in range(nw):
-                t4, t5 = (t4a, t5a) if i == 0 else (t4b, t5b)
-                c4, s4 = np.cos(t4), np.sin(t4)
-                if not aligned:  # θ5 again, well conditioned near θ5 = 0 where sp2 is not
-                    t5 = sp1(w4, w5, rotate_cs(w3, c4, -s4, d))
-                c5, s5 = np.cos(t5), np.sin(t5)
-                t6 = sp1(w5, x, rotate_cs(w4, c5, -s5, rotate_cs(w3, c4, -s4, gx)))
+                if i == 1 and flip_rule:  # the other wrist: (θ4 + π, −θ5, θ6 + π), exactly
+                    t4, t5, t6 = t4 + np.pi, -t5, t6 + np.pi
+                    c4, s4, s5, c6, s6 = -c4, -s4, -s5, -c6, -s6
+                else:
+                    t4, t5 = (t4a, t5a) if i == 0 else (t4b, t5b)
+                    c4, s4 = np.cos(t4), np.sin(t4)
+                    if not aligned:  # θ5 again, well conditioned near θ5 = 0 where sp2 is not
+                        t5 = sp1(w4, w5, rotate_cs(w3, c4, -s4, d))
+                    c5, s5 = np.cos(t5), np.sin(t5)
+                    t6 = sp1(w5, x, rotate_cs(w4, c5, -s5, rotate_cs(w3, c4, -s4, gx)))
+                    c6, s6 = np.cos(t6), np.sin(t6)
                 if aligned:
                     sign = 1.0 if dot(rotate_cs(w4, c5, s5, w5), w3) > 0 else -1.0
                     delta = wrap_to_pi(t4 + sign * t6 - (prev[3] + sign * prev[5]))
                     t4, t6 = prev[3] + delta / 2, prev[5] + sign * delta / 2
-                    c4, s4 = np.cos(t4), np.sin(t4)
+                    c4, s4, c6, s6 = np.cos(t4), np.sin(t4), np.cos(t6), np.sin(t6)
                 q[0], q[1], q[2], q[3], q[4], q[5] = q1, q2, q3, t4, t5, t6
                 flip = int(wrap_to_pi(t5) < 0)
                 if not _wrap_into_limits(q, prev, G, 3, 6):
@@ -250,7 +258,7 @@ def solve_kernel(
                     continue
                 q_out[count] = q
                 cs_w[0, 0], cs_w[0, 1], cs_w[1, 0], cs_w[1, 1] = c4, s4, c5, s5
-                cs_w[2, 0], cs_w[2, 1] = np.cos(t6), np.sin(t6)
+                cs_w[2, 0], cs_w[2, 1] = c6, s6
                 branch_out[count] = arm + flip
                 if residuals:
                     err_out[count, 0], err_out[count, 1] = _residual(G, cs_w, arm_frame, T)

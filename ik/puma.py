@@ -201,6 +201,9 @@ class PumaIK:
         G[kernel.RM : kernel.RM + 3], G[kernel.PM] = R_M, p_M
         G[kernel.LOWER : kernel.LOWER + 2] = chain.q_lower.reshape(2, 3)
         G[kernel.UPPER : kernel.UPPER + 2] = chain.q_upper.reshape(2, 3)
+        # 4 ⟂ 5, 5 ⟂ 6 and 4 ∥ 6 at q = 0: Rot(ω4, π) Rot(ω5, −θ5) Rot(ω6, π) = Rot(ω5, θ5)
+        ortho = abs(w[3] @ w[4]) < 1e-12 and abs(w[4] @ w[5]) < 1e-12
+        G[kernel.FLIP, 0] = float(ortho and abs(abs(w[3] @ w[5]) - 1) < 1e-12)
         return cls(chain, G)
 
     def solve_batch(
