@@ -11,14 +11,16 @@ Run: ``.venv/bin/python benchmarks/loop.py``
 
 from __future__ import annotations
 
+import shutil
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import mujoco.batch
+import numpy as np
 
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
@@ -70,26 +72,38 @@ def main() -> None:
 
     scenario = load_scenario("circle")
     toml = dump_toml(to_tables(scenario))
-    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("runs/benchmark")
-    out.mkdir(parents=True, exist_ok=True)
-    state: dict[str, Any] = {}
+    scratch = Path(tempfile.mkdtemp(prefix="ikservo-benchmark-"))
+    inside: list[float] = []
 
-    def simulate() -> None:
+    def simulate(record: bool) -> None:
+        """A run as ``ikservo run`` does it: plan, loop, metrics, and the recording around them."""
         plan = make_plan(scenario)
         d = run(plan)
         ee = metrics.ee_track(d)
-        state.update(data=d, ee=ee, metrics=metrics.compute(d, ee))
+        if not record:
+            metrics.compute(d, ee)
+            return
+        path = scratch / f"recording{len(inside)}.rrd"  # a new file, as `ikservo run` writes
+        start = time.perf_counter()
+        with recording.Recorder(d, ee, toml, [path], ["bench"]) as recorder:
+            opened = time.perf_counter()
+            m = metrics.compute(d, ee)
+            finishing = time.perf_counter()
+            recorder.finish(m)
+        inside.append(opened - start + time.perf_counter() - finishing)
 
-    def record() -> None:
-        paths: list[Path | None] = [out / "recording.rrd"]
-        recording.write(state["data"], state["metrics"], toml, paths, ["bench"], state["ee"])
-
-    simulate()
-    record()  # the first recording of a process starts rerun's threads (about 0.4 s, once)
-    t_run, t_rec = _best(simulate), _best(record)
+    simulate(True)  # the first recording of a process imports and starts rerun's parts (~0.9 s)
+    bare_runs, recorded_runs = [], []
+    for _ in range(7):  # alternate, so both see the same machine load
+        bare_runs.append(_best(lambda: simulate(False), repeat=1))
+        recorded_runs.append(_best(lambda: simulate(True), repeat=1))
+    shutil.rmtree(scratch)
+    t_run, t_with = float(np.median(bare_runs)), float(np.median(recorded_runs))
+    t_rec = t_with - t_run
     print(
-        f"recording: {t_rec * 1e3:.0f} ms for a {t_run * 1e3:.0f} ms run (plan + loop + metrics): "
-        f"+{t_rec / t_run:.0%}"
+        f"recording: a run (plan + loop + metrics) takes {t_run * 1e3:.0f} ms, "
+        f"{t_with * 1e3:.0f} ms recorded: +{t_rec / t_run:.1%} "
+        f"(the recording's own calls: {np.median(inside) * 1e3:.0f} ms; medians of 7)"
     )
     with_recording = (walls["1 sim, bias at the desired state (shipped)"] + t_rec) / base.t_ik.size
     print(

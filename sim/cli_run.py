@@ -97,12 +97,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _check_replaceable(out)
     data = run(plan, args.seeds, _Bar(f"{scenario.name}"))
     ee = metrics_mod.ee_track(data)
-    per_sim = metrics_mod.compute(data, ee, plan_seconds)
-    ids = [recording.new_recording_id() for _ in per_sim]
-    names = ["recording.rrd"] + [f"recording_seed{m['seed']}.rrd" for m in per_sim[1:]]
-    for m, rid, name in zip(per_sim, ids, names, strict=True):
-        m["recording_id"], m["recording"] = rid, name
-    summary = _finite(metrics_mod.aggregate(per_sim))
+    seeds = [scenario.seed + i for i in range(args.seeds)]
+    ids = [recording.new_recording_id() for _ in seeds]
+    names = ["recording.rrd"] + [f"recording_seed{s}.rrd" for s in seeds[1:]]
     toml = dump_toml(to_tables(scenario))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
@@ -110,8 +107,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         record_start = time.perf_counter()
         paths: list[Path | None] = [tmp / n for n in names]
-        recording.write(data, per_sim, toml, paths, ids, ee, connect=args.connect, spawn=args.spawn)
-        summary["recording_seconds"] = time.perf_counter() - record_start
+        live = {"connect": args.connect, "spawn": args.spawn}
+        with recording.Recorder(data, ee, toml, paths, ids, **live) as recorder:
+            record_seconds = time.perf_counter() - record_start
+            per_sim = metrics_mod.compute(data, ee, plan_seconds)  # Rerun encodes meanwhile
+            for m, rid, name in zip(per_sim, ids, names, strict=True):
+                m["recording_id"], m["recording"] = rid, name
+            record_start = time.perf_counter()
+            recorder.finish(per_sim)
+        summary = _finite(metrics_mod.aggregate(per_sim))
+        summary["recording_seconds"] = record_seconds + time.perf_counter() - record_start
         (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
         (tmp / "scenario.toml").write_text(toml)
         if out.exists():

@@ -8,12 +8,15 @@ listed in :mod:`sim.recording.writer`.
 """
 
 from sim.recording.columns import matrix_to_xyzw, xyzw
+from sim.recording.layout import APPLICATION_ID, blueprint
 from sim.recording.reader import Recorded, read
-from sim.recording.writer import APPLICATION_ID, blueprint, new_recording_id, write
+from sim.recording.recorder import Recorder, write
+from sim.recording.writer import new_recording_id
 
 __all__ = [
     "APPLICATION_ID",
     "Recorded",
+    "Recorder",
     "blueprint",
     "matrix_to_xyzw",
     "new_recording_id",

@@ -1,16 +1,22 @@
-"""Data conversions for the recording: quaternion orders and Arrow record batches of series.
+"""Data conversions for the recording: quaternion orders and Arrow record batches.
 
-Numpy, MuJoCo and pyarrow only (no rerun): Rerun takes these batches as they are.
+Numpy and pyarrow only (no rerun). Rerun takes these batches as they are
+(``rr.send_record_batch``): one batch holds the columns of many entities, each field naming its
+entity, archetype and component in its metadata, which costs one call where the archetype API
+costs one per entity. Every component column is a list array: one list of instances per row.
 """
 
 from __future__ import annotations
 
-import mujoco
+import functools
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
 Array = npt.NDArray[np.float64]
+Mask = npt.NDArray[np.bool_]
 
 
 def xyzw(quat_wxyz: Array) -> Array:
@@ -18,13 +24,10 @@ def xyzw(quat_wxyz: Array) -> Array:
     return np.asarray(quat_wxyz)[..., [1, 2, 3, 0]]
 
 
-def rotate_by(quat_wxyz: Array, v: list[float]) -> Array:
-    """Return v (3,) rotated by a MuJoCo quaternion (w, x, y, z)."""
-    out = np.empty(3)
-    mujoco.mju_rotVecQuat(
-        out, np.asarray(v, dtype=np.float64), np.asarray(quat_wxyz, dtype=np.float64)
-    )
-    return out
+def z_axis(quat_wxyz: Array) -> Array:
+    """The rotated z axis (k, 3) of MuJoCo quaternions (k, 4) (w, x, y, z): R's third column."""
+    w, x, y, z = np.asarray(quat_wxyz, dtype=np.float64).T
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], 1)
 
 
 def matrix_to_xyzw(R: Array) -> Array:
@@ -49,63 +52,121 @@ def matrix_to_xyzw(R: Array) -> Array:
     return unit
 
 
-def scalars_batch(
-    t: Array, step: npt.NDArray[np.int64], columns: dict[str, Array]
-) -> pa.RecordBatch:
-    """An Arrow record batch of Scalars columns on the sim_time and step timelines.
+def _strings(texts: list[str]) -> pa.Array:
+    """A UTF-8 array (with its type given: pyarrow's type inference costs ~150 µs a call)."""
+    return pa.array(texts, type=pa.string())
 
-    Rows of a column that are all NaN become nulls: that entity has no value at that time.
+
+@functools.cache
+def _list_of(item: pa.DataType) -> pa.DataType:
+    return pa.list_(item)
+
+
+@functools.cache
+def _fixed_size_list(dtype: np.dtype[Any], d: int) -> pa.DataType:
+    return pa.list_(pa.field("item", pa.from_numpy_dtype(dtype), nullable=False), d)
+
+
+def fixed_size_lists(values: npt.NDArray[np.generic]) -> pa.Array:
+    """Rows of ``values`` (k, d) as fixed-size lists of non-null items, as Rerun types them."""
+    item = _fixed_size_list(values.dtype, values.shape[1])
+    return pa.Array.from_buffers(item, values.shape[0], [None], children=[pa.array(values.ravel())])
+
+
+class Batch:
+    """Columns of many entities on shared index columns, built into one Arrow record batch.
+
+    Args:
+        t: sample times [s], shape (K,); None for static data (one row).
+        step: the ``step`` timeline's sequence numbers, shape (K,).
     """
-    fields = [
-        pa.field(
-            "sim_time",
-            pa.duration("ns"),
-            metadata={"rerun:kind": "index", "rerun:index_name": "sim_time"},
-        ),
-        pa.field("step", pa.int64(), metadata={"rerun:kind": "index", "rerun:index_name": "step"}),
-    ]
-    arrays: list[pa.Array] = [
-        pa.array(np.round(t * 1e9).astype(np.int64), type=pa.duration("ns")),
-        pa.array(step.astype(np.int64)),
-    ]
-    for path, values in columns.items():
-        k, w = values.shape
-        offsets = pa.array(np.arange(0, k * w + 1, w, dtype=np.int32))
-        empty = np.isnan(values).all(axis=1)
-        mask = pa.array(empty) if empty.any() else None
-        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()), mask=mask)
-        fields.append(
-            pa.field(
-                f"{path}:Scalars:scalars",
-                arr.type,
-                metadata=_component(path, "Scalars", "scalars", "Scalar"),
-            )
+
+    def __init__(self, t: Array | None = None, step: npt.NDArray[np.int64] | None = None) -> None:
+        """Start a batch with its index columns (none when static)."""
+        self.fields: list[pa.Field] = []
+        self.arrays: list[pa.Array] = []
+        self.static = t is None
+        self.rows = 1 if t is None else t.size
+        self._offsets: dict[int, pa.Array] = {}
+        if t is not None and step is not None:
+            for name, array in (
+                ("sim_time", pa.array(np.round(t * 1e9).astype(np.int64), type=pa.duration("ns"))),
+                ("step", pa.array(np.asarray(step, dtype=np.int64))),
+            ):
+                meta = {"rerun:kind": "index", "rerun:index_name": name}
+                self.fields.append(pa.field(name, array.type, metadata=meta))
+                self.arrays.append(array)
+
+    def add(
+        self, path: str, archetype: str, component: str, kind: str, values: pa.Array,
+        per_row: int = 1, nulls: Mask | None = None,
+    ) -> None:  # fmt: skip
+        """Add one component column: ``per_row`` instances of ``values`` in each row.
+
+        Args:
+            path: the entity path ("/joints/j1/error").
+            archetype: "Scalars", "Transform3D", ...
+            component: the archetype's field ("scalars", "translation", ...).
+            kind: the component type ("Scalar", "Translation3D", ...).
+            values: rows·per_row instances, flat.
+            per_row: instances per row.
+            nulls: (rows,) True where the entity has no value at that row.
+        """
+        if per_row not in self._offsets:
+            ends = np.arange(0, self.rows * per_row + 1, per_row, dtype=np.int32)
+            self._offsets[per_row] = pa.py_buffer(ends)
+        validity, null_count = None, 0
+        if nulls is not None and nulls.any():  # Arrow's validity bitmap: 1 = a value
+            validity = pa.py_buffer(np.packbits(~nulls, bitorder="little"))
+            null_count = int(nulls.sum())
+        arr = pa.Array.from_buffers(
+            _list_of(values.type), self.rows, [validity, self._offsets[per_row]],
+            null_count=null_count, children=[values],
+        )  # fmt: skip
+        meta = {  # bytes: pyarrow converts str metadata at twice the cost
+            b"rerun:kind": b"data",
+            b"rerun:entity_path": path.encode(),
+            b"rerun:archetype": f"rerun.archetypes.{archetype}".encode(),
+            b"rerun:component": f"{archetype}:{component}".encode(),
+            b"rerun:component_type": f"rerun.components.{kind}".encode(),
+        }
+        self.fields.append(pa.field(f"{path}:{archetype}:{component}", arr.type, metadata=meta))
+        self.arrays.append(arr)
+
+    def scalars(self, path: str, values: Array, nulls: Mask | None = None) -> None:
+        """Add a Scalars column: values (K, m) — m series of one entity."""
+        values = np.ascontiguousarray(values, dtype=np.float64).reshape(self.rows, -1)
+        self.add(
+            path, "Scalars", "scalars", "Scalar", pa.array(values.ravel()), values.shape[1], nulls
         )
-        arrays.append(arr)
-    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
 
+    def names(self, path: str, labels: list[str]) -> None:
+        """Add the SeriesLines names of one entity (static batches)."""
+        self.add(path, "SeriesLines", "names", "Name", _strings(labels), len(labels))
 
-def names_batch(names: dict[str, list[str]]) -> pa.RecordBatch:
-    """A one-row static record batch of every series' SeriesLines names."""
-    fields, arrays = [], []
-    for path, labels in names.items():
-        arr = pa.array([labels], type=pa.list_(pa.string()))
-        fields.append(
-            pa.field(
-                f"{path}:SeriesLines:names",
-                arr.type,
-                metadata=_component(path, "SeriesLines", "names", "Name"),
-            )
+    def text(self, path: str, text: str, media_type: str = "text/plain") -> None:
+        """Add a TextDocument (static batches)."""
+        self.add(path, "TextDocument", "text", "Text", _strings([text]))
+        self.add(path, "TextDocument", "media_type", "MediaType", _strings([media_type]))
+
+    def strip(self, path: str, points: Array, rgb: tuple[int, int, int]) -> None:
+        """Add a LineStrips3D of one strip through points (m, 3) [m] (static batches)."""
+        item = pa.list_(
+            pa.field("item", fixed_size_lists(np.zeros((0, 3), np.float32)).type, False)
         )
-        arrays.append(arr)
-    return pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
+        ends = pa.py_buffer(np.array([0, len(points)], dtype=np.int32))
+        vertices = fixed_size_lists(np.ascontiguousarray(points, dtype=np.float32))
+        strips = pa.Array.from_buffers(item, 1, [None, ends], children=[vertices])
+        self.add(path, "LineStrips3D", "strips", "LineStrip3D", strips)
+        color = np.array([(rgb[0] << 24) | (rgb[1] << 16) | (rgb[2] << 8) | 255], np.uint32)
+        self.add(path, "LineStrips3D", "colors", "Color", pa.array(color))
 
+    def vectors(self, path: str, archetype: str, component: str, kind: str, values: Array) -> None:
+        """Add a column of float32 vectors: values (rows·per_row, d), ``per_row`` per row."""
+        flat = np.ascontiguousarray(values, dtype=np.float32)
+        arr = fixed_size_lists(flat)
+        self.add(path, archetype, component, kind, arr, flat.shape[0] // self.rows)
 
-def _component(path: str, archetype: str, field: str, kind: str) -> dict[str, str]:
-    return {
-        "rerun:kind": "data",
-        "rerun:entity_path": path,
-        "rerun:archetype": f"rerun.archetypes.{archetype}",
-        "rerun:component": f"{archetype}:{field}",
-        "rerun:component_type": f"rerun.components.{kind}",
-    }
+    def build(self) -> pa.RecordBatch:
+        """The record batch of every column added so far."""
+        return pa.RecordBatch.from_arrays(self.arrays, schema=pa.schema(self.fields))

@@ -2,7 +2,10 @@
 
 One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
 ``sim_time`` (duration) and ``step`` (sequence). Everything is buffered by the loop and sent in
-columns (``send_columns``): one ``rr.log`` per step would cost more than the physics step.
+columns as Arrow record batches: one ``rr.log`` per step would cost more than the physics step.
+
+A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in two phases:
+:meth:`StreamWriter.send` (everything but the metrics), then :meth:`StreamWriter.send_metrics`.
 
 Entities:
 - ``meta/scenario``, ``meta/versions``, ``meta/metrics``, ``meta/gains`` — static text (TOML,
@@ -12,9 +15,9 @@ Entities:
 - ``world/desired_path``, ``world/actual_path`` — the tool paths; ``world/target``,
   ``world/tool`` — the desired and actual tool frames over time;
 - ``ee/position_error`` [m], ``ee/orientation_error`` [rad];
-- ``joints/<j>/position`` (setpoint, position) [rad], ``error`` [rad], ``torque`` [N·m],
-  ``torque_limits`` (±limit), ``terms`` (P, I, D, feedforward) [N·m], ``saturated``, ``gains``
-  (kp, ki, kd); the last three are piecewise constant and sent where they change;
+- ``joints/<j>/position`` (setpoint, position) [rad], ``error`` [rad], ``torque`` (the torque
+  and its P, I, D and feedforward terms) [N·m], ``torque_limits`` (±limit), ``saturated``,
+  ``gains`` (kp, ki, kd); the last three are piecewise constant and sent where they change;
 - ``ik/iterations``, ``ik/residual`` (position [m], rotation [rad]), ``ik/damping``,
   ``ik/manipulability`` — at the IK rate.
 Series names are logged once, statically. A default blueprint is stored in the file.
@@ -24,32 +27,31 @@ from __future__ import annotations
 
 import functools
 import json
-import sys
 import uuid
 from importlib.metadata import version
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 import rerun as rr
-import rerun.blueprint as rrb
 
 from sim.loop import RunData
 from sim.metrics import EETrack
-from sim.recording.columns import matrix_to_xyzw, names_batch, rotate_by, scalars_batch, xyzw
+from sim.recording.columns import Batch, Mask, matrix_to_xyzw, xyzw
+from sim.recording.geometry import add_geometry, body_paths
+from sim.recording.layout import send_blueprint
 
 Array = npt.NDArray[np.float64]
-APPLICATION_ID = "ikservo"
 ARM_RATE_HZ = 25.0  # the 3D arm and the tool frames are sent at this rate (series: servo rate)
-_GEOMS = {
-    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
-    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
-    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
-    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
-    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
-}
+_AXIS_LENGTH = pa.array(np.array([0.08], dtype=np.float32))  # [m], of the target and tool axes
+
+
+@functools.cache
+def _z_up() -> pa.Array:
+    """Rerun's own encoding of the right-handed, z-up world."""
+    return rr.ViewCoordinates.RIGHT_HAND_Z_UP.as_component_batches()[0].as_arrow_array()
 
 
 def new_recording_id() -> str:
@@ -64,312 +66,169 @@ def versions() -> str:
     return "\n".join(f"{n} {version(n)}" for n in names)
 
 
-def _times(t: Array) -> list[rr.TimeColumn]:
+def _changes(values: Array, end: int) -> list[npt.NDArray[np.int64]]:
+    """Rows to keep of piecewise-constant series (K, m, n): per n, where any of m changes.
+
+    The rows on each side of a change keep its step shape in the plots; only the first ``end``
+    rows (before a divergence) count.
+    """
+    if values.strides[0] == 0:  # broadcast along time: constant
+        return [np.unique([0, end - 1])] * values.shape[2]
+    changed = np.any(np.diff(values[:end], axis=0) != 0, axis=1)  # (end − 1, n)
     return [
-        rr.TimeColumn("sim_time", duration=t),
-        rr.TimeColumn("step", sequence=np.arange(t.size)),
+        np.unique(np.r_[0, c, c + 1, end - 1]) for c in (np.flatnonzero(col) for col in changed.T)
     ]
 
 
-class _Writer:
-    """Sends one simulation's data to one recording stream."""
+class StreamWriter:
+    """Sends one simulation's recording to one stream."""
 
-    def __init__(self, rec: rr.RecordingStream, data: RunData, sim: int) -> None:
-        self.rec, self.data, self.sim = rec, data, sim
-        self.groups: dict[str, tuple[Array, npt.NDArray[np.int64], dict[str, Array]]] = {}
-        self.names: dict[str, list[str]] = {}
-        self.sparse: dict[str, tuple[npt.NDArray[np.int64], Array]] = {}
+    def __init__(self, rec: rr.RecordingStream, data: RunData, ee: EETrack, sim: int) -> None:
+        """Write simulation ``sim`` of ``data`` (its end-effector track ``ee``) to ``rec``."""
+        self.rec, self.data, self.ee, self.sim = rec, data, ee, sim
+        self.static = Batch()  # series names, texts, paths, geometry: sent once, at the end
+        diverged = int(data.diverged[sim])
+        self.end = data.t.size if diverged < 0 else max(diverged, 1)
+        self.nulls: Mask | None = None
+        if self.end < data.t.size:
+            self.nulls = np.arange(data.t.size) >= self.end
 
-    def series(
-        self, path: str, values: npt.ArrayLike, names: list[str], group: str = "servo",
-        t: Array | None = None, step: npt.NDArray[np.int64] | None = None,
-    ) -> None:  # fmt: skip
-        """Queue a time series (K, columns); groups share their sample times (servo ticks)."""
-        array = np.asarray(values, dtype=np.float64)
-        array = array.reshape(array.shape[0], -1)
-        if group not in self.groups:
-            t = self.data.t if t is None else t
-            self.groups[group] = (t, np.arange(t.size) if step is None else step, {})
-        self.groups[group][2][f"/{path}"] = array
-        self.names[f"/{path}"] = names
+    def _send(self, batch: Batch) -> None:
+        if batch.static:
+            rr.send_record_batch(batch.build(), recording=self.rec, index=None)
+        else:
+            rr.send_record_batch(batch.build(), recording=self.rec)
 
-    def steps(self, path: str, values: Array, names: list[str]) -> None:
-        """Queue a piecewise-constant series (K, m) only where it changes (and at both ends).
+    def send(self, scenario_toml: str) -> None:
+        """Send everything but the metrics: name, blueprint, series, 3D world, static texts."""
+        plan, i = self.data.plan, self.sim
+        self.rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
+        send_blueprint(self.rec, tuple(plan.chain.joint_names))
+        self.series()
+        self.world(self.ee.T[i], self.ee.T_d)
+        self.meta(scenario_toml)
+        self._send(self.static)
 
-        The samples on each side of a change keep its step shape in the plots; gains and the
-        saturation flags change rarely, so this sends a few rows instead of K.
-        """
-        values = values.reshape(values.shape[0], -1)
-        change = np.flatnonzero(np.any(np.diff(values, axis=0) != 0, axis=1))
-        keep = np.unique(np.r_[0, change, change + 1, values.shape[0] - 1])
-        self.sparse[f"/{path}"] = (keep, values[keep])
-        self.names[f"/{path}"] = names
+    def send_metrics(self, metrics: dict[str, Any]) -> None:
+        """Send the run's metrics (``meta/metrics``, JSON)."""
+        batch = Batch()
+        batch.text("/meta/metrics", json.dumps(metrics, indent=1))
+        self._send(batch)
 
-    def send(self) -> None:
-        """Send every queued series: one Arrow record batch per group, and the names statically."""
-        for t, step, columns in self.groups.values():
-            rr.send_record_batch(scalars_batch(t, step, columns), recording=self.rec)
-        if self.sparse:  # one batch on the union of their change points, nulls elsewhere
-            rows = np.unique(np.concatenate([keep for keep, _ in self.sparse.values()]))
-            columns = {}
-            for path, (keep, values) in self.sparse.items():
-                full = np.full((rows.size, values.shape[1]), np.nan)
-                full[np.searchsorted(rows, keep)] = values
-                columns[path] = full
-            batch = scalars_batch(self.data.t[rows], rows, columns)
-            rr.send_record_batch(batch, recording=self.rec)
-        rr.send_record_batch(names_batch(self.names), recording=self.rec, index=None)
-
-    def meta(self, scenario_toml: str, metrics: dict[str, Any]) -> None:
-        rec, plan = self.rec, self.data.plan
-        rr.log(
-            "meta/scenario",
-            rr.TextDocument(scenario_toml, media_type="text/plain"),
-            static=True,
-            recording=rec,
-        )
-        rr.log("meta/versions", rr.TextDocument(versions()), static=True, recording=rec)
-        rr.log(
-            "meta/metrics",
-            rr.TextDocument(json.dumps(metrics, indent=1), media_type="text/plain"),
-            static=True,
-            recording=rec,
-        )
-        g = plan.gains
-        rows = "\n".join(
-            f"| {j} | {g.kp[i]:.6g} | {g.ki[i]:.6g} | {g.kd[i]:.6g} |"
-            for i, j in enumerate(plan.chain.joint_names)
-        )
-        table = "| joint | kp | ki | kd |\n|---|---|---|---|\n" + rows
-        rr.log(
-            "meta/gains",
-            rr.TextDocument(table, media_type="text/markdown"),
-            static=True,
-            recording=rec,
-        )
-
-    def joints(self) -> None:
-        d, plan, i = self.data, self.data.plan, self.sim
-        limits = plan.servo.torque_limit
-        for j, name in enumerate(plan.chain.joint_names):
-            base = f"joints/{name}"
-            q, q_des = d.q[i, :, j], d.q_des[:, j]
-            out = d.terms[i, :, :, j]  # (K, 6): τ, P, I, D, ff, saturated
-            self.series(f"{base}/position", np.stack([q_des, q], 1), ["setpoint", "position"])
-            self.series(f"{base}/error", q - q_des, ["error"])
-            self.series(f"{base}/torque", out[:, 0], ["torque"])
-            limit = np.full((q.size, 2), [limits[j], -limits[j]])
-            self.steps(f"{base}/torque_limits", limit, ["+limit", "-limit"])
-            self.series(f"{base}/terms", out[:, 1:5], ["P", "I", "D", "feedforward"])
-            self.steps(f"{base}/saturated", out[:, 5], ["saturated"])
-            self.steps(f"{base}/gains", d.gains[i, :, :, j], ["kp", "ki", "kd"])
-
-    def end_effector(self, ee: EETrack) -> tuple[Array, Array]:
-        self.series("ee/position_error", ee.position[self.sim], ["position error [m]"])
-        self.series("ee/orientation_error", ee.rotation[self.sim], ["orientation error [rad]"])
-        return ee.T[self.sim], ee.T_d
-
-    def ik(self) -> None:
-        plan = self.data.plan
+    def series(self) -> None:
+        """The servo-rate series (end-effector error too), piecewise-constant ones and IK."""
+        d, i, plan, ee = self.data, self.sim, self.data.plan, self.ee
+        joints, nulls = plan.chain.joint_names, self.nulls
+        servo = Batch(d.t, np.arange(d.t.size))
+        q, q_des, out = d.q[i], d.q_des, d.terms[i]  # (K, n), (K, n), (K, 6, n)
+        error = q - q_des
+        for j, name in enumerate(joints):
+            base = f"/joints/{name}"
+            self._scalars(
+                servo,
+                f"{base}/position",
+                np.stack([q_des[:, j], q[:, j]], 1),
+                ["setpoint", "position"],
+                nulls,
+            )
+            self._scalars(servo, f"{base}/error", error[:, j], ["error"], nulls)
+            terms = ["torque", "P", "I", "D", "feedforward"]
+            self._scalars(servo, f"{base}/torque", out[:, :5, j], terms, nulls)
+        for path, values, label in (
+            ("/ee/position_error", ee.position[i], "position error [m]"),
+            ("/ee/orientation_error", ee.rotation[i], "orientation error [rad]"),
+        ):
+            self._scalars(servo, path, values, [label], nulls)
+        self._send(servo)
+        limit = plan.servo.torque_limit
+        end = self.end
+        sparse: dict[str, tuple[npt.NDArray[np.int64], Array, list[str]]] = {}
+        saturated = _changes(out[:, 5:6, :], end)
+        gains = _changes(d.gains[i], end)
+        for j, name in enumerate(joints):
+            base = f"/joints/{name}"
+            ends = np.unique([0, end - 1])
+            sparse[f"{base}/torque_limits"] = (
+                ends,
+                np.full((ends.size, 2), [limit[j], -limit[j]]),
+                ["+limit", "-limit"],
+            )
+            sparse[f"{base}/saturated"] = (
+                saturated[j],
+                out[saturated[j], 5, j][:, None],
+                ["saturated"],
+            )
+            sparse[f"{base}/gains"] = (gains[j], d.gains[i, gains[j], :, j], ["kp", "ki", "kd"])
+        rows = np.unique(np.concatenate([keep for keep, _, _ in sparse.values()]))
+        steps = Batch(d.t[rows], rows)  # one batch on the union of the change points
+        for path, (keep, values, labels) in sparse.items():
+            at = np.searchsorted(rows, keep)
+            full = np.zeros((rows.size, values.shape[1]))
+            full[at] = values
+            missing = np.ones(rows.size, dtype=bool)
+            missing[at] = False
+            self._scalars(steps, path, full, labels, missing)
+        self._send(steps)
         tr, t = plan.tracking, plan.t_ik
-        step = np.round(t / self.data.plan.rates.servo_dt).astype(np.int64)
+        ik = Batch(t, np.round(t / plan.rates.servo_dt).astype(np.int64))
         residual = np.stack([tr.position_error, tr.rotation_error], 1)
-        self.series("ik/iterations", tr.iterations, ["iterations"], "ik", t, step)
-        self.series("ik/residual", residual, ["position [m]", "rotation [rad]"], "ik", t, step)
-        self.series("ik/damping", tr.damping, ["damping"], "ik", t, step)
-        self.series("ik/manipulability", tr.manipulability, ["manipulability"], "ik", t, step)
+        self._scalars(ik, "/ik/iterations", tr.iterations, ["iterations"], None)
+        self._scalars(ik, "/ik/residual", residual, ["position [m]", "rotation [rad]"], None)
+        self._scalars(ik, "/ik/damping", tr.damping, ["damping"], None)
+        self._scalars(ik, "/ik/manipulability", tr.manipulability, ["manipulability"], None)
+        self._send(ik)
+
+    def _scalars(
+        self, batch: Batch, path: str, values: npt.ArrayLike, labels: list[str],
+        nulls: Mask | None,
+    ) -> None:  # fmt: skip
+        """Add a Scalars column to ``batch`` and its series names to the static names."""
+        batch.scalars(path, np.asarray(values, dtype=np.float64), nulls)
+        self.static.names(path, labels)
+
+    def meta(self, scenario_toml: str) -> None:
+        """The static texts: scenario, versions and the gains table."""
+        g, joints = self.data.plan.gains, self.data.plan.chain.joint_names
+        rows = "\n".join(
+            f"| {j} | {g.kp[i]:.6g} | {g.ki[i]:.6g} | {g.kd[i]:.6g} |" for i, j in enumerate(joints)
+        )
+        self.static.text("/meta/scenario", scenario_toml)
+        self.static.text("/meta/versions", versions())
+        table = "| joint | kp | ki | kd |\n|---|---|---|---|\n" + rows
+        self.static.text("/meta/gains", table, "text/markdown")
 
     def world(self, T: Array, T_d: Array) -> None:
-        rec, d = self.rec, self.data
-        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+        """The paths and frames, the arm's geometry and its link poses at ``ARM_RATE_HZ``."""
+        d, static = self.data, self.static
+        static.add("/world", "ViewCoordinates", "xyz", "ViewCoordinates", _z_up())
         ok = np.isfinite(T[:, 0, 3])
-        rr.log(
-            "world/desired_path",
-            rr.LineStrips3D([T_d[:, :3, 3]], colors=[[60, 200, 90]]),
-            static=True,
-            recording=rec,
-        )
-        rr.log(
-            "world/actual_path",
-            rr.LineStrips3D([T[ok, :3, 3]], colors=[[230, 120, 40]]),
-            static=True,
-            recording=rec,
-        )
+        static.strip("/world/desired_path", T_d[:, :3, 3], (60, 200, 90))
+        static.strip("/world/actual_path", T[ok, :3, 3], (230, 120, 40))
+        for path in ("/world/target", "/world/tool"):
+            static.add(path, "TransformAxes3D", "axis_length", "AxisLength", _AXIS_LENGTH)
+        model = d.plan.loaded.model
+        add_geometry(static, model)
         every = max(1, round(1.0 / (ARM_RATE_HZ * (d.t[1] - d.t[0]))))
-        idx = np.arange(0, d.t.size, every)
-        idx = idx[ok[idx]]
-        times = _times(d.t[idx])
-        times[1] = rr.TimeColumn("step", sequence=idx)
-        for path, poses in (("world/target", T_d[idx]), ("world/tool", T[idx])):
-            rr.log(path, rr.TransformAxes3D(0.08), static=True, recording=rec)
-            quat = matrix_to_xyzw(poses[:, :3, :3])
-            columns = rr.Transform3D.columns(translation=poses[:, :3, 3], quaternion=quat)
-            rr.send_columns(path, indexes=times, columns=columns, recording=rec)
-        self.arm(idx, times)
+        idx = np.arange(0, self.end, every)
+        poses = Batch(d.t[idx], idx)
+        xpos, xquat = self._link_poses(idx)
+        frames = [("/world/target", T_d[idx, :3, 3], matrix_to_xyzw(T_d[idx, :3, :3]))]
+        frames.append(("/world/tool", T[idx, :3, 3], matrix_to_xyzw(T[idx, :3, :3])))
+        frames += [(p, xpos[:, b], xyzw(xquat[:, b])) for b, p in enumerate(body_paths(model), 1)]
+        for path, translation, quaternion in frames:
+            poses.vectors(path, "Transform3D", "translation", "Translation3D", translation)
+            poses.vectors(path, "Transform3D", "quaternion", "RotationQuat", quaternion)
+        self._send(poses)
 
-    def arm(self, idx: Array, times: list[Any]) -> None:
-        rec, d, plan = self.rec, self.data, self.data.plan
-        model, chain = plan.loaded.model, plan.chain
+    def _link_poses(self, idx: npt.NDArray[np.int64]) -> tuple[Array, Array]:
+        """Every body's world position (k, nbody, 3) and quaternion (k, nbody, 4) (w, x, y, z)."""
+        model, chain = self.data.plan.loaded.model, self.data.plan.chain
         data = mujoco.MjData(model)
         xpos = np.empty((idx.size, model.nbody, 3))
         xquat = np.empty((idx.size, model.nbody, 4))
+        q = self.data.q[self.sim]
         for k, tick in enumerate(idx):
-            data.qpos[chain.qpos_adr] = d.q[self.sim, tick]
+            data.qpos[chain.qpos_adr] = q[tick]
             mujoco.mj_kinematics(model, data)
             xpos[k], xquat[k] = data.xpos, data.xquat
-        for b in range(1, model.nbody):
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
-            path = f"world/arm/{name}"
-            columns = rr.Transform3D.columns(translation=xpos[:, b], quaternion=xyzw(xquat[:, b]))
-            rr.send_columns(path, indexes=times, columns=columns, recording=rec)
-            self.geoms(path, model, np.flatnonzero(model.geom_bodyid == b))
-
-    def geoms(self, path: str, model: mujoco.MjModel, ids: npt.NDArray[np.int64]) -> None:
-        """Log a body's visual geoms, one archetype per geom type, poses as instance poses."""
-        for kind in ("capsule", "cylinder", "box", "sphere", "ellipsoid"):
-            sel = [g for g in ids if _GEOMS.get(int(model.geom_type[g])) == kind]
-            if not sel:
-                continue
-            size, pos = model.geom_size[sel], model.geom_pos[sel]
-            quat = model.geom_quat[sel]
-            colors = (np.clip(model.geom_rgba[sel], 0, 1) * 255).astype(np.uint8)
-            q = xyzw(quat)
-            if kind == "capsule":  # Rerun's capsule starts at its origin and runs along +z
-                axis = np.array([rotate_by(qq, [0.0, 0.0, 1.0]) for qq in quat])
-                start = pos - axis * size[:, 1:2]
-                shape: Any = rr.Capsules3D(
-                    lengths=2 * size[:, 1],
-                    radii=size[:, 0],
-                    translations=start,
-                    quaternions=q,
-                    colors=colors,
-                )
-            elif kind == "cylinder":
-                shape = rr.Cylinders3D(
-                    lengths=2 * size[:, 1],
-                    radii=size[:, 0],
-                    centers=pos,
-                    quaternions=q,
-                    colors=colors,
-                )
-            elif kind == "box":
-                shape = rr.Boxes3D(half_sizes=size, centers=pos, quaternions=q, colors=colors)
-            else:
-                radii = np.repeat(size[:, :1], 3, 1) if kind == "sphere" else size
-                shape = rr.Ellipsoids3D(half_sizes=radii, centers=pos, quaternions=q, colors=colors)
-            rr.log(f"{path}/{kind}s", shape, static=True, recording=self.rec)
-
-
-@functools.cache
-def blueprint(joint_names: tuple[str, ...]) -> rrb.Blueprint:
-    """The default layout: the 3D view beside the error plots, per-joint tabs, and the gains."""
-    joint_tabs = [
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin=f"joints/{j}/position", name=f"{j} position"),
-            rrb.TimeSeriesView(origin=f"joints/{j}/error", name=f"{j} error"),
-            rrb.TimeSeriesView(
-                origin=f"joints/{j}",
-                contents=[f"joints/{j}/torque", f"joints/{j}/torque_limits"],
-                name=f"{j} torque",
-            ),
-            rrb.TimeSeriesView(origin=f"joints/{j}/terms", name=f"{j} P/I/D/ff"),
-            name=j,
-        )
-        for j in joint_names
-    ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="arm"),
-                rrb.TextDocumentView(origin="meta/gains", name="gains"),
-                row_shares=[4, 1],
-            ),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="ee", name="end-effector error"),
-                rrb.Tabs(
-                    *joint_tabs,
-                    rrb.TimeSeriesView(origin="ik", name="IK"),
-                    rrb.TimeSeriesView(origin="joints", contents="joints/*/gains", name="gains"),
-                ),
-                row_shares=[1, 2],
-            ),
-        ),
-        collapse_panels=False,
-    )
-
-
-def write(
-    data: RunData,
-    metrics: list[dict[str, Any]],
-    scenario_toml: str,
-    paths: list[Path | None],
-    recording_ids: list[str],
-    ee: EETrack,
-    *,
-    connect: str | None = None,
-    spawn: bool = False,
-) -> None:
-    """Write one recording per simulation to ``paths[i]`` (None: stream only).
-
-    Args:
-        data: the run.
-        metrics: per-simulation metrics (stored in the recording).
-        scenario_toml: the resolved scenario.
-        paths: output file per simulation, or None.
-        recording_ids: explicit recording id per simulation.
-        ee: the end-effector track (from :func:`sim.metrics.ee_track`).
-        connect: a viewer's gRPC URL to stream to as well.
-        spawn: start a local viewer and stream to it as well.
-    """
-    for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
-        if path is not None:
-            rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-            rec.set_sinks(rr.FileSink(str(path)))
-            _send(rec, data, i, metrics[i], scenario_toml, ee)
-            rec.flush()
-        if connect is not None or spawn:
-            _stream_live(data, i, metrics[i], scenario_toml, ee, rid, connect, spawn)
-
-
-LIVE_TIMEOUT = 5.0  # [s] to wait for a live viewer before going on without it
-
-
-def _stream_live(
-    data: RunData, i: int, metrics: dict[str, Any], toml: str, ee: EETrack, rid: str,
-    connect: str | None, spawn: bool,
-) -> None:  # fmt: skip
-    """Send the same recording to a live viewer; a viewer that cannot be reached only warns.
-
-    It is a stream of its own, so the file never waits for the network.
-    """
-    live = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-    try:
-        if spawn:
-            live.spawn(connect=True)
-        else:
-            assert connect is not None
-            live.set_sinks(rr.GrpcSink(connect))
-        _send(live, data, i, metrics, toml, ee)
-        live.flush(timeout_sec=LIVE_TIMEOUT)
-    except Exception as exc:  # rerun raises its own errors for unreachable viewers
-        where = "a spawned viewer" if spawn else connect
-        print(f"ikservo: warning: could not stream to {where}: {exc}", file=sys.stderr)
-    finally:
-        live.disconnect()
-
-
-def _send(
-    rec: rr.RecordingStream, data: RunData, i: int, metrics: dict[str, Any], toml: str,
-    ee: EETrack,
-) -> None:  # fmt: skip
-    """Send simulation i's whole recording to one stream."""
-    plan = data.plan
-    rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
-    rec.send_blueprint(blueprint(tuple(plan.chain.joint_names)))
-    w = _Writer(rec, data, i)
-    w.meta(toml, metrics)
-    w.joints()
-    T, T_d = w.end_effector(ee)
-    w.ik()
-    w.world(T, T_d)
-    w.send()
+        return xpos, xquat

@@ -39,11 +39,11 @@ def test_recording_matches_the_metrics(run_dir: Path) -> None:
     for j in ("j1", "j6"):
         expected |= {
             f"/joints/{j}/{k}"
-            for k in ("position", "error", "torque", "torque_limits", "terms", "saturated", "gains")
+            for k in ("position", "error", "torque", "torque_limits", "saturated", "gains")
         }
     assert expected <= set(rec.series)
     assert (
-        rec.series["/joints/j2/terms"].shape[1] == 4
+        rec.series["/joints/j2/torque"].shape[1] == 5  # torque, P, I, D, feedforward
         and rec.series["/joints/j2/torque_limits"].shape[1] == 2
     )
     assert rec.paths["desired_path"].shape[1] == 3 and len(rec.paths["actual_path"]) > 100

@@ -1,0 +1,115 @@
+"""Recording a run: one Rerun stream per simulation, to its file and to a live viewer."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import rerun as rr
+
+from sim.loop import RunData
+from sim.metrics import EETrack
+from sim.recording.layout import APPLICATION_ID
+from sim.recording.writer import StreamWriter
+
+LIVE_TIMEOUT = 5.0  # [s] to wait for a live viewer before going on without it
+
+
+class Recorder:
+    """One run's recordings: one stream per simulation to its file, and to a live viewer.
+
+    Opening sends everything but the metrics, so Rerun encodes it on its own threads while the
+    caller computes them; :meth:`finish` sends the metrics and flushes. A live viewer
+    (``connect``, ``spawn``) gets streams of its own, so a file never waits for the network, and
+    one that cannot be reached only warns.
+
+    Args:
+        data: the run.
+        ee: its end-effector track (from :func:`sim.metrics.ee_track`).
+        scenario_toml: the resolved scenario.
+        paths: output file per simulation, or None (stream only).
+        recording_ids: explicit recording id per simulation.
+        connect: a viewer's gRPC URL to stream to as well.
+        spawn: start a local viewer and stream to it as well.
+    """
+
+    def __init__(
+        self, data: RunData, ee: EETrack, scenario_toml: str, paths: list[Path | None],
+        recording_ids: list[str], *, connect: str | None = None, spawn: bool = False,
+    ) -> None:  # fmt: skip
+        """Open the streams and send everything but the metrics."""
+        self.files: list[StreamWriter] = []
+        self.live: list[StreamWriter] = []
+        self.where = "a spawned viewer" if spawn else connect
+        for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
+            if path is not None:
+                rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+                rec.set_sinks(rr.FileSink(str(path)))
+                self.files.append(StreamWriter(rec, data, ee, i))
+                self.files[-1].send(scenario_toml)
+            if self.where:
+                rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+                try:
+                    if spawn:
+                        rec.spawn(connect=True)
+                    else:
+                        rec.set_sinks(rr.GrpcSink(str(connect)))
+                    writer = StreamWriter(rec, data, ee, i)
+                    writer.send(scenario_toml)
+                    self.live.append(writer)
+                except Exception as exc:  # rerun raises its own errors for unreachable viewers
+                    self._warn(rec, exc)
+
+    def _warn(self, rec: rr.RecordingStream, exc: Exception) -> None:
+        print(f"ikservo: warning: could not stream to {self.where}: {exc}", file=sys.stderr)
+        rec.disconnect()
+
+    def finish(self, metrics: list[dict[str, Any]]) -> None:
+        """Send every simulation's metrics and flush: the files are complete on return."""
+        for writer in self.files:
+            writer.send_metrics(metrics[writer.sim])
+        for writer in self.files:
+            writer.rec.flush()
+        for writer in self.live:
+            try:
+                writer.send_metrics(metrics[writer.sim])
+                writer.rec.flush(timeout_sec=LIVE_TIMEOUT)
+            except Exception as exc:  # an unreachable viewer times out the flush
+                self._warn(writer.rec, exc)
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect every stream (a file left unfinished is the caller's to remove)."""
+        for writer in (*self.files, *self.live):
+            writer.rec.disconnect()
+        self.files, self.live = [], []
+
+    def __enter__(self) -> Recorder:
+        """Use as a context: the streams are closed on leaving it."""
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        """Close the streams."""
+        self.close()
+
+
+def write(
+    data: RunData,
+    ee: EETrack,
+    metrics: list[dict[str, Any]],
+    scenario_toml: str,
+    paths: list[Path | None],
+    recording_ids: list[str],
+    *,
+    connect: str | None = None,
+    spawn: bool = False,
+) -> None:
+    """Write one recording per simulation to ``paths[i]`` in one call (see :class:`Recorder`)."""
+    with Recorder(
+        data, ee, scenario_toml, paths, recording_ids, connect=connect, spawn=spawn
+    ) as recorder:
+        recorder.finish(metrics)
