@@ -1,18 +1,12 @@
-"""Gain design with python-control: per-joint plants, predicted loops, pole placement.
+"""Gain design with python-control: the predicted loops of gains placed on the model's plants.
 
-The per-joint plant comes from the model, the loop includes the filtered PID, and the prediction
-gives step_info and margins.
-
-Plant of joint i at configuration q: J ÿ + b ẏ = τ, with J = M_ii(q) (MuJoCo's mass matrix, which
-includes the armature) and b the joint damping; sampled with a zero-order hold at the servo period.
+The per-joint plant (:mod:`controllers.placement`) is sampled with a zero-order hold at the servo
+period, the loop includes the filtered PID, and the prediction gives step_info and margins.
 The servo (see :mod:`controllers.pid`) is u = C_PI(z)(r − y) − C_D(z) ẏ with
 C_PI = kp + ki·dt·z/(z − 1) and C_D = kd·α z/(z − (1 − α)) (derivative on measurement, α the
 filter's); the loop L (broken at the plant input) and the setpoint response T are built in
 state space.
-
-Pole placement puts the continuous closed loop J s³ + (b + kd) s² + kp s + ki at
-(s² + 2ζω s + ω²)(s + pω), ω = 2π·bandwidth:
-kp = J ω² (1 + 2ζp), ki = J p ω³, kd = J ω (2ζ + p) − b.
+The gains come from pole placement (:func:`controllers.placement.place_gains`).
 """
 
 from __future__ import annotations
@@ -20,42 +14,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import control
-import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from controllers.gains import PIDGains
-from ik.chain import Chain
-from models.errors import ConfigError
+from controllers.placement import JointPlant, place_all
 
 Array = npt.NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class JointPlant:
-    """The linear model of one joint.
-
-    Attributes:
-        joint: the joint's name.
-        inertia: effective inertia J = M_ii(q) including armature [kg·m²].
-        damping: joint damping b [N·m·s/rad].
-        dt: the servo period the plant is sampled at [s].
-    """
-
-    joint: str
-    inertia: float
-    damping: float
-    dt: float
-
-    def continuous(self) -> control.StateSpace:
-        """Return the plant with outputs (y, ẏ) and input τ."""
-        A = [[0.0, 1.0], [0.0, -self.damping / self.inertia]]
-        return control.ss(A, [[0.0], [1.0 / self.inertia]], np.eye(2), np.zeros((2, 1)))
-
-    def discrete(self) -> tuple[control.TransferFunction, control.TransferFunction]:
-        """Return (P_y, P_v): τ → y and τ → ẏ, zero-order hold at dt."""
-        sys_d = control.sample_system(self.continuous(), self.dt, method="zoh")
-        return control.ss2tf(sys_d[0, 0]), control.ss2tf(sys_d[1, 0])
 
 
 @dataclass(frozen=True)
@@ -93,23 +58,6 @@ class LoopPrediction:
     stable: bool
 
 
-def joint_plants(
-    model: mujoco.MjModel, chain: Chain, q: npt.ArrayLike, dt: float
-) -> list[JointPlant]:
-    """Return the plant of every chain joint at configuration q (n,) [rad], sampled at dt [s]."""
-    if not dt > 0:
-        raise ConfigError(f"servo period must be positive, got {dt}")
-    data = mujoco.MjData(model)
-    data.qpos[chain.qpos_adr] = np.asarray(q, dtype=np.float64)
-    mujoco.mj_forward(model, data)
-    M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
-    return [
-        JointPlant(name, float(M[d, d]), float(model.dof_damping[d]), dt)
-        for name, d in zip(chain.joint_names, chain.dof_adr, strict=True)
-    ]
-
-
 def loops(
     plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0
 ) -> tuple[control.StateSpace, control.StateSpace]:
@@ -121,7 +69,9 @@ def loops(
     """
     dt = plant.dt
     alpha = dt / (filter_tau + dt)
-    sys_d = control.sample_system(plant.continuous(), dt, method="zoh")
+    A_c = [[0.0, 1.0], [0.0, -plant.damping / plant.inertia]]
+    continuous = control.ss(A_c, [[0.0], [1.0 / plant.inertia]], np.eye(2), np.zeros((2, 1)))
+    sys_d = control.sample_system(continuous, dt, method="zoh")
     Ad, Bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
     k_e = kp + ki * dt  # the integral includes the current error
     # servo: u = −k_e y − α kd ẏ + I + (1 − α) D + k_e r
@@ -170,29 +120,6 @@ def predict(
     )
 
 
-def place_gains(
-    plant: JointPlant, bandwidth_hz: float, damping: float, pole_ratio: float = 1.0
-) -> tuple[float, float, float]:
-    """Return (kp, ki, kd) placing the closed loop's poles (see the module docstring).
-
-    Raises:
-        ConfigError: a non-positive bandwidth, damping or pole ratio, or a bandwidth past a
-            tenth of Nyquist.
-    """
-    if not (bandwidth_hz > 0 and damping > 0 and pole_ratio > 0):
-        raise ConfigError("bandwidth, damping and pole ratio must be positive")
-    if bandwidth_hz > 0.1 / (2 * plant.dt):
-        raise ConfigError(
-            f"bandwidth {bandwidth_hz} Hz is too high for a {plant.dt} s servo period "
-            f"(at most {0.05 / plant.dt:g} Hz, a tenth of Nyquist)"
-        )
-    w, J, p = 2 * np.pi * bandwidth_hz, plant.inertia, pole_ratio
-    kp = J * w * w * (1 + 2 * damping * p)
-    ki = J * p * w**3
-    kd = max(J * w * (2 * damping + p) - plant.damping, 0.0)
-    return float(kp), float(ki), float(kd)
-
-
 def design(
     plants: list[JointPlant],
     bandwidth_hz: npt.ArrayLike,
@@ -202,7 +129,7 @@ def design(
     """Place every joint's gains and predict their loops.
 
     Args:
-        plants: one per joint, from :func:`joint_plants`.
+        plants: one per joint, from :func:`controllers.placement.joint_plants`.
         bandwidth_hz: closed-loop bandwidth per joint (or one for all) [Hz].
         damping: damping ratio ζ per joint (or one for all).
         filter_tau: the servo's derivative filter time constant [s].
@@ -213,15 +140,3 @@ def design(
         for i, p in enumerate(plants)
     ]
     return gains, predictions
-
-
-def place_all(
-    plants: list[JointPlant], bandwidth_hz: npt.ArrayLike, damping: npt.ArrayLike
-) -> PIDGains:
-    """Place every joint's gains (:func:`place_gains`), without the predictions."""
-    n = len(plants)
-    bw = np.broadcast_to(np.asarray(bandwidth_hz, dtype=np.float64), (n,))
-    zeta = np.broadcast_to(np.asarray(damping, dtype=np.float64), (n,))
-    gains = [place_gains(p, float(b), float(z)) for p, b, z in zip(plants, bw, zeta, strict=True)]
-    kp, ki, kd = (np.array(g) for g in zip(*gains, strict=True))
-    return PIDGains(kp, ki, kd)

@@ -17,10 +17,10 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.design import joint_plants
 from controllers.feedforward import Feedforward, FeedforwardConfig
 from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import SATURATED, PIDServo, ServoConfig
+from controllers.placement import joint_plants
 from ik.chain import Chain
 from models.errors import UnknownNameError
 

@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from controllers.design import design, joint_plants, loops, predict
+from controllers.design import design, loops, predict
 from controllers.gains import PIDGains
+from controllers.placement import joint_plants
 from controllers.step_test import simulate_joint_step
 from ik.chain import Chain
 from models.errors import ConfigError, UnknownNameError

@@ -15,10 +15,10 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.design import joint_plants, place_all
 from controllers.feedforward import Feedforward, FeedforwardConfig
 from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import ServoConfig
+from controllers.placement import joint_plants, place_all
 from ik.chain import Chain
 from ik.kinematics import fk, fk_many
 from ik.tracking import Tracking, track

@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.design import JointPlant, design, joint_plants, place_gains, predict
+from controllers.design import design, predict
 from controllers.feedforward import Feedforward, FeedforwardConfig
+from controllers.placement import JointPlant, joint_plants, place_gains
 from controllers.step_test import manual_tuning, simulate_joint_step
 from ik.chain import Chain
 from models.errors import ConfigError
