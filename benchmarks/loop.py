@@ -33,6 +33,7 @@ from sim.scenario import load_scenario, to_tables
 from sim.schema import dump_toml
 
 MEASURED_BIAS = ['servo.feedforward.bias="measured"']
+PAIRS = 11  # runs with and without the recording
 
 
 def _best(f: Callable[[], object], repeat: int = 3) -> float:
@@ -92,9 +93,10 @@ def main() -> None:
             recorder.finish(m)
         inside.append(opened - start + time.perf_counter() - finishing)
 
-    simulate(True)  # the first recording of a process imports and starts rerun's parts (~0.9 s)
+    simulate(True)  # the first recording of a process builds the blueprint (and imports pandas)
+    first = inside.pop()
     bare_runs, recorded_runs = [], []
-    for _ in range(7):  # alternate, so both see the same machine load
+    for _ in range(PAIRS):  # alternate, so both see the same machine load
         bare_runs.append(_best(lambda: simulate(False), repeat=1))
         recorded_runs.append(_best(lambda: simulate(True), repeat=1))
     shutil.rmtree(scratch)
@@ -103,7 +105,8 @@ def main() -> None:
     print(
         f"recording: a run (plan + loop + metrics) takes {t_run * 1e3:.0f} ms, "
         f"{t_with * 1e3:.0f} ms recorded: +{t_rec / t_run:.1%} "
-        f"(the recording's own calls: {np.median(inside) * 1e3:.0f} ms; medians of 7)"
+        f"(the recording's own calls: {np.median(inside) * 1e3:.0f} ms; medians of {PAIRS}); "
+        f"the first recording of a process: {first * 1e3:.0f} ms"
     )
     with_recording = (walls["1 sim, bias at the desired state (shipped)"] + t_rec) / base.t_ik.size
     print(

@@ -52,9 +52,33 @@ def matrix_to_xyzw(R: Array) -> Array:
     return unit
 
 
+def numbers(values: npt.NDArray[Any], kind: pa.DataType | None = None) -> pa.Array:
+    """A flat Arrow array over a numeric array's buffer (not bool), typed ``kind`` or as it is.
+
+    ``pa.array`` would do, but its first call imports pandas (~0.25 s).
+    """
+    flat = np.ascontiguousarray(values).ravel()
+    kind = pa.from_numpy_dtype(flat.dtype) if kind is None else kind
+    return pa.Array.from_buffers(kind, flat.size, [None, pa.py_buffer(flat)])
+
+
 def _strings(texts: list[str]) -> pa.Array:
     """A UTF-8 array (with its type given: pyarrow's type inference costs ~150 µs a call)."""
     return pa.array(texts, type=pa.string())
+
+
+@functools.cache
+def _descriptor(archetype: str, component: str, kind: str) -> dict[bytes, bytes]:
+    """Rerun's field metadata of a component, all but the entity path.
+
+    Bytes: pyarrow converts str metadata at twice the cost.
+    """
+    return {
+        b"rerun:kind": b"data",
+        b"rerun:archetype": f"rerun.archetypes.{archetype}".encode(),
+        b"rerun:component": f"{archetype}:{component}".encode(),
+        b"rerun:component_type": f"rerun.components.{kind}".encode(),
+    }
 
 
 @functools.cache
@@ -70,7 +94,7 @@ def _fixed_size_list(dtype: np.dtype[Any], d: int) -> pa.DataType:
 def fixed_size_lists(values: npt.NDArray[np.generic]) -> pa.Array:
     """Rows of ``values`` (k, d) as fixed-size lists of non-null items, as Rerun types them."""
     item = _fixed_size_list(values.dtype, values.shape[1])
-    return pa.Array.from_buffers(item, values.shape[0], [None], children=[pa.array(values.ravel())])
+    return pa.Array.from_buffers(item, values.shape[0], [None], children=[numbers(values)])
 
 
 class Batch:
@@ -90,8 +114,8 @@ class Batch:
         self._offsets: dict[int, pa.Array] = {}
         if t is not None and step is not None:
             for name, array in (
-                ("sim_time", pa.array(np.round(t * 1e9).astype(np.int64), type=pa.duration("ns"))),
-                ("step", pa.array(np.asarray(step, dtype=np.int64))),
+                ("sim_time", numbers(np.round(t * 1e9).astype(np.int64), pa.duration("ns"))),
+                ("step", numbers(np.asarray(step, dtype=np.int64))),
             ):
                 meta = {"rerun:kind": "index", "rerun:index_name": name}
                 self.fields.append(pa.field(name, array.type, metadata=meta))
@@ -123,22 +147,14 @@ class Batch:
             _list_of(values.type), self.rows, [validity, self._offsets[per_row]],
             null_count=null_count, children=[values],
         )  # fmt: skip
-        meta = {  # bytes: pyarrow converts str metadata at twice the cost
-            b"rerun:kind": b"data",
-            b"rerun:entity_path": path.encode(),
-            b"rerun:archetype": f"rerun.archetypes.{archetype}".encode(),
-            b"rerun:component": f"{archetype}:{component}".encode(),
-            b"rerun:component_type": f"rerun.components.{kind}".encode(),
-        }
+        meta = {b"rerun:entity_path": path.encode(), **_descriptor(archetype, component, kind)}
         self.fields.append(pa.field(f"{path}:{archetype}:{component}", arr.type, metadata=meta))
         self.arrays.append(arr)
 
     def scalars(self, path: str, values: Array, nulls: Mask | None = None) -> None:
         """Add a Scalars column: values (K, m) — m series of one entity."""
         values = np.ascontiguousarray(values, dtype=np.float64).reshape(self.rows, -1)
-        self.add(
-            path, "Scalars", "scalars", "Scalar", pa.array(values.ravel()), values.shape[1], nulls
-        )
+        self.add(path, "Scalars", "scalars", "Scalar", numbers(values), values.shape[1], nulls)
 
     def names(self, path: str, labels: list[str]) -> None:
         """Add the SeriesLines names of one entity (static batches)."""
@@ -159,7 +175,7 @@ class Batch:
         strips = pa.Array.from_buffers(item, 1, [None, ends], children=[vertices])
         self.add(path, "LineStrips3D", "strips", "LineStrip3D", strips)
         color = np.array([(rgb[0] << 24) | (rgb[1] << 16) | (rgb[2] << 8) | 255], np.uint32)
-        self.add(path, "LineStrips3D", "colors", "Color", pa.array(color))
+        self.add(path, "LineStrips3D", "colors", "Color", numbers(color))
 
     def vectors(self, path: str, archetype: str, component: str, kind: str, values: Array) -> None:
         """Add a column of float32 vectors: values (rows·per_row, d), ``per_row`` per row."""

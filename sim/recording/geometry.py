@@ -11,9 +11,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
 
-from sim.recording.columns import Batch, xyzw, z_axis
+from sim.recording.columns import Batch, numbers, xyzw, z_axis
 
 Array = npt.NDArray[np.float64]
 _GEOMS = {
@@ -56,9 +55,9 @@ def _add(
     size, pos, quat = model.geom_size[sel], model.geom_pos[sel], model.geom_quat[sel]
     n = sel.size
     if archetype in ("Capsules3D", "Cylinders3D"):
-        lengths = pa.array((2 * size[:, 1]).astype(np.float32))
+        lengths = numbers((2 * size[:, 1]).astype(np.float32))
         batch.add(path, archetype, "lengths", "Length", lengths, n)
-        batch.add(path, archetype, "radii", "Radius", pa.array(size[:, 0].astype(np.float32)), n)
+        batch.add(path, archetype, "radii", "Radius", numbers(size[:, 0].astype(np.float32)), n)
     if archetype == "Capsules3D":  # Rerun's capsule starts at its origin and runs along +z
         axis = z_axis(quat)
         batch.vectors(path, archetype, "translations", "Translation3D", pos - axis * size[:, 1:2])
@@ -69,4 +68,4 @@ def _add(
         half = np.where(spheres[:, None], size[:, :1], size)
         batch.vectors(path, archetype, "half_sizes", "HalfSize3D", half)
     batch.vectors(path, archetype, "quaternions", "RotationQuat", xyzw(quat))
-    batch.add(path, archetype, "colors", "Color", pa.array(rgba_u32(model.geom_rgba[sel])), n)
+    batch.add(path, archetype, "colors", "Color", numbers(rgba_u32(model.geom_rgba[sel])), n)

@@ -39,13 +39,13 @@ import rerun as rr
 
 from sim.loop import RunData
 from sim.metrics import EETrack
-from sim.recording.columns import Batch, Mask, matrix_to_xyzw, xyzw
+from sim.recording.columns import Batch, Mask, matrix_to_xyzw, numbers, xyzw
 from sim.recording.geometry import add_geometry, body_paths
 from sim.recording.layout import send_blueprint
 
 Array = npt.NDArray[np.float64]
 ARM_RATE_HZ = 25.0  # the 3D arm and the tool frames are sent at this rate (series: servo rate)
-_AXIS_LENGTH = pa.array(np.array([0.08], dtype=np.float32))  # [m], of the target and tool axes
+_AXIS_LENGTH = numbers(np.array([0.08], dtype=np.float32))  # [m], of the target and tool frames
 
 
 @functools.cache
@@ -62,8 +62,12 @@ def new_recording_id() -> str:
 @functools.cache
 def versions() -> str:
     """The software versions, one per line."""
+    import numba  # already imported by the kernels
+
+    loaded = {"mujoco": mujoco.__version__, "numpy": np.__version__, "numba": numba.__version__}
+    loaded["rerun-sdk"] = rr.__version__
     names = ("ikservo", "mujoco", "numpy", "control", "rerun-sdk", "numba")
-    return "\n".join(f"{n} {version(n)}" for n in names)
+    return "\n".join(f"{n} {loaded.get(n) or version(n)}" for n in names)
 
 
 def _changes(values: Array, end: int) -> list[npt.NDArray[np.int64]]:

@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
+from typing import Any
 
+import mujoco
 import numpy as np
+import pyarrow as pa
 import pytest
+import rerun as rr
 
+from models.loader import load
+from sim import metrics, recording
 from sim.cli import main
-from sim.recording import matrix_to_xyzw, read, xyzw
+from sim.loop import run
+from sim.plan import make_plan
+from sim.recording import matrix_to_xyzw, read, writer, xyzw
+from sim.recording.writer import _changes
 from sim.report import summary
+from sim.scenario import load_scenario
 from sim.trajectory import rpy_pose
 
 
@@ -82,3 +94,125 @@ def test_step_mean_counts_a_sparse_flag_over_every_tick() -> None:
     flag = np.full(10, np.nan)
     flag[[0, 3, 4, 8, 9]] = [0.0, 0.0, 1.0, 1.0, 0.0]  # 0 until 3, 1 from 4 to 8, 0 at 9
     assert _step_mean(t, flag) == pytest.approx(5 / 10)
+
+
+def _dataset(path: Path) -> Any:
+    server = rr.server.Server(host="127.0.0.1", port=0, datasets={"run": [str(path)]})
+    return server, server.client().get_dataset("run")
+
+
+def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
+    """Link poses read back equal MuJoCo's at the recorded q, quaternions in Rerun's order."""
+    rec = read(run_dir / "recording.rrd")
+    server, dataset = _dataset(run_dir / "recording.rrd")
+    frame = dataset.filter_contents(["/world/arm/**"]).reader(index="step").to_pandas()
+    frame = frame[frame["/world/arm/link3:Transform3D:translation"].notna()].sort_values("step")
+    model = load("puma560").model
+    data = mujoco.MjData(model)
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link3")
+    step = np.asarray(frame["step"])
+    assert np.all(np.diff(step) == 40)  # 25 Hz of a 1 kHz servo
+    for _, row in frame.iloc[[0, len(frame) // 2, -1]].iterrows():
+        k = int(row["step"])
+        data.qpos[:6] = [rec.series[f"/joints/j{j}/position"][k, 1] for j in range(1, 7)]
+        mujoco.mj_kinematics(model, data)
+        (translation,) = row["/world/arm/link3:Transform3D:translation"]
+        (quaternion,) = row["/world/arm/link3:Transform3D:quaternion"]
+        np.testing.assert_allclose(translation, data.xpos[body], atol=1e-6)  # float32
+        np.testing.assert_allclose(quaternion, xyzw(data.xquat[body]), atol=1e-6)
+    static = dataset.filter_contents(["/world/**"]).reader(index=None).to_pandas().iloc[0]
+    geoms = np.flatnonzero(
+        (model.geom_bodyid == body) & (model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    )
+    lengths = static["/world/arm/link3/capsules:Capsules3D:lengths"][0]
+    np.testing.assert_allclose(lengths, 2 * model.geom_size[geoms, 1], rtol=1e-6)
+    del server
+
+
+def _reference_types() -> dict[str, tuple[str, pa.DataType]]:
+    """(component type, Arrow type) of every component, as rerun's own archetypes encode it."""
+    quat = rr.Quaternion(xyzw=[0.0, 0.0, 0.0, 1.0])
+    pose = {"quaternions": [quat], "colors": [[1, 2, 3, 255]]}
+    archetypes = [
+        rr.Scalars([1.0]),
+        rr.SeriesLines(names=["a"]),
+        rr.TextDocument("x", media_type="text/plain"),
+        rr.LineStrips3D([[[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]], colors=[[1, 2, 3]]),
+        rr.TransformAxes3D(0.1),
+        rr.ViewCoordinates.RIGHT_HAND_Z_UP,
+        rr.Transform3D(translation=[1.0, 2.0, 3.0], quaternion=quat),
+        rr.Capsules3D(lengths=[1.0], radii=[0.1], translations=[[0.0, 0.0, 0.0]], **pose),
+        rr.Cylinders3D(lengths=[1.0], radii=[0.1], centers=[[0.0, 0.0, 0.0]], **pose),
+        rr.Boxes3D(half_sizes=[[1.0, 1.0, 1.0]], centers=[[0.0, 0.0, 0.0]], **pose),
+        rr.Ellipsoids3D(half_sizes=[[1.0, 1.0, 1.0]], centers=[[0.0, 0.0, 0.0]], **pose),
+    ]
+    out = {}
+    for archetype in archetypes:
+        for batch in archetype.as_component_batches():
+            d = batch.component_descriptor()
+            out[d.component] = (d.component_type, batch.as_arrow_array().type)
+    return out
+
+
+def test_hand_built_columns_are_typed_as_rerun_types_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every column the writer builds from buffers has rerun's component type and Arrow type."""
+    data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
+    ee = metrics.ee_track(data)
+    batches: list[pa.RecordBatch] = []
+    send = writer.rr.send_record_batch
+    monkeypatch.setattr(
+        writer.rr, "send_record_batch", lambda b, **kw: (batches.append(b), send(b, **kw))
+    )
+    recording.write(data, ee, metrics.compute(data, ee), "", [tmp_path / "r.rrd"], ["t"])
+    reference = _reference_types()
+    seen = set()
+    for batch in batches:
+        for field in batch.schema:
+            meta = {k.decode(): v.decode() for k, v in (field.metadata or {}).items()}
+            if meta["rerun:kind"] == "index":
+                continue
+            component = meta["rerun:component"]
+            kind, arrow = reference[component]
+            assert meta["rerun:component_type"] == kind, field.name
+            assert meta["rerun:archetype"] == f"rerun.archetypes.{component.split(':')[0]}"
+            assert field.type.value_type == arrow, field.name
+            seen.add(component)
+    assert len(seen) >= 20  # scalars, names, texts, strips, frames, transforms, four geom types
+
+
+def test_a_diverged_run_is_recorded_until_it_stopped(tmp_path: Path) -> None:
+    out = tmp_path / "diverged"
+    overrides = ["--set", "max_joint_speed=0.05", "--set", "trajectory.duration=1.0"]
+    assert main(["run", "circle", "--out", str(out), *overrides]) == 1
+    m = json.loads((out / "metrics.json").read_text())
+    rec = read(out / "recording.rrd")
+    error = rec.series["/joints/j1/error"][:, 0]
+    stopped = int(np.flatnonzero(np.isnan(error))[0])
+    assert m["diverged"] and 0 < stopped < rec.t.size
+    assert np.all(np.isfinite(error[:stopped])) and np.all(np.isnan(error[stopped:]))
+    gains = rec.series["/joints/j1/gains"]
+    assert np.flatnonzero(np.isfinite(gains[:, 0]))[-1] < stopped  # nothing sent after the stop
+
+
+def test_piecewise_constant_series_keep_both_sides_of_each_change() -> None:
+    values = np.zeros((10, 1, 2))
+    values[4:, 0, 0] = 1.0  # joint 0 steps up between rows 3 and 4; joint 1 is constant
+    keep = _changes(values, 10)
+    assert keep[0].tolist() == [0, 3, 4, 9] and keep[1].tolist() == [0, 9]
+    assert _changes(values, 3)[0].tolist() == [0, 2]  # rows after a divergence do not count
+    constant = np.broadcast_to(np.ones((1, 3, 2)), (10, 3, 2))
+    assert [k.tolist() for k in _changes(constant, 10)] == [[0, 9], [0, 9]]
+
+
+def test_the_default_blueprint_is_stored(run_dir: Path) -> None:
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    out = subprocess.run(
+        [str(rerun_cli), "rrd", "print", str(run_dir / "recording.rrd")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "BlueprintActivationCommand" in out and "make_default: true" in out
+    assert out.count("/view/") > 20  # the 3D view, the error plots and a tab per joint
