@@ -89,6 +89,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.connect is not None and (why := recording.url_error(args.connect)):
+        raise ConfigError(f"--connect {args.connect}: {why}")
     scenario = load_scenario(args.scenario, args.set or [])
     started = time.perf_counter()
     plan = make_plan(scenario)

@@ -1,16 +1,19 @@
 """Rerun recordings of runs. This package is the only place that imports rerun.
 
 One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
-``sim_time`` (duration) and ``step`` (sequence). :func:`write` sends buffered data in columns
-(Arrow record batches and ``send_columns``; one ``rr.log`` per step would cost more than the
-physics step); :func:`read` reads a file back through ``rr.server.Server``. The entities are
-listed in :mod:`sim.recording.writer`.
+``sim_time`` (duration) and ``step`` (sequence). A :class:`Recorder` sends the loop's buffered
+data in columns (Arrow record batches: one ``rr.log`` per step would cost more than the physics
+step), in two phases around the metrics; :func:`write` is the one-call form. :func:`read` reads a
+file back through ``rr.server.Server``. The entities are listed in :mod:`sim.recording.writer`.
+
+Modules: ``columns`` (numpy → Arrow), ``geometry`` (the model's visual geoms), ``layout`` (the
+blueprint), ``writer`` (one stream), ``recorder`` (the files and live viewers), ``reader``.
 """
 
 from sim.recording.columns import matrix_to_xyzw, xyzw
 from sim.recording.layout import APPLICATION_ID, blueprint
 from sim.recording.reader import Recorded, read
-from sim.recording.recorder import Recorder, write
+from sim.recording.recorder import Recorder, url_error, write
 from sim.recording.writer import new_recording_id
 
 __all__ = [
@@ -21,6 +24,7 @@ __all__ = [
     "matrix_to_xyzw",
     "new_recording_id",
     "read",
+    "url_error",
     "write",
     "xyzw",
 ]

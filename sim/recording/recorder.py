@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import socket
 import sys
+import urllib.parse
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -15,6 +17,28 @@ from sim.recording.layout import APPLICATION_ID
 from sim.recording.writer import StreamWriter
 
 LIVE_TIMEOUT = 5.0  # [s] to wait for a live viewer before going on without it
+DEFAULT_GRPC_PORT = 9876  # Rerun's
+
+
+def url_error(url: str) -> str | None:
+    """What is wrong with a viewer's gRPC URL (``rerun+http://host:port/proxy``), or None."""
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme not in ("rerun", "rerun+http", "rerun+https") or parts.hostname is None:
+        return "not a Rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy"
+    return None
+
+
+def _unreachable(url: str, timeout: float = 1.0) -> str | None:
+    """Why no viewer listens at a gRPC URL, or None when something does."""
+    if why := url_error(url):
+        return why
+    parts = urllib.parse.urlsplit(url)
+    address = (str(parts.hostname), parts.port or DEFAULT_GRPC_PORT)
+    try:
+        with socket.create_connection(address, timeout=timeout):
+            return None
+    except OSError as exc:
+        return f"nothing listens at {address[0]}:{address[1]} ({exc.strerror or exc})"
 
 
 class Recorder:
@@ -43,6 +67,9 @@ class Recorder:
         self.files: list[StreamWriter] = []
         self.live: list[StreamWriter] = []
         self.where = "a spawned viewer" if spawn else connect
+        if connect is not None and not spawn and (why := _unreachable(connect)):
+            print(f"ikservo: warning: not streaming to {connect}: {why}", file=sys.stderr)
+            self.where = None
         for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
             if path is not None:
                 rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
@@ -60,11 +87,13 @@ class Recorder:
                     writer.send(scenario_toml)
                     self.live.append(writer)
                 except Exception as exc:  # rerun raises its own errors for unreachable viewers
-                    self._warn(rec, exc)
+                    self._give_up(rec, exc)
 
-    def _warn(self, rec: rr.RecordingStream, exc: Exception) -> None:
+    def _give_up(self, rec: rr.RecordingStream, exc: Exception) -> None:
+        """Warn once and stop streaming live: one timeout, not one per simulation."""
         print(f"ikservo: warning: could not stream to {self.where}: {exc}", file=sys.stderr)
         rec.disconnect()
+        self.where = None
 
     def finish(self, metrics: list[dict[str, Any]]) -> None:
         """Send every simulation's metrics and flush: the files are complete on return."""
@@ -73,11 +102,15 @@ class Recorder:
         for writer in self.files:
             writer.rec.flush()
         for writer in self.live:
+            if self.where is None:  # gave up on the viewer
+                writer.rec.disconnect()
+                continue
             try:
                 writer.send_metrics(metrics[writer.sim])
                 writer.rec.flush(timeout_sec=LIVE_TIMEOUT)
-            except Exception as exc:  # an unreachable viewer times out the flush
-                self._warn(writer.rec, exc)
+            except Exception as exc:  # a viewer that stopped listening times out the flush
+                self._give_up(writer.rec, exc)
+        self.live = []
         self.close()
 
     def close(self) -> None:

@@ -85,7 +85,7 @@ def _changes(values: Array, end: int) -> list[npt.NDArray[np.int64]]:
 
 
 class StreamWriter:
-    """Sends one simulation's recording to one stream."""
+    """Sends one simulation's recording to one stream (a file's or a live viewer's)."""
 
     def __init__(self, rec: rr.RecordingStream, data: RunData, ee: EETrack, sim: int) -> None:
         """Write simulation ``sim`` of ``data`` (its end-effector track ``ee``) to ``rec``."""
@@ -121,66 +121,65 @@ class StreamWriter:
 
     def series(self) -> None:
         """The servo-rate series (end-effector error too), piecewise-constant ones and IK."""
-        d, i, plan, ee = self.data, self.sim, self.data.plan, self.ee
-        joints, nulls = plan.chain.joint_names, self.nulls
-        servo = Batch(d.t, np.arange(d.t.size))
+        self._servo()
+        self._piecewise_constant()
+        self._ik()
+
+    def _servo(self) -> None:
+        d, i, nulls = self.data, self.sim, self.nulls
+        batch = Batch(d.t, np.arange(d.t.size))
         q, q_des, out = d.q[i], d.q_des, d.terms[i]  # (K, n), (K, n), (K, 6, n)
-        error = q - q_des
-        for j, name in enumerate(joints):
+        for j, name in enumerate(d.plan.chain.joint_names):
             base = f"/joints/{name}"
-            self._scalars(
-                servo,
-                f"{base}/position",
-                np.stack([q_des[:, j], q[:, j]], 1),
-                ["setpoint", "position"],
-                nulls,
-            )
-            self._scalars(servo, f"{base}/error", error[:, j], ["error"], nulls)
+            position = np.stack([q_des[:, j], q[:, j]], 1)
+            self._scalars(batch, f"{base}/position", position, ["setpoint", "position"], nulls)
+            error = q[:, j] - q_des[:, j]  # per joint: no strided copy of a (K, n) error
+            self._scalars(batch, f"{base}/error", error, ["error"], nulls)
             terms = ["torque", "P", "I", "D", "feedforward"]
-            self._scalars(servo, f"{base}/torque", out[:, :5, j], terms, nulls)
+            self._scalars(batch, f"{base}/torque", out[:, :5, j], terms, nulls)
         for path, values, label in (
-            ("/ee/position_error", ee.position[i], "position error [m]"),
-            ("/ee/orientation_error", ee.rotation[i], "orientation error [rad]"),
+            ("/ee/position_error", self.ee.position[i], "position error [m]"),
+            ("/ee/orientation_error", self.ee.rotation[i], "orientation error [rad]"),
         ):
-            self._scalars(servo, path, values, [label], nulls)
-        self._send(servo)
-        limit = plan.servo.torque_limit
-        end = self.end
+            self._scalars(batch, path, values, [label], nulls)
+        self._send(batch)
+
+    def _piecewise_constant(self) -> None:
+        """Torque limits, saturation and gains: one batch on the union of their change points."""
+        d, i, end = self.data, self.sim, self.end
+        limit, out = d.plan.servo.torque_limit, d.terms[i]
+        saturated, gains = _changes(out[:, 5:6, :], end), _changes(d.gains[i], end)
+        ends = np.unique([0, end - 1])
         sparse: dict[str, tuple[npt.NDArray[np.int64], Array, list[str]]] = {}
-        saturated = _changes(out[:, 5:6, :], end)
-        gains = _changes(d.gains[i], end)
-        for j, name in enumerate(joints):
+        for j, name in enumerate(d.plan.chain.joint_names):
             base = f"/joints/{name}"
-            ends = np.unique([0, end - 1])
-            sparse[f"{base}/torque_limits"] = (
-                ends,
-                np.full((ends.size, 2), [limit[j], -limit[j]]),
-                ["+limit", "-limit"],
-            )
-            sparse[f"{base}/saturated"] = (
-                saturated[j],
-                out[saturated[j], 5, j][:, None],
-                ["saturated"],
-            )
+            limits = np.full((ends.size, 2), [limit[j], -limit[j]])
+            sparse[f"{base}/torque_limits"] = (ends, limits, ["+limit", "-limit"])
+            flags = out[saturated[j], 5, j][:, None]
+            sparse[f"{base}/saturated"] = (saturated[j], flags, ["saturated"])
             sparse[f"{base}/gains"] = (gains[j], d.gains[i, gains[j], :, j], ["kp", "ki", "kd"])
         rows = np.unique(np.concatenate([keep for keep, _, _ in sparse.values()]))
-        steps = Batch(d.t[rows], rows)  # one batch on the union of the change points
+        batch = Batch(d.t[rows], rows)
         for path, (keep, values, labels) in sparse.items():
             at = np.searchsorted(rows, keep)
             full = np.zeros((rows.size, values.shape[1]))
             full[at] = values
             missing = np.ones(rows.size, dtype=bool)
             missing[at] = False
-            self._scalars(steps, path, full, labels, missing)
-        self._send(steps)
+            self._scalars(batch, path, full, labels, missing)
+        self._send(batch)
+
+    def _ik(self) -> None:
+        """IK iterations, residual, damping and manipulability, at the IK rate."""
+        plan = self.data.plan
         tr, t = plan.tracking, plan.t_ik
-        ik = Batch(t, np.round(t / plan.rates.servo_dt).astype(np.int64))
+        batch = Batch(t, np.round(t / plan.rates.servo_dt).astype(np.int64))
         residual = np.stack([tr.position_error, tr.rotation_error], 1)
-        self._scalars(ik, "/ik/iterations", tr.iterations, ["iterations"], None)
-        self._scalars(ik, "/ik/residual", residual, ["position [m]", "rotation [rad]"], None)
-        self._scalars(ik, "/ik/damping", tr.damping, ["damping"], None)
-        self._scalars(ik, "/ik/manipulability", tr.manipulability, ["manipulability"], None)
-        self._send(ik)
+        self._scalars(batch, "/ik/iterations", tr.iterations, ["iterations"], None)
+        self._scalars(batch, "/ik/residual", residual, ["position [m]", "rotation [rad]"], None)
+        self._scalars(batch, "/ik/damping", tr.damping, ["damping"], None)
+        self._scalars(batch, "/ik/manipulability", tr.manipulability, ["manipulability"], None)
+        self._send(batch)
 
     def _scalars(
         self, batch: Batch, path: str, values: npt.ArrayLike, labels: list[str],

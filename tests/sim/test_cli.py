@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 from pathlib import Path
 
 import pytest
@@ -62,6 +63,19 @@ def test_seeds_write_one_recording_per_simulation(
     assert len({r["recording_id"] for r in metrics["runs"]}) == 2
 
 
+def test_a_viewer_that_is_not_there_only_warns(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with socket.socket() as probe:  # a port nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    argv = ["run", "circle", "--out", str(tmp_path / "c"), "--set", "trajectory.duration=0.5"]
+    assert main([*argv, "--connect", url]) == 0
+    assert f"not streaming to {url}: nothing listens" in capsys.readouterr().err
+    assert (tmp_path / "c" / "recording.rrd").stat().st_size > 0
+
+
 def test_divergence_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["run", "circle", "--out", str(tmp_path / "d"), "--set", "max_joint_speed=0.01"]
     assert main(argv) == 1
@@ -76,6 +90,7 @@ def test_divergence_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
         (["run", "circle", "--set", "rates.ik_dt=0.0015"], "rates.ik_dt"),
         (["run", "circle", "--set", "nonsense"], "expected key=value"),
         (["run", "circle", "--seeds", "0"], "--seeds"),
+        (["run", "circle", "--connect", "localhost:9876"], "not a Rerun gRPC URL"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(
