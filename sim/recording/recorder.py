@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import sys
 import urllib.parse
@@ -39,6 +40,29 @@ def _unreachable(url: str, timeout: float = 1.0) -> str | None:
             return None
     except OSError as exc:
         return f"nothing listens at {address[0]}:{address[1]} ({exc.strerror or exc})"
+
+
+class NoViewerError(RuntimeError):
+    """A live viewer could not be started or reached (the run goes on without it)."""
+
+
+def _spawn(rec: rr.RecordingStream) -> None:
+    """Start a local viewer, this environment's ``rerun`` first, and connect ``rec`` to it.
+
+    ``.venv/bin/ikservo run --spawn`` so works without an activated venv. Where no viewer can
+    open a window (Linux without a display), or the one started does not listen, it raises
+    :class:`NoViewerError` before any gRPC sink exists: such a sink waits 5 s more on closing.
+    """
+    linux = sys.platform.startswith("linux")
+    if linux and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise NoViewerError("no display here (DISPLAY, WAYLAND_DISPLAY); try --connect instead")
+    beside = Path(sys.executable).with_name("rerun")
+    executable = str(beside) if beside.is_file() else None
+    rr.spawn(port=DEFAULT_GRPC_PORT, connect=False, executable_path=executable, recording=rec)
+    url = f"rerun+http://127.0.0.1:{DEFAULT_GRPC_PORT}/proxy"
+    if why := _unreachable(url):
+        raise NoViewerError(f"the viewer it started does not listen: {why}")
+    rec.set_sinks(rr.GrpcSink(url))
 
 
 class Recorder:
@@ -80,7 +104,7 @@ class Recorder:
                 rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
                 try:
                     if spawn:
-                        rec.spawn(connect=True)
+                        _spawn(rec)
                     else:
                         rec.set_sinks(rr.GrpcSink(str(connect)))
                     writer = StreamWriter(rec, data, ee, i)
