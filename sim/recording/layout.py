@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import rerun as rr
@@ -49,30 +51,44 @@ def blueprint(joint_names: tuple[str, ...]) -> rrb.Blueprint:
 
 
 @functools.cache
-def _storage(joint_names: tuple[str, ...]) -> Any | None:
-    """The blueprint's messages, built once per layout; None where this rerun lacks the API."""
+def _chunks(joint_names: tuple[str, ...]) -> list[Any] | None:
+    """The blueprint's chunks, built once per layout; None where this rerun lacks the API."""
     try:
-        from rerun.blueprint.api import create_in_memory_blueprint
+        from rerun.chunk import RrdReader
     except ImportError:
         return None
-    memory = create_in_memory_blueprint(
-        application_id=APPLICATION_ID, blueprint=blueprint(joint_names)
-    )
-    return memory.storage
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "layout.rbl"
+        blueprint(joint_names).save(APPLICATION_ID, str(path))
+        reader = RrdReader(path)
+        (store,) = reader.blueprints()
+        chunks: list[Any] = reader.stream(store=store).to_chunks()
+        return chunks
 
 
 def send_blueprint(rec: rr.RecordingStream, joint_names: tuple[str, ...]) -> None:
     """Store the default blueprint in ``rec`` (active and default for the application).
 
-    ``rec.send_blueprint`` logs the blueprint again, ~70 archetypes, on every call (~11 ms);
-    this builds them once and sends the stored messages, as ``rr.send_blueprint`` does inside.
+    ``rec.send_blueprint`` logs the blueprint again, ~70 archetypes, on every call (~11 ms).
+    This builds it once, then replays its chunks into a fresh blueprint stream and sends that,
+    as ``rr.send_blueprint`` does inside (~0.5 ms). A sent blueprint stream is consumed: it
+    cannot be sent twice.
     """
-    storage = _storage(joint_names)
-    if storage is not None:
+    chunks = _chunks(joint_names)
+    if chunks is not None:
         try:
-            from rerun_bindings import send_blueprint as send_stored
+            import rerun_bindings as bindings
 
-            send_stored(storage, True, True, recording=rec.to_native())
+            native = bindings.new_blueprint(
+                application_id=APPLICATION_ID,
+                make_default=False,
+                make_thread_default=False,
+                default_enabled=True,
+            )
+            stream = rr.RecordingStream._from_native(native)
+            stream.send_chunks(chunks)
+            storage = stream.memory_recording().storage
+            bindings.send_blueprint(storage, True, True, recording=rec.to_native())
             return
         except (ImportError, TypeError, AttributeError):  # another rerun: use the public API
             pass

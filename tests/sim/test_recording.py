@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ from sim import metrics, recording
 from sim.cli import main
 from sim.loop import run
 from sim.plan import make_plan
-from sim.recording import matrix_to_xyzw, read, writer, xyzw
+from sim.recording import matrix_to_xyzw, read, xyzw
 from sim.recording.writer import _changes
 from sim.report import summary
 from sim.scenario import load_scenario
@@ -132,8 +133,8 @@ def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
 def _reference_types() -> dict[str, tuple[str, pa.DataType]]:
     """(component type, Arrow type) of every component, as rerun's own archetypes encode it."""
     quat = rr.Quaternion(xyzw=[0.0, 0.0, 0.0, 1.0])
-    pose = {"quaternions": [quat], "colors": [[1, 2, 3, 255]]}
-    archetypes = [
+    pose: dict[str, Any] = {"quaternions": [quat], "colors": [[1, 2, 3, 255]]}
+    archetypes: list[Any] = [
         rr.Scalars([1.0]),
         rr.SeriesLines(names=["a"]),
         rr.TextDocument("x", media_type="text/plain"),
@@ -161,10 +162,13 @@ def test_hand_built_columns_are_typed_as_rerun_types_them(
     data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
     ee = metrics.ee_track(data)
     batches: list[pa.RecordBatch] = []
-    send = writer.rr.send_record_batch
-    monkeypatch.setattr(
-        writer.rr, "send_record_batch", lambda b, **kw: (batches.append(b), send(b, **kw))
-    )
+    send = rr.send_record_batch
+
+    def keep(batch: pa.RecordBatch, **kwargs: Any) -> None:
+        batches.append(batch)
+        send(batch, **kwargs)
+
+    monkeypatch.setattr(rr, "send_record_batch", keep)
     recording.write(data, ee, metrics.compute(data, ee), "", [tmp_path / "r.rrd"], ["t"])
     reference = _reference_types()
     seen = set()
@@ -206,13 +210,22 @@ def test_piecewise_constant_series_keep_both_sides_of_each_change() -> None:
     assert [k.tolist() for k in _changes(constant, 10)] == [[0, 9], [0, 9]]
 
 
-def test_the_default_blueprint_is_stored(run_dir: Path) -> None:
-    rerun_cli = Path(sys.executable).with_name("rerun")
-    out = subprocess.run(
-        [str(rerun_cli), "rrd", "print", str(run_dir / "recording.rrd")],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    assert "BlueprintActivationCommand" in out and "make_default: true" in out
-    assert out.count("/view/") > 20  # the 3D view, the error plots and a tab per joint
+def test_every_recording_stores_the_default_blueprint(tmp_path: Path) -> None:
+    """The blueprint is built once per process and replayed: the second file must hold it too."""
+    data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
+    ee = metrics.ee_track(data)
+    paths: list[Path | None] = [tmp_path / "a.rrd", tmp_path / "b.rrd"]
+    for path in paths:
+        recording.write(data, ee, metrics.compute(data, ee), "", [path], ["t"])
+    for path in paths:
+        out = subprocess.run(
+            [str(Path(sys.executable).with_name("rerun")), "rrd", "print", "-vv", str(path)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        (activation,) = [line for line in out.splitlines() if "BlueprintActivationCommand" in line]
+        assert "make_active: true" in activation and "make_default: true" in activation
+        stores = set(re.findall(r'Blueprint,\s*"ikservo",\s*"(rec_\w+)"', out))
+        assert stores == {activation.split('"')[3]}  # one store: the layout's, and it is active
+        assert out.count(" - /view/") > 20  # the 3D view, the error plots and a tab per joint
