@@ -46,8 +46,8 @@ class NoViewerError(RuntimeError):
     """A live viewer could not be started or reached (the run goes on without it)."""
 
 
-def _spawn(rec: rr.RecordingStream) -> None:
-    """Start a local viewer, this environment's ``rerun`` first, and connect ``rec`` to it.
+def _spawn() -> str:
+    """Start a local viewer, this environment's ``rerun`` first; return its gRPC URL.
 
     ``.venv/bin/ikservo run --spawn`` so works without an activated venv. Where no viewer can
     open a window (Linux without a display), or the one started does not listen, it raises
@@ -58,11 +58,12 @@ def _spawn(rec: rr.RecordingStream) -> None:
         raise NoViewerError("no display here (DISPLAY, WAYLAND_DISPLAY); try --connect instead")
     beside = Path(sys.executable).with_name("rerun")
     executable = str(beside) if beside.is_file() else None
-    rr.spawn(port=DEFAULT_GRPC_PORT, connect=False, executable_path=executable, recording=rec)
+    enabled = rr.RecordingStream(APPLICATION_ID)  # else rr.spawn logs that rerun is disabled
+    rr.spawn(port=DEFAULT_GRPC_PORT, connect=False, executable_path=executable, recording=enabled)
     url = f"rerun+http://127.0.0.1:{DEFAULT_GRPC_PORT}/proxy"
     if why := _unreachable(url):
         raise NoViewerError(f"the viewer it started does not listen: {why}")
-    rec.set_sinks(rr.GrpcSink(url))
+    return url
 
 
 class Recorder:
@@ -90,34 +91,45 @@ class Recorder:
         """Open the streams and send everything but the metrics."""
         self.files: list[StreamWriter] = []
         self.live: list[StreamWriter] = []
-        self.where = "a spawned viewer" if spawn else connect
-        if connect is not None and not spawn and (why := _unreachable(connect)):
-            print(f"ikservo: warning: not streaming to {connect}: {why}", file=sys.stderr)
-            self.where = None
-        for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
-            if path is not None:
-                rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-                rec.set_sinks(rr.FileSink(str(path)))
-                self.files.append(StreamWriter(rec, data, ee, i))
-                self.files[-1].send(scenario_toml)
-            if self.where:
-                rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-                try:
-                    if spawn:
-                        _spawn(rec)
-                    else:
-                        rec.set_sinks(rr.GrpcSink(str(connect)))
-                    writer = StreamWriter(rec, data, ee, i)
-                    writer.send(scenario_toml)
-                    self.live.append(writer)
-                except Exception as exc:  # rerun raises its own errors for unreachable viewers
-                    self._give_up(rec, exc)
+        self.where, self.url = ("a spawned viewer", None) if spawn else (connect, connect)
+        try:
+            if spawn:
+                self.url = _spawn()
+            elif connect is not None and (why := _unreachable(connect)):
+                raise NoViewerError(why)
+        except Exception as exc:  # rerun's own errors from spawn, too
+            print(f"ikservo: warning: not streaming to {self.where}: {exc}", file=sys.stderr)
+            self.url = None
+        try:
+            for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
+                if path is not None:
+                    self.files.append(self._open(rr.FileSink(str(path)), data, ee, i, rid))
+                    self.files[-1].send(scenario_toml)
+                if self.url is not None:
+                    self._stream_live(data, ee, i, rid, scenario_toml)
+        except BaseException:
+            self.close()
+            raise
+
+    @staticmethod
+    def _open(sink: Any, data: RunData, ee: EETrack, i: int, rid: str) -> StreamWriter:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+        rec.set_sinks(sink)
+        return StreamWriter(rec, data, ee, i)
+
+    def _stream_live(self, data: RunData, ee: EETrack, i: int, rid: str, toml: str) -> None:
+        writer = self._open(rr.GrpcSink(str(self.url)), data, ee, i, rid)
+        try:
+            writer.send(toml)
+            self.live.append(writer)
+        except Exception as exc:  # rerun raises its own errors for viewers that went away
+            self._give_up(writer.rec, exc)
 
     def _give_up(self, rec: rr.RecordingStream, exc: Exception) -> None:
         """Warn once and stop streaming live: one timeout, not one per simulation."""
         print(f"ikservo: warning: could not stream to {self.where}: {exc}", file=sys.stderr)
         rec.disconnect()
-        self.where = None
+        self.url = None
 
     def finish(self, metrics: list[dict[str, Any]]) -> None:
         """Send every simulation's metrics and flush: the files are complete on return."""
@@ -126,7 +138,7 @@ class Recorder:
         for writer in self.files:
             writer.rec.flush()
         for writer in self.live:
-            if self.where is None:  # gave up on the viewer
+            if self.url is None:  # gave up on the viewer
                 writer.rec.disconnect()
                 continue
             try:
