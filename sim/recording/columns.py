@@ -52,6 +52,13 @@ def matrix_to_xyzw(R: Array) -> Array:
     return unit
 
 
+def rgba_u32(rgba: Array) -> npt.NDArray[np.uint32]:
+    """Colors (k, 4) in [0, 1] → Rerun's packed 0xRRGGBBAA."""
+    c = (np.clip(rgba, 0.0, 1.0) * 255 + 0.5).astype(np.uint32)
+    packed = ((c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]).astype(np.uint32)
+    return packed
+
+
 def numbers(values: npt.NDArray[Any], kind: pa.DataType | None = None) -> pa.Array:
     """A flat Arrow array over a numeric array's buffer (not bool), typed ``kind`` or as it is.
 
@@ -106,13 +113,14 @@ class Batch:
     """
 
     def __init__(self, t: Array | None = None, step: npt.NDArray[np.int64] | None = None) -> None:
-        """Start a batch with its index columns (none when static)."""
+        """Start a batch with its index columns (none when static; step defaults to 0…K−1)."""
         self.fields: list[pa.Field] = []
         self.arrays: list[pa.Array] = []
         self.static = t is None
         self.rows = 1 if t is None else t.size
-        self._offsets: dict[int, pa.Array] = {}
-        if t is not None and step is not None:
+        self._offsets: dict[int, pa.Buffer] = {}
+        if t is not None:
+            step = np.arange(t.size) if step is None else step
             for name, array in (
                 ("sim_time", numbers(np.round(t * 1e9).astype(np.int64), pa.duration("ns"))),
                 ("step", numbers(np.asarray(step, dtype=np.int64))),
@@ -167,14 +175,12 @@ class Batch:
 
     def strip(self, path: str, points: Array, rgb: tuple[int, int, int]) -> None:
         """Add a LineStrips3D of one strip through points (m, 3) [m] (static batches)."""
-        item = pa.list_(
-            pa.field("item", fixed_size_lists(np.zeros((0, 3), np.float32)).type, False)
-        )
+        item = pa.list_(pa.field("item", _fixed_size_list(np.dtype(np.float32), 3), False))
         ends = pa.py_buffer(np.array([0, len(points)], dtype=np.int32))
         vertices = fixed_size_lists(np.ascontiguousarray(points, dtype=np.float32))
         strips = pa.Array.from_buffers(item, 1, [None, ends], children=[vertices])
         self.add(path, "LineStrips3D", "strips", "LineStrip3D", strips)
-        color = np.array([(rgb[0] << 24) | (rgb[1] << 16) | (rgb[2] << 8) | 255], np.uint32)
+        color = rgba_u32(np.array([[*rgb, 255]]) / 255)
         self.add(path, "LineStrips3D", "colors", "Color", numbers(color))
 
     def vectors(self, path: str, archetype: str, component: str, kind: str, values: Array) -> None:

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from sim.recording.columns import Batch, numbers, xyzw, z_axis
+from sim.recording.columns import Batch, numbers, rgba_u32, xyzw, z_axis
 
 Array = npt.NDArray[np.float64]
 _GEOMS = {
@@ -30,13 +30,6 @@ def body_paths(model: mujoco.MjModel) -> list[str]:
         f"/world/arm/{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f'body{b}'}"
         for b in range(1, model.nbody)
     ]
-
-
-def rgba_u32(rgba: Array) -> npt.NDArray[np.uint32]:
-    """Colors (k, 4) in [0, 1] → Rerun's packed 0xRRGGBBAA."""
-    c = (np.clip(rgba, 0.0, 1.0) * 255 + 0.5).astype(np.uint32)
-    packed = ((c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]).astype(np.uint32)
-    return packed
 
 
 def add_geometry(batch: Batch, model: mujoco.MjModel) -> None:

@@ -71,7 +71,7 @@ def send_blueprint(rec: rr.RecordingStream, joint_names: tuple[str, ...]) -> Non
 
     ``rec.send_blueprint`` logs the blueprint again, ~70 archetypes, on every call (~11 ms).
     This builds it once, then replays its chunks into a fresh blueprint stream and sends that,
-    as ``rr.send_blueprint`` does inside (~0.5 ms). A sent blueprint stream is consumed: it
+    as ``rr.send_blueprint`` does inside (1-2 ms). A sent blueprint stream is consumed: it
     cannot be sent twice.
     """
     chunks = _chunks(joint_names)

@@ -127,7 +127,7 @@ class StreamWriter:
 
     def _servo(self) -> None:
         d, i, nulls = self.data, self.sim, self.nulls
-        batch = Batch(d.t, np.arange(d.t.size))
+        batch = Batch(d.t)
         q, q_des, out = d.q[i], d.q_des, d.terms[i]  # (K, n), (K, n), (K, 6, n)
         for j, name in enumerate(d.plan.chain.joint_names):
             base = f"/joints/{name}"

@@ -20,7 +20,7 @@ from sim import metrics, recording
 from sim.cli import main
 from sim.loop import run
 from sim.plan import make_plan
-from sim.recording import matrix_to_xyzw, read, xyzw
+from sim.recording import layout, matrix_to_xyzw, read, xyzw
 from sim.recording.writer import _changes
 from sim.report import summary
 from sim.scenario import load_scenario
@@ -210,8 +210,16 @@ def test_piecewise_constant_series_keep_both_sides_of_each_change() -> None:
     assert [k.tolist() for k in _changes(constant, 10)] == [[0, 9], [0, 9]]
 
 
-def test_every_recording_stores_the_default_blueprint(tmp_path: Path) -> None:
-    """The blueprint is built once per process and replayed: the second file must hold it too."""
+@pytest.mark.parametrize("replayed", [True, False])
+def test_every_recording_stores_the_default_blueprint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, replayed: bool
+) -> None:
+    """The blueprint is built once per process and replayed: the second file must hold it too.
+
+    Without the replay (another rerun), the public ``send_blueprint`` stores the same layout.
+    """
+    if not replayed:
+        monkeypatch.setattr(layout, "_chunks", lambda names: None)
     data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
     ee = metrics.ee_track(data)
     paths: list[Path | None] = [tmp_path / "a.rrd", tmp_path / "b.rrd"]
