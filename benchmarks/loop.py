@@ -12,6 +12,7 @@ Run: ``.venv/bin/python benchmarks/loop.py``
 from __future__ import annotations
 
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -43,6 +44,17 @@ def _best(f: Callable[[], object], repeat: int = 3) -> float:
         f()
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+def _import_seconds() -> float:
+    """Seconds to import sim.recording (and rerun) in a fresh process that has the rest."""
+    code = (
+        "import time, sim.loop, sim.metrics; t = time.perf_counter(); import sim.recording; "
+        "print(time.perf_counter() - t)"
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
+    return float(out.stdout)
 
 
 def main() -> None:
@@ -106,7 +118,8 @@ def main() -> None:
         f"recording: a run (plan + loop + metrics) takes {t_run * 1e3:.0f} ms, "
         f"{t_with * 1e3:.0f} ms recorded: +{t_rec / t_run:.1%} "
         f"(the recording's own calls: {np.median(inside) * 1e3:.0f} ms; medians of {PAIRS}); "
-        f"the first recording of a process: {first * 1e3:.0f} ms"
+        f"once per process: importing it {_import_seconds() * 1e3:.0f} ms, "
+        f"the first recording {first * 1e3:.0f} ms"
     )
     with_recording = (walls["1 sim, bias at the desired state (shipped)"] + t_rec) / base.t_ik.size
     print(
