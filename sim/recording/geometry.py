@@ -11,8 +11,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 
-from sim.recording.columns import Batch, numbers, rgba_u32, xyzw, z_axis
+from sim.recording.columns import Batch, fixed_size_lists, numbers, rgba_u32, xyzw, z_axis
 
 Array = npt.NDArray[np.float64]
 _GEOMS = {
@@ -33,32 +34,46 @@ def body_paths(model: mujoco.MjModel) -> list[str]:
 
 
 def add_geometry(batch: Batch, model: mujoco.MjModel) -> None:
-    """Add every body's visual geoms to a static batch (the world body's own are left out)."""
-    for b, path in enumerate(body_paths(model), start=1):
-        ids = np.flatnonzero(model.geom_bodyid == b)
-        for name, archetype in dict.fromkeys(_GEOMS.values()):
-            sel = [g for g in ids if _GEOMS.get(int(model.geom_type[g]), ("", ""))[1] == archetype]
-            if sel:
-                _add(batch, f"{path}/{name}", archetype, model, np.asarray(sel))
+    """Add every body's visual geoms to a static batch (the world body's own are left out).
+
+    Each geom type's columns are built once for all bodies and sliced per body.
+    """
+    paths = body_paths(model)
+    kinds = np.array([_GEOMS.get(int(t), ("", ""))[1] for t in model.geom_type])
+    for name, archetype in dict.fromkeys(_GEOMS.values()):
+        sel = np.flatnonzero((kinds == archetype) & (model.geom_bodyid > 0))
+        sel = sel[np.argsort(model.geom_bodyid[sel], kind="stable")]
+        if sel.size == 0:
+            continue
+        columns = _columns(archetype, model, sel)
+        bodies, starts, counts = np.unique(
+            model.geom_bodyid[sel], return_index=True, return_counts=True
+        )
+        for b, start, count in zip(bodies, starts, counts, strict=True):
+            for component, kind, values in columns:
+                piece = values.slice(int(start), int(count))
+                batch.add(f"{paths[b - 1]}/{name}", archetype, component, kind, piece, int(count))
 
 
-def _add(
-    batch: Batch, path: str, archetype: str, model: mujoco.MjModel, sel: npt.NDArray[np.int64]
-) -> None:
+def _columns(
+    archetype: str, model: mujoco.MjModel, sel: npt.NDArray[np.int64]
+) -> list[tuple[str, str, pa.Array]]:
+    """(component, component type, one instance per geom) of one archetype's geoms ``sel``."""
     size, pos, quat = model.geom_size[sel], model.geom_pos[sel], model.geom_quat[sel]
-    n = sel.size
+    out = []
     if archetype in ("Capsules3D", "Cylinders3D"):
-        lengths = numbers((2 * size[:, 1]).astype(np.float32))
-        batch.add(path, archetype, "lengths", "Length", lengths, n)
-        batch.add(path, archetype, "radii", "Radius", numbers(size[:, 0].astype(np.float32)), n)
+        out.append(("lengths", "Length", numbers((2 * size[:, 1]).astype(np.float32))))
+        out.append(("radii", "Radius", numbers(size[:, 0].astype(np.float32))))
     if archetype == "Capsules3D":  # Rerun's capsule starts at its origin and runs along +z
-        axis = z_axis(quat)
-        batch.vectors(path, archetype, "translations", "Translation3D", pos - axis * size[:, 1:2])
+        start = pos - z_axis(quat) * size[:, 1:2]
+        out.append(("translations", "Translation3D", fixed_size_lists(start.astype(np.float32))))
     else:
-        batch.vectors(path, archetype, "centers", "Translation3D", pos)
+        out.append(("centers", "Translation3D", fixed_size_lists(pos.astype(np.float32))))
     if archetype in ("Boxes3D", "Ellipsoids3D"):
         spheres = model.geom_type[sel] == mujoco.mjtGeom.mjGEOM_SPHERE
-        half = np.where(spheres[:, None], size[:, :1], size)
-        batch.vectors(path, archetype, "half_sizes", "HalfSize3D", half)
-    batch.vectors(path, archetype, "quaternions", "RotationQuat", xyzw(quat))
-    batch.add(path, archetype, "colors", "Color", numbers(rgba_u32(model.geom_rgba[sel])), n)
+        half = np.where(spheres[:, None], size[:, :1], size).astype(np.float32)
+        out.append(("half_sizes", "HalfSize3D", fixed_size_lists(half)))
+    rotations = fixed_size_lists(xyzw(quat).astype(np.float32))
+    out.append(("quaternions", "RotationQuat", rotations))
+    out.append(("colors", "Color", numbers(rgba_u32(model.geom_rgba[sel]))))
+    return out

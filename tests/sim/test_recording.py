@@ -127,6 +127,19 @@ def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
     )
     lengths = static["/world/arm/link3/capsules:Capsules3D:lengths"][0]
     np.testing.assert_allclose(lengths, 2 * model.geom_size[geoms, 1], rtol=1e-6)
+    for kind, archetype, column, mj_type in (
+        ("cylinders", "Cylinders3D", "centers", mujoco.mjtGeom.mjGEOM_CYLINDER),
+        ("boxes", "Boxes3D", "centers", mujoco.mjtGeom.mjGEOM_BOX),
+    ):
+        for b in range(1, model.nbody):
+            ids = np.flatnonzero((model.geom_bodyid == b) & (model.geom_type == mj_type))
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
+            key = f"/world/arm/{name}/{kind}:{archetype}:{column}"
+            if ids.size == 0:
+                assert key not in static
+                continue
+            centers = np.array([list(c) for c in static[key]])  # each body its own geoms
+            np.testing.assert_allclose(centers, model.geom_pos[ids], atol=1e-6)
     del server
 
 
