@@ -38,6 +38,9 @@ class Chain:
         M: T_world_ee at q = 0, shape (4, 4).
         q_lower: lower joint limits [rad or m], shape (n,); −inf where unlimited.
         q_upper: upper joint limits [rad or m], shape (n,); +inf where unlimited.
+        body_homes: every body's T_world_body at q = 0, shape (nbody, 4, 4).
+        body_depth: how many of the chain's first joints move each body, shape (nbody,); −1 for
+            a body moved by a joint off the chain (see :func:`ik.kinematics.link_frames`).
     """
 
     site: str
@@ -52,6 +55,8 @@ class Chain:
     M: Array
     q_lower: Array
     q_upper: Array
+    body_homes: Array
+    body_depth: IntArray
 
     @property
     def n(self) -> int:
@@ -109,6 +114,9 @@ class Chain:
         M = np.eye(4)
         M[:3, :3] = data.site_xmat[site_id].reshape(3, 3)
         M[:3, 3] = data.site_xpos[site_id]
+        homes = np.tile(np.eye(4), (model.nbody, 1, 1))
+        homes[:, :3, :3] = data.xmat.reshape(-1, 3, 3)
+        homes[:, :3, 3] = data.xpos
         limited = model.jnt_limited[ids].astype(bool)
         lower = np.where(limited, model.jnt_range[ids, 0], -np.inf)
         upper = np.where(limited, model.jnt_range[ids, 1], np.inf)
@@ -128,6 +136,8 @@ class Chain:
             M=M,
             q_lower=lower.astype(np.float64),
             q_upper=upper.astype(np.float64),
+            body_homes=homes,
+            body_depth=_depths(model, joints),
         )
 
     @cached_property
@@ -141,3 +151,17 @@ class Chain:
         """Return whether q, shape (n,), lies inside the joint limits widened by ``tol``."""
         q = np.asarray(q, dtype=np.float64)
         return bool(np.all(q >= self.q_lower - tol) and np.all(q <= self.q_upper + tol))
+
+
+def _depths(model: mujoco.MjModel, chain_joints: list[int]) -> IntArray:
+    """For each body, how many of the chain's first joints move it (−1: a joint off the chain)."""
+    depth = np.zeros(model.nbody, dtype=np.int64)
+    for b in range(1, model.nbody):
+        joints: list[int] = []
+        body = b
+        while body > 0:
+            adr, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+            joints[:0] = range(adr, adr + num)
+            body = int(model.body_parentid[body])
+        depth[b] = len(joints) if joints == chain_joints[: len(joints)] else -1
+    return depth

@@ -37,9 +37,10 @@ import numpy.typing as npt
 import pyarrow as pa
 import rerun as rr
 
+from ik.kinematics import link_frames
 from sim.loop import RunData
 from sim.metrics import EETrack
-from sim.recording.columns import Batch, Mask, matrix_to_xyzw, numbers, xyzw
+from sim.recording.columns import Batch, Mask, matrix_to_xyzw, numbers
 from sim.recording.geometry import add_geometry, body_paths
 from sim.recording.layout import send_blueprint
 
@@ -129,14 +130,16 @@ class StreamWriter:
         d, i, nulls = self.data, self.sim, self.nulls
         batch = Batch(d.t)
         q, q_des, out = d.q[i], d.q_des, d.terms[i]  # (K, n), (K, n), (K, 6, n)
+        # joint-major copies, one per quantity: each joint's block is then contiguous
+        position = np.ascontiguousarray(np.stack([q_des.T, q.T], axis=2))  # (n, K, 2)
+        error = np.ascontiguousarray((q - q_des).T)  # (n, K)
+        torque = np.ascontiguousarray(out[:, :5].transpose(2, 0, 1))  # (n, K, 5)
+        terms = ["torque", "P", "I", "D", "feedforward"]
         for j, name in enumerate(d.plan.chain.joint_names):
             base = f"/joints/{name}"
-            position = np.stack([q_des[:, j], q[:, j]], 1)
-            self._scalars(batch, f"{base}/position", position, ["setpoint", "position"], nulls)
-            error = q[:, j] - q_des[:, j]  # per joint: no strided copy of a (K, n) error
-            self._scalars(batch, f"{base}/error", error, ["error"], nulls)
-            terms = ["torque", "P", "I", "D", "feedforward"]
-            self._scalars(batch, f"{base}/torque", out[:, :5, j], terms, nulls)
+            self._scalars(batch, f"{base}/position", position[j], ["setpoint", "position"], nulls)
+            self._scalars(batch, f"{base}/error", error[j], ["error"], nulls)
+            self._scalars(batch, f"{base}/torque", torque[j], terms, nulls)
         for path, values, label in (
             ("/ee/position_error", self.ee.position[i], "position error [m]"),
             ("/ee/orientation_error", self.ee.rotation[i], "orientation error [rad]"),
@@ -214,24 +217,32 @@ class StreamWriter:
         every = max(1, round(1.0 / (ARM_RATE_HZ * (d.t[1] - d.t[0]))))
         idx = np.arange(0, self.end, every)
         poses = Batch(d.t[idx], idx)
-        xpos, xquat = self._link_poses(idx)
         frames = [("/world/target", T_d[idx, :3, 3], matrix_to_xyzw(T_d[idx, :3, :3]))]
         frames.append(("/world/tool", T[idx, :3, 3], matrix_to_xyzw(T[idx, :3, :3])))
-        frames += [(p, xpos[:, b], xyzw(xquat[:, b])) for b, p in enumerate(body_paths(model), 1)]
+        links = self._link_poses(idx)[:, 1:]  # (k, nbody − 1, 4, 4): the world body left out
+        quats = matrix_to_xyzw(links[..., :3, :3].reshape(-1, 3, 3)).reshape(*links.shape[:2], 4)
+        for b, path in enumerate(body_paths(model)):
+            frames.append((path, links[:, b, :3, 3], quats[:, b]))
         for path, translation, quaternion in frames:
             poses.vectors(path, "Transform3D", "translation", "Translation3D", translation)
             poses.vectors(path, "Transform3D", "quaternion", "RotationQuat", quaternion)
         self._send(poses)
 
-    def _link_poses(self, idx: npt.NDArray[np.int64]) -> tuple[Array, Array]:
-        """Every body's world position (k, nbody, 3) and quaternion (k, nbody, 4) (w, x, y, z)."""
+    def _link_poses(self, idx: npt.NDArray[np.int64]) -> Array:
+        """Every body's world pose at the ticks ``idx``, shape (k, nbody, 4, 4).
+
+        By the product of exponentials of the chain, or by MuJoCo where a body is moved by a
+        joint off the chain.
+        """
         model, chain = self.data.plan.loaded.model, self.data.plan.chain
+        q = self.data.q[self.sim, idx]
+        if np.all(chain.body_depth >= 0):
+            return link_frames(chain, q)
         data = mujoco.MjData(model)
-        xpos = np.empty((idx.size, model.nbody, 3))
-        xquat = np.empty((idx.size, model.nbody, 4))
-        q = self.data.q[self.sim]
-        for k, tick in enumerate(idx):
-            data.qpos[chain.qpos_adr] = q[tick]
+        out = np.tile(np.eye(4), (idx.size, model.nbody, 1, 1))
+        for k in range(idx.size):
+            data.qpos[chain.qpos_adr] = q[k]
             mujoco.mj_kinematics(model, data)
-            xpos[k], xquat[k] = data.xpos, data.xquat
-        return xpos, xquat
+            out[k, :, :3, :3] = data.xmat.reshape(-1, 3, 3)
+            out[k, :, :3, 3] = data.xpos
+        return out

@@ -9,7 +9,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ik.chain import Chain
-from ik.kinematics import fk, fk_body, jacobian_body, jacobian_space, mujoco_jacobians
+from ik.kinematics import (
+    fk,
+    fk_body,
+    jacobian_body,
+    jacobian_space,
+    link_frames,
+    mujoco_jacobians,
+)
 from ik.lie import exp_se3, inv_se3, log_se3
 from models.errors import ConfigError, UnknownNameError
 from models.loader import load
@@ -74,6 +81,32 @@ def test_fk_and_jacobians_equal_mujoco(name: str, seed: int) -> None:
     np.testing.assert_allclose(fk_body(chain, q), T_mj, atol=ATOL)
     np.testing.assert_allclose(jacobian_space(chain, q), J_s_mj, atol=ATOL)
     np.testing.assert_allclose(jacobian_body(chain, q), J_b_mj, atol=ATOL)
+
+
+@pytest.mark.parametrize("name", ["puma560", "planar_2r", "odd_without_free_body"])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_link_frames_equal_mujoco_body_poses(name: str, seed: int) -> None:
+    if name == "odd_without_free_body":
+        xml = ODD_CHAIN.replace('<body name="other"><freejoint/><geom size="0.1"/></body>', "")
+        model = mujoco.MjModel.from_xml_string(xml)
+        chain = Chain.from_model(model, "tip")
+    else:
+        model, chain = MODELS[name]
+    assert np.all(chain.body_depth >= 0)
+    Q = np.array([_random_q(chain, seed + k) for k in range(3)])
+    T = link_frames(chain, Q)
+    for k in range(3):
+        data = _mujoco_at(model, chain, Q[k])
+        np.testing.assert_allclose(T[k, :, :3, 3], data.xpos, atol=ATOL)
+        np.testing.assert_allclose(T[k, :, :3, :3], data.xmat.reshape(-1, 3, 3), atol=ATOL)
+
+
+def test_a_body_moved_off_the_chain_has_no_link_frame() -> None:
+    model, chain = MODELS["odd"]  # its free body is not moved by the chain's joints
+    other = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "other")
+    assert chain.body_depth.tolist() == [0, 2, 3, -1] and other == 3
+    T = link_frames(chain, np.zeros((1, chain.n)))
+    assert np.isnan(T[0, other]).all() and np.isfinite(T[0, :other]).all()
 
 
 @pytest.mark.parametrize("name", list(MODELS))

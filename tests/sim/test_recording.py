@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from sim import metrics, recording
 from sim.cli import main
 from sim.loop import run
 from sim.plan import make_plan
-from sim.recording import layout, matrix_to_xyzw, read, xyzw
+from sim.recording import layout, matrix_to_xyzw, read, writer, xyzw
 from sim.recording.writer import _changes
 from sim.report import summary
 from sim.scenario import load_scenario
@@ -120,7 +121,9 @@ def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
         (translation,) = row["/world/arm/link3:Transform3D:translation"]
         (quaternion,) = row["/world/arm/link3:Transform3D:quaternion"]
         np.testing.assert_allclose(translation, data.xpos[body], atol=1e-6)  # float32
-        np.testing.assert_allclose(quaternion, xyzw(data.xquat[body]), atol=1e-6)
+        expected = xyzw(data.xquat[body])  # q and −q are the same rotation
+        sign = np.sign(np.dot(quaternion, expected))
+        np.testing.assert_allclose(sign * np.asarray(quaternion), expected, atol=1e-6)
     static = dataset.filter_contents(["/world/**"]).reader(index=None).to_pandas().iloc[0]
     geoms = np.flatnonzero(
         (model.geom_bodyid == body) & (model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
@@ -141,6 +144,18 @@ def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
             centers = np.array([list(c) for c in static[key]])  # each body its own geoms
             np.testing.assert_allclose(centers, model.geom_pos[ids], atol=1e-6)
     del server
+
+
+def test_link_poses_by_the_chain_equal_mujoco_s() -> None:
+    """The product of exponentials and the mj_kinematics fallback give the same link poses."""
+    data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
+    ee, ticks = metrics.ee_track(data), np.arange(0, data.t.size, 40)
+    by_chain = writer.StreamWriter(rr.RecordingStream("ikservo"), data, ee, 0)._link_poses(ticks)
+    chain = data.plan.chain
+    off = replace(chain, body_depth=np.full_like(chain.body_depth, -1))  # as if moved off it
+    data = replace(data, plan=replace(data.plan, chain=off))
+    by_mujoco = writer.StreamWriter(rr.RecordingStream("ikservo"), data, ee, 0)._link_poses(ticks)
+    np.testing.assert_allclose(by_mujoco, by_chain, atol=1e-12)
 
 
 def _reference_types() -> dict[str, tuple[str, pa.DataType]]:
