@@ -7,13 +7,15 @@ step), in two phases around the metrics; :func:`write` is the one-call form. :fu
 file back through ``rr.server.Server``. The entities are listed in :mod:`sim.recording.writer`.
 
 Modules: ``columns`` (numpy → Arrow), ``geometry`` (the model's visual geoms), ``layout`` (the
-blueprint), ``writer`` (one stream), ``recorder`` (the files and live viewers), ``reader``.
+blueprint), ``writer`` (one stream), ``recorder`` (the files and live viewers), ``live`` (viewer
+URLs, spawning a viewer), ``reader``.
 """
 
 from sim.recording.columns import matrix_to_xyzw, xyzw
 from sim.recording.layout import APPLICATION_ID, blueprint
+from sim.recording.live import url_error
 from sim.recording.reader import Recorded, read
-from sim.recording.recorder import Recorder, url_error, write
+from sim.recording.recorder import Recorder, write
 from sim.recording.writer import new_recording_id
 
 __all__ = [
