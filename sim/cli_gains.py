@@ -16,10 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from controllers.design import design, loops, predict
 from controllers.gains import PIDGains
 from controllers.placement import joint_plants
-from controllers.step_test import simulate_joint_step
 from ik.chain import Chain
 from models.errors import ConfigError, UnknownNameError
 from models.loader import keyframe_qpos, load
@@ -61,6 +59,8 @@ def _fmt(x: float, spec: str) -> str:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
+    from controllers.design import design  # python-control: ~1.7 s, only for these commands
+
     loaded = load(args.model)
     chain = Chain.from_model(loaded.model)
     q = _configuration(args, loaded.model, chain)
@@ -114,6 +114,9 @@ def read_gains(path: str, n: int) -> PIDGains:
 
 
 def _cmd_step(args: argparse.Namespace) -> int:
+    from controllers.design import predict
+    from controllers.step_test import simulate_joint_step
+
     loaded = load(args.model)
     model = loaded.model
     chain = Chain.from_model(model)
@@ -149,6 +152,8 @@ def _cmd_step(args: argparse.Namespace) -> int:
 def _plot(png: Path, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float) -> None:
     import control
     import matplotlib
+
+    from controllers.design import loops
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
