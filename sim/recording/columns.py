@@ -164,9 +164,17 @@ class Batch:
         values = np.ascontiguousarray(values, dtype=np.float64).reshape(self.rows, -1)
         self.add(path, "Scalars", "scalars", "Scalar", numbers(values), values.shape[1], nulls)
 
-    def names(self, path: str, labels: list[str]) -> None:
-        """Add the SeriesLines names of one entity (static batches)."""
-        self.add(path, "SeriesLines", "names", "Name", _strings(labels), len(labels))
+    def names(self, series: list[tuple[str, list[str]]]) -> None:
+        """Add the SeriesLines names of entities [(path, labels), ...] (static batches).
+
+        One string array for all, sliced per entity: one conversion instead of one per entity.
+        """
+        every = _strings([label for _, labels in series for label in labels])
+        start = 0
+        for path, labels in series:
+            piece = every.slice(start, len(labels))
+            self.add(path, "SeriesLines", "names", "Name", piece, len(labels))
+            start += len(labels)
 
     def text(self, path: str, text: str, media_type: str = "text/plain") -> None:
         """Add a TextDocument (static batches)."""

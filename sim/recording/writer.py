@@ -91,7 +91,8 @@ class StreamWriter:
     def __init__(self, rec: rr.RecordingStream, data: RunData, ee: EETrack, sim: int) -> None:
         """Write simulation ``sim`` of ``data`` (its end-effector track ``ee``) to ``rec``."""
         self.rec, self.data, self.ee, self.sim = rec, data, ee, sim
-        self.static = Batch()  # series names, texts, paths, geometry: sent once, at the end
+        self.static = Batch()  # texts, paths, geometry and the series names: sent once, last
+        self.labels: list[tuple[str, list[str]]] = []  # each series' names, by entity path
         diverged = int(data.diverged[sim])
         self.end = data.t.size if diverged < 0 else max(diverged, 1)
         self.nulls: Mask | None = None
@@ -112,6 +113,7 @@ class StreamWriter:
         self.series()
         self.world(self.ee.T[i], self.ee.T_d)
         self.meta(scenario_toml)
+        self.static.names(self.labels)
         self._send(self.static)
 
     def send_metrics(self, metrics: dict[str, Any]) -> None:
@@ -188,9 +190,9 @@ class StreamWriter:
         self, batch: Batch, path: str, values: npt.ArrayLike, labels: list[str],
         nulls: Mask | None,
     ) -> None:  # fmt: skip
-        """Add a Scalars column to ``batch`` and its series names to the static names."""
+        """Add a Scalars column to ``batch``; its series names go out with the static parts."""
         batch.scalars(path, np.asarray(values, dtype=np.float64), nulls)
-        self.static.names(path, labels)
+        self.labels.append((path, labels))
 
     def meta(self, scenario_toml: str) -> None:
         """The static texts: scenario, versions and the gains table."""

@@ -146,6 +146,17 @@ def test_the_arm_moves_as_mujoco_computes_it(run_dir: Path) -> None:
     del server
 
 
+def test_series_names_are_stored_once_statically(run_dir: Path) -> None:
+    server, dataset = _dataset(run_dir / "recording.rrd")
+    static = dataset.filter_contents(["/joints/j2/**", "/ik/**"]).reader(index=None).to_pandas()
+    row = static.iloc[0]
+    assert list(row["/joints/j2/position:SeriesLines:names"]) == ["setpoint", "position"]
+    torque = ["torque", "P", "I", "D", "feedforward"]
+    assert list(row["/joints/j2/torque:SeriesLines:names"]) == torque
+    assert list(row["/ik/residual:SeriesLines:names"]) == ["position [m]", "rotation [rad]"]
+    del server
+
+
 def test_link_poses_by_the_chain_equal_mujoco_s() -> None:
     """The product of exponentials and the mj_kinematics fallback give the same link poses."""
     data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
