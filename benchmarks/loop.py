@@ -4,7 +4,8 @@ Baselines: a bare ``mj_step`` loop (one simulation) and a bare ``mujoco.batch`` 
 The full loop is the shipped ``circle`` scenario: closed-form IK at 1 kHz (planned before the
 loop), the PID servo at 1 kHz with inverse-dynamics feedforward, and the recording. Ratios are
 step rates (loop / bare): 1.0 would be as fast as bare stepping. Also printed: the tracking error
-with and without feedforward, and what the recording adds to a run.
+with and without feedforward, and what the recording adds to a run (the median difference of
+alternated runs with and without it, as ``ikservo run`` does them, into fresh files).
 
 Run: ``.venv/bin/python benchmarks/loop.py``
 """
@@ -34,7 +35,7 @@ from sim.scenario import load_scenario, to_tables
 from sim.schema import dump_toml
 
 MEASURED_BIAS = ['servo.feedforward.bias="measured"']
-PAIRS = 11  # runs with and without the recording
+PAIRS = 15  # runs with and without the recording, alternated
 
 
 def _best(f: Callable[[], object], repeat: int = 3) -> float:
@@ -112,12 +113,12 @@ def main() -> None:
         bare_runs.append(_best(lambda: simulate(False), repeat=1))
         recorded_runs.append(_best(lambda: simulate(True), repeat=1))
     shutil.rmtree(scratch)
-    t_run, t_with = float(np.median(bare_runs)), float(np.median(recorded_runs))
-    t_rec = t_with - t_run
+    t_run = float(np.median(bare_runs))
+    t_rec = float(np.median(np.subtract(recorded_runs, bare_runs)))  # paired: drift cancels
     print(
-        f"recording: a run (plan + loop + metrics) takes {t_run * 1e3:.0f} ms, "
-        f"{t_with * 1e3:.0f} ms recorded: +{t_rec / t_run:.1%} "
-        f"(the recording's own calls: {np.median(inside) * 1e3:.0f} ms; medians of {PAIRS}); "
+        f"recording: a run (plan + loop + metrics) takes {t_run * 1e3:.0f} ms; the recording "
+        f"adds {t_rec * 1e3:.0f} ms, +{t_rec / t_run:.1%} (its own calls: "
+        f"{np.median(inside) * 1e3:.0f} ms; medians over {PAIRS} pairs); "
         f"once per process: importing it {_import_seconds() * 1e3:.0f} ms, "
         f"the first recording {first * 1e3:.0f} ms"
     )
