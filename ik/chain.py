@@ -82,12 +82,7 @@ class Chain:
             ]
             raise UnknownNameError("site", site, [n for n in names if n])
 
-        joints: list[int] = []
-        body = int(model.site_bodyid[site_id])
-        while body > 0:
-            adr, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
-            joints[:0] = range(adr, adr + num)  # a body's joints apply in the order listed
-            body = int(model.body_parentid[body])
+        joints = _joints_moving(model, int(model.site_bodyid[site_id]))
         if not joints:
             raise ConfigError(f"site {site!r} is not moved by any joint")
         hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
@@ -157,11 +152,16 @@ def _depths(model: mujoco.MjModel, chain_joints: list[int]) -> IntArray:
     """For each body, how many of the chain's first joints move it (−1: a joint off the chain)."""
     depth = np.zeros(model.nbody, dtype=np.int64)
     for b in range(1, model.nbody):
-        joints: list[int] = []
-        body = b
-        while body > 0:
-            adr, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
-            joints[:0] = range(adr, adr + num)
-            body = int(model.body_parentid[body])
+        joints = _joints_moving(model, b)
         depth[b] = len(joints) if joints == chain_joints[: len(joints)] else -1
     return depth
+
+
+def _joints_moving(model: mujoco.MjModel, body: int) -> list[int]:
+    """The joints that move ``body``, from the world outwards."""
+    joints: list[int] = []
+    while body > 0:
+        adr, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+        joints[:0] = range(adr, adr + num)  # a body's joints apply in the order listed
+        body = int(model.body_parentid[body])
+    return joints
