@@ -10,27 +10,14 @@ import pytest
 
 from sim.cli import main
 
+DESIGN = ["gains", "design", "puma560", "--bandwidth", "5", "--damping", "0.8"]
+
 
 def test_design_writes_a_snippet_that_step_reads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "gains.toml"
-    assert (
-        main(
-            [
-                "gains",
-                "design",
-                "puma560",
-                "--bandwidth",
-                "5",
-                "--damping",
-                "0.8",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert main([*DESIGN, "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "Kp" in table and "PM deg" in table and len(re.findall(r"\nj\d ", table)) == 6
     gains = tomllib.loads(out.read_text())["servo"]["gains"]
@@ -53,20 +40,7 @@ def test_design_writes_a_snippet_that_step_reads(
             ["gains", "design", "puma560", "--bandwidth", "5", "1", "--damping", "0.8"],
             "--bandwidth",
         ),
-        (
-            [
-                "gains",
-                "design",
-                "puma560",
-                "--bandwidth",
-                "5",
-                "--damping",
-                "0.8",
-                "--dt",
-                "0.0015",
-            ],
-            "--dt",
-        ),
+        ([*DESIGN, "--dt", "0.0015"], "--dt"),
         (["gains", "step", "puma560", "--joint", "j7", "--gains", "x.toml"], "unknown joint"),
         (
             ["gains", "step", "puma560", "--joint", "j1", "--gains", "/nonexistent.toml"],
