@@ -152,17 +152,16 @@ class StreamWriter:
     def _piecewise_constant(self) -> None:
         """Torque limits, saturation and gains: one batch on the union of their change points."""
         d, i, end = self.data, self.sim, self.end
-        limit, out = d.plan.servo.torque_limit, d.terms[i]
-        saturated, gains = _changes(out[:, 5:6, :], end), _changes(d.gains[i], end)
-        ends = np.unique([0, end - 1])
+        limit, joints = d.plan.servo.torque_limit, d.plan.chain.joint_names
+        limits = np.broadcast_to(np.stack([limit, -limit])[None], (d.t.size, 2, len(joints)))
         sparse: dict[str, tuple[npt.NDArray[np.int64], Array, list[str]]] = {}
-        for j, name in enumerate(d.plan.chain.joint_names):
-            base = f"/joints/{name}"
-            limits = np.full((ends.size, 2), [limit[j], -limit[j]])
-            sparse[f"{base}/torque_limits"] = (ends, limits, ["+limit", "-limit"])
-            flags = out[saturated[j], 5, j][:, None]
-            sparse[f"{base}/saturated"] = (saturated[j], flags, ["saturated"])
-            sparse[f"{base}/gains"] = (gains[j], d.gains[i, gains[j], :, j], ["kp", "ki", "kd"])
+        for kind, values, labels in (
+            ("torque_limits", limits, ["+limit", "-limit"]),
+            ("saturated", d.terms[i, :, 5:6], ["saturated"]),
+            ("gains", d.gains[i], ["kp", "ki", "kd"]),
+        ):  # each (K, m, n)
+            for j, keep in enumerate(_changes(values, end)):
+                sparse[f"/joints/{joints[j]}/{kind}"] = (keep, values[keep, :, j], labels)
         rows = np.unique(np.concatenate([keep for keep, _, _ in sparse.values()]))
         batch = Batch(d.t[rows], rows)
         for path, (keep, values, labels) in sparse.items():
