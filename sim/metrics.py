@@ -50,23 +50,28 @@ class EETrack:
 
     Attributes:
         T: actual tool poses, shape (N, K, 4, 4).
-        T_d: desired tool poses, shape (K, 4, 4).
+        desired: the desired tool pose, twist and acceleration per tick (:func:`desired_at`).
         position: position error [m], shape (N, K).
         rotation: rotation error angle [rad], shape (N, K).
     """
 
     T: Array
-    T_d: Array
+    desired: Samples
     position: Array
     rotation: Array
+
+    @property
+    def T_d(self) -> Array:
+        """Desired tool poses, shape (K, 4, 4)."""
+        return self.desired.T
 
 
 def ee_track(data: RunData) -> EETrack:
     """Return the actual and desired tool poses and their errors (FK of the recorded q)."""
-    T_d = desired_at(data).T
+    desired = desired_at(data)
     T = fk_many(data.plan.chain, data.q)
-    position, rotation = pose_errors_many(T, T_d[None])
-    return EETrack(T, T_d, position, rotation)
+    position, rotation = pose_errors_many(T, desired.T[None])
+    return EETrack(T, desired, position, rotation)
 
 
 def _rms(x: Array, axis: int | None = None) -> Any:
@@ -89,7 +94,7 @@ def _compute(data: RunData, ee: EETrack | None, plan_seconds: float) -> list[dic
     plan = data.plan
     chain = plan.chain
     ee = ee or ee_track(data)
-    desired = desired_at(data)
+    desired = ee.desired
     tracking = data.t >= plan.scenario.trajectory.approach_time
     position, rotation = ee.position, ee.rotation
     joint_error = data.q - data.q_des[None]
