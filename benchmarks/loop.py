@@ -93,17 +93,17 @@ def main() -> None:
         """A run as ``ikservo run`` does it: plan, loop, metrics, and the recording around them."""
         plan = make_plan(scenario)
         d = run(plan)
-        ee = metrics.ee_track(d)
         if not record:
-            metrics.compute(d, ee)
+            metrics.compute(d, metrics.ee_track(d))
             return
         path = scratch / f"recording{len(inside)}.rrd"  # a new file, as `ikservo run` writes
         start = time.perf_counter()
-        with recording.Recorder(d, ee, toml, [path], ["bench"]) as recorder:
+        with recording.Recorder(d, toml, [path], ["bench"]) as recorder:
             opened = time.perf_counter()
+            ee = metrics.ee_track(d)
             m = metrics.compute(d, ee)
             finishing = time.perf_counter()
-            recorder.finish(m)
+            recorder.finish(ee, m)
         inside.append(opened - start + time.perf_counter() - finishing)
 
     simulate(True)  # the first recording of a process builds the blueprint (and imports pandas)

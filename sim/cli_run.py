@@ -98,7 +98,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out or Path("runs") / scenario.name)
     _check_replaceable(out)
     data = run(plan, args.seeds, _Bar(f"{scenario.name}"))
-    ee = metrics_mod.ee_track(data)
     seeds = [scenario.seed + i for i in range(args.seeds)]
     ids = [recording.new_recording_id() for _ in seeds]
     names = ["recording.rrd"] + [f"recording_seed{s}.rrd" for s in seeds[1:]]
@@ -110,13 +109,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         record_start = time.perf_counter()
         paths: list[Path | None] = [tmp / n for n in names]
         live = {"connect": args.connect, "spawn": args.spawn}
-        with recording.Recorder(data, ee, toml, paths, ids, **live) as recorder:
+        with recording.Recorder(data, toml, paths, ids, **live) as recorder:
             record_seconds = time.perf_counter() - record_start
-            per_sim = metrics_mod.compute(data, ee, plan_seconds)  # Rerun encodes meanwhile
+            ee = metrics_mod.ee_track(data)  # Rerun encodes meanwhile
+            per_sim = metrics_mod.compute(data, ee, plan_seconds)
             for m, rid, name in zip(per_sim, ids, names, strict=True):
                 m["recording_id"], m["recording"] = rid, name
             record_start = time.perf_counter()
-            recorder.finish(per_sim)
+            recorder.finish(ee, per_sim)
         summary = _finite(metrics_mod.aggregate(per_sim))
         summary["recording_seconds"] = record_seconds + time.perf_counter() - record_start
         (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")

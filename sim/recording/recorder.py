@@ -19,14 +19,14 @@ from sim.recording.writer import StreamWriter
 class Recorder:
     """One run's recordings: one stream per simulation to its file, and to a live viewer.
 
-    Opening sends everything but the metrics, so Rerun encodes it on its own threads while the
-    caller computes them; :meth:`finish` sends the metrics and flushes. A live viewer
+    Opening, right after the loop, sends what the run alone gives (the bulk of the data), so
+    Rerun encodes it on its own threads while the caller computes the end-effector track and the
+    metrics; :meth:`finish` sends those and flushes. A live viewer
     (``connect``, ``spawn``) gets streams of its own, so a file never waits for the network, and
     one that cannot be reached only warns.
 
     Args:
         data: the run.
-        ee: its end-effector track (from :func:`sim.metrics.ee_track`).
         scenario_toml: the resolved scenario.
         paths: output file per simulation, or None (stream only).
         recording_ids: explicit recording id per simulation.
@@ -35,10 +35,10 @@ class Recorder:
     """
 
     def __init__(
-        self, data: RunData, ee: EETrack, scenario_toml: str, paths: list[Path | None],
+        self, data: RunData, scenario_toml: str, paths: list[Path | None],
         recording_ids: list[str], *, connect: str | None = None, spawn: bool = False,
     ) -> None:  # fmt: skip
-        """Open the streams and send everything but the metrics."""
+        """Open the streams and send what the run alone gives."""
         self.files: list[StreamWriter] = []
         self.live: list[StreamWriter] = []
         self.where, self.url = ("a spawned viewer", None) if spawn else (connect, connect)
@@ -53,22 +53,22 @@ class Recorder:
         try:
             for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
                 if path is not None:
-                    self.files.append(self._open(rr.FileSink(str(path)), data, ee, i, rid))
+                    self.files.append(self._open(rr.FileSink(str(path)), data, i, rid))
                     self.files[-1].send(scenario_toml)
                 if self.url is not None:
-                    self._stream_live(data, ee, i, rid, scenario_toml)
+                    self._stream_live(data, i, rid, scenario_toml)
         except BaseException:
             self.close()
             raise
 
     @staticmethod
-    def _open(sink: Any, data: RunData, ee: EETrack, i: int, rid: str) -> StreamWriter:
+    def _open(sink: Any, data: RunData, i: int, rid: str) -> StreamWriter:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
         rec.set_sinks(sink)
-        return StreamWriter(rec, data, ee, i)
+        return StreamWriter(rec, data, i)
 
-    def _stream_live(self, data: RunData, ee: EETrack, i: int, rid: str, toml: str) -> None:
-        writer = self._open(rr.GrpcSink(str(self.url)), data, ee, i, rid)
+    def _stream_live(self, data: RunData, i: int, rid: str, toml: str) -> None:
+        writer = self._open(rr.GrpcSink(str(self.url)), data, i, rid)
         try:
             writer.send(toml)
             self.live.append(writer)
@@ -81,10 +81,15 @@ class Recorder:
         rec.disconnect()
         self.url = None
 
-    def finish(self, metrics: list[dict[str, Any]]) -> None:
-        """Send every simulation's metrics and flush: the files are complete on return."""
+    def finish(self, ee: EETrack, metrics: list[dict[str, Any]]) -> None:
+        """Send the end-effector track and the metrics, and flush: the files are complete on return.
+
+        Args:
+            ee: the end-effector track (from :func:`sim.metrics.ee_track`).
+            metrics: per-simulation metrics (stored in the recording).
+        """
         for writer in self.files:
-            writer.send_metrics(metrics[writer.sim])
+            writer.finish(ee, metrics[writer.sim])
         for writer in self.files:
             writer.rec.flush()
         for writer in self.live:
@@ -92,7 +97,7 @@ class Recorder:
                 writer.rec.disconnect()
                 continue
             try:
-                writer.send_metrics(metrics[writer.sim])
+                writer.finish(ee, metrics[writer.sim])
                 writer.rec.flush(timeout_sec=LIVE_TIMEOUT)
             except Exception as exc:  # a viewer that stopped listening times out the flush
                 self._give_up(writer.rec, exc)
@@ -128,7 +133,5 @@ def write(
     spawn: bool = False,
 ) -> None:
     """Write one recording per simulation to ``paths[i]`` in one call (see :class:`Recorder`)."""
-    with Recorder(
-        data, ee, scenario_toml, paths, recording_ids, connect=connect, spawn=spawn
-    ) as recorder:
-        recorder.finish(metrics)
+    with Recorder(data, scenario_toml, paths, recording_ids, connect=connect, spawn=spawn) as rec:
+        rec.finish(ee, metrics)

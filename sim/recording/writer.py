@@ -5,7 +5,8 @@ One recording per simulation, application id ``ikservo``, an explicit recording 
 columns as Arrow record batches: one ``rr.log`` per step would cost more than the physics step.
 
 A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in two phases:
-:meth:`StreamWriter.send` (everything but the metrics), then :meth:`StreamWriter.send_metrics`.
+:meth:`StreamWriter.send` (what the run alone gives), then :meth:`StreamWriter.finish` (what the
+end-effector track and the metrics give).
 
 Entities:
 - ``meta/scenario``, ``meta/versions``, ``meta/metrics``, ``meta/gains`` — static text (TOML,
@@ -88,10 +89,10 @@ def _changes(values: Array, end: int) -> list[npt.NDArray[np.int64]]:
 class StreamWriter:
     """Sends one simulation's recording to one stream (a file's or a live viewer's)."""
 
-    def __init__(self, rec: rr.RecordingStream, data: RunData, ee: EETrack, sim: int) -> None:
-        """Write simulation ``sim`` of ``data`` (its end-effector track ``ee``) to ``rec``."""
-        self.rec, self.data, self.ee, self.sim = rec, data, ee, sim
-        self.static = Batch()  # texts, paths, geometry and the series names: sent once, last
+    def __init__(self, rec: rr.RecordingStream, data: RunData, sim: int) -> None:
+        """Write simulation ``sim`` of ``data`` to ``rec``."""
+        self.rec, self.data, self.sim = rec, data, sim
+        self.static = Batch()  # texts, paths, geometry, series names: sent at the end of a phase
         self.labels: list[tuple[str, list[str]]] = []  # each series' names, by entity path
         diverged = int(data.diverged[sim])
         self.end = data.t.size if diverged < 0 else max(diverged, 1)
@@ -105,25 +106,37 @@ class StreamWriter:
         else:
             rr.send_record_batch(batch.build(), recording=self.rec)
 
+    def _send_static(self) -> None:
+        self.static.names(self.labels)
+        self._send(self.static)
+        self.static, self.labels = Batch(), []
+
     def send(self, scenario_toml: str) -> None:
-        """Send everything but the metrics: name, blueprint, series, 3D world, static texts."""
+        """Send what the run alone gives: name, blueprint, joint and IK series, the arm, texts."""
         plan, i = self.data.plan, self.sim
         self.rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
         send_blueprint(self.rec, tuple(plan.chain.joint_names))
         self.series()
-        self.world(self.ee.T[i], self.ee.T_d)
+        self.arm()
         self.meta(scenario_toml)
-        self.static.names(self.labels)
-        self._send(self.static)
+        self._send_static()
 
-    def send_metrics(self, metrics: dict[str, Any]) -> None:
-        """Send the run's metrics (``meta/metrics``, JSON)."""
-        batch = Batch()
-        batch.text("/meta/metrics", json.dumps(metrics, indent=1))
+    def finish(self, ee: EETrack, metrics: dict[str, Any]) -> None:
+        """Send what the metrics give: the end-effector error, paths and frames, the metrics."""
+        d, i = self.data, self.sim
+        batch = Batch(d.t)
+        for path, values, label in (
+            ("/ee/position_error", ee.position[i], "position error [m]"),
+            ("/ee/orientation_error", ee.rotation[i], "orientation error [rad]"),
+        ):
+            self._scalars(batch, path, values, [label], self.nulls)
         self._send(batch)
+        self.frames(ee.T[i], ee.T_d)
+        self.static.text("/meta/metrics", json.dumps(metrics, indent=1))
+        self._send_static()
 
     def series(self) -> None:
-        """The servo-rate series (end-effector error too), piecewise-constant ones and IK."""
+        """The joints' servo-rate series, the piecewise-constant ones and the IK series."""
         self._servo()
         self._piecewise_constant()
         self._ik()
@@ -142,11 +155,6 @@ class StreamWriter:
             self._scalars(batch, f"{base}/position", position[j], ["setpoint", "position"], nulls)
             self._scalars(batch, f"{base}/error", error[j], ["error"], nulls)
             self._scalars(batch, f"{base}/torque", torque[j], terms, nulls)
-        for path, values, label in (
-            ("/ee/position_error", self.ee.position[i], "position error [m]"),
-            ("/ee/orientation_error", self.ee.rotation[i], "orientation error [rad]"),
-        ):
-            self._scalars(batch, path, values, [label], nulls)
         self._send(batch)
 
     def _piecewise_constant(self) -> None:
@@ -204,26 +212,44 @@ class StreamWriter:
         table = "| joint | kp | ki | kd |\n|---|---|---|---|\n" + rows
         self.static.text("/meta/gains", table, "text/markdown")
 
-    def world(self, T: Array, T_d: Array) -> None:
-        """The paths and frames, the arm's geometry and its link poses at ``ARM_RATE_HZ``."""
+    def _arm_ticks(self) -> npt.NDArray[np.int64]:
+        """The servo ticks the 3D arm and the tool frames are sent at (``ARM_RATE_HZ``)."""
+        every = max(1, round(1.0 / (ARM_RATE_HZ * (self.data.t[1] - self.data.t[0]))))
+        return np.arange(0, self.end, every)
+
+    def arm(self) -> None:
+        """The arm's geometry, its link poses at ``ARM_RATE_HZ`` and the world's axes."""
         d, static = self.data, self.static
         static.add("/world", "ViewCoordinates", "xyz", "ViewCoordinates", _z_up())
-        ok = np.isfinite(T[:, 0, 3])
-        static.strip("/world/desired_path", T_d[:, :3, 3], (60, 200, 90))
-        static.strip("/world/actual_path", T[ok, :3, 3], (230, 120, 40))
         for path in ("/world/target", "/world/tool"):
             static.add(path, "TransformAxes3D", "axis_length", "AxisLength", _AXIS_LENGTH)
         model = d.plan.loaded.model
         add_geometry(static, model)
-        every = max(1, round(1.0 / (ARM_RATE_HZ * (d.t[1] - d.t[0]))))
-        idx = np.arange(0, self.end, every)
-        poses = Batch(d.t[idx], idx)
-        frames = [("/world/target", T_d[idx, :3, 3], matrix_to_xyzw(T_d[idx, :3, :3]))]
-        frames.append(("/world/tool", T[idx, :3, 3], matrix_to_xyzw(T[idx, :3, :3])))
+        idx = self._arm_ticks()
         links = self._link_poses(idx)[:, 1:]  # (k, nbody − 1, 4, 4): the world body left out
         quats = matrix_to_xyzw(links[..., :3, :3].reshape(-1, 3, 3)).reshape(*links.shape[:2], 4)
-        for b, path in enumerate(body_paths(model)):
-            frames.append((path, links[:, b, :3, 3], quats[:, b]))
+        frames = [(p, links[:, b, :3, 3], quats[:, b]) for b, p in enumerate(body_paths(model))]
+        self._send_poses(idx, frames)
+
+    def frames(self, T: Array, T_d: Array) -> None:
+        """The desired and actual tool paths, and the target and tool frames over time."""
+        ok = np.isfinite(T[:, 0, 3])
+        self.static.strip("/world/desired_path", T_d[:, :3, 3], (60, 200, 90))
+        self.static.strip("/world/actual_path", T[ok, :3, 3], (230, 120, 40))
+        idx = self._arm_ticks()
+        self._send_poses(
+            idx,
+            [
+                ("/world/target", T_d[idx, :3, 3], matrix_to_xyzw(T_d[idx, :3, :3])),
+                ("/world/tool", T[idx, :3, 3], matrix_to_xyzw(T[idx, :3, :3])),
+            ],
+        )
+
+    def _send_poses(
+        self, idx: npt.NDArray[np.int64], frames: list[tuple[str, Array, Array]]
+    ) -> None:
+        """Send Transform3D columns [(path, translations (k, 3), xyzw quaternions (k, 4))]."""
+        poses = Batch(self.data.t[idx], idx)
         for path, translation, quaternion in frames:
             poses.vectors(path, "Transform3D", "translation", "Translation3D", translation)
             poses.vectors(path, "Transform3D", "quaternion", "RotationQuat", quaternion)

@@ -160,12 +160,12 @@ def test_series_names_are_stored_once_statically(run_dir: Path) -> None:
 def test_link_poses_by_the_chain_equal_mujoco_s() -> None:
     """The product of exponentials and the mj_kinematics fallback give the same link poses."""
     data = run(make_plan(load_scenario("circle", ["trajectory.duration=0.5"])))
-    ee, ticks = metrics.ee_track(data), np.arange(0, data.t.size, 40)
-    by_chain = writer.StreamWriter(rr.RecordingStream("ikservo"), data, ee, 0)._link_poses(ticks)
+    ticks = np.arange(0, data.t.size, 40)
+    by_chain = writer.StreamWriter(rr.RecordingStream("ikservo"), data, 0)._link_poses(ticks)
     chain = data.plan.chain
     off = replace(chain, body_depth=np.full_like(chain.body_depth, -1))  # as if moved off it
     data = replace(data, plan=replace(data.plan, chain=off))
-    by_mujoco = writer.StreamWriter(rr.RecordingStream("ikservo"), data, ee, 0)._link_poses(ticks)
+    by_mujoco = writer.StreamWriter(rr.RecordingStream("ikservo"), data, 0)._link_poses(ticks)
     np.testing.assert_allclose(by_mujoco, by_chain, atol=1e-12)
 
 
