@@ -150,6 +150,16 @@ _WORKERS: list[_Worker] = []
 _WORKERS_BUSY = threading.Lock()  # one caller at a time uses the workers
 
 
+def _after_fork() -> None:
+    """A forked child has none of the parent's threads: it starts its own workers."""
+    global _WORKERS_BUSY
+    _WORKERS.clear()
+    _WORKERS_BUSY = threading.Lock()
+
+
+os.register_at_fork(after_in_child=_after_fork)
+
+
 def run_blocks(
     entry: Callable[..., object], rows: Index, ints: Sequence[Index], reals: Array
 ) -> None:
@@ -167,8 +177,14 @@ def run_blocks(
         try:
             entry(rows, ints[0], reals)
         finally:
-            for worker in workers:
-                worker.join()
+            errors = []
+            for worker in workers:  # every one, so that none is left running into the next call
+                try:
+                    worker.join()
+                except BaseException as error:
+                    errors.append(error)
+            if errors:
+                raise errors[0]
 
 
 def set_payload(
