@@ -63,12 +63,16 @@ class Table(NamedTuple):
         ints: the int64 scalars, one vector per block of simulations (B0, B1 differ).
         reals: the float64 scalars (HOLD, BOUND).
         keep: the arrays the rows point into.
+        jobs: per block, the call by address, as a worker thread takes it: the address and
+            length of ``rows``, of that block's ``ints`` and of ``reals`` (see
+            :mod:`sim._tick_workers`).
     """
 
     rows: Index
     ints: tuple[Index, ...]
     reals: Array
     keep: tuple[Any, ...]
+    jobs: tuple[Index, ...]
 
 
 def pack(
@@ -109,7 +113,11 @@ def pack(
     common = [span.last, int(span.per_sim), *d, *loop.fn]
     ints = tuple(np.array([b0, b1, ticks, end, *common], np.int64) for b0, b1 in blocks)
     reals = np.array([span.hold, loop.bound])
-    return Table(rows, ints, reals, (*arrays, loop))
+    jobs = tuple(
+        np.array([rows.ctypes.data, len(rows), i.ctypes.data, i.size, reals.ctypes.data, 2])
+        for i in ints
+    )
+    return Table(rows, ints, reals, (*arrays, loop), jobs)
 
 
 @jit

@@ -34,6 +34,7 @@ from controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
 from models.errors import ConfigError
 from sim import _tick as tick
 from sim import simulations as sims
+from sim import threads
 from sim._tick import Noise, Setpoints, Span, Trace
 from sim._tick_table import Table, entry, pack
 from sim.loop_records import LoopSpec, LoopState, PlannedRun
@@ -97,7 +98,7 @@ class ClosedLoop:
             self.servo.state, st, modes.astype(np.int64), float(spec.max_joint_speed),
         )  # fmt: skip
         self._rngs = [np.random.default_rng(i) for i in range(nsim)]
-        self._blocks = sims.blocks(nsim)
+        self._blocks = threads.blocks(nsim)
         self._clock = np.zeros(1, np.int64)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
@@ -218,7 +219,7 @@ class ClosedLoop:
         if len(table.ints) == 1:
             self._entry(table.rows, table.ints[0], table.reals)
         else:
-            sims.run_blocks(self._entry, table.rows, table.ints, table.reals)
+            threads.run_blocks(table)
 
     def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:
         """The fast path: run the K planned ticks of ``setpoints`` (K, n) from the reset state.

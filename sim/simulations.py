@@ -1,16 +1,14 @@
-"""The closed loop's simulations seen from the compiled tick: addresses, buffers, threads, noise.
+"""The closed loop's simulations seen from the compiled tick: addresses, buffers, noise.
 
 Helpers of :class:`sim.closed_loop.ClosedLoop` that know MuJoCo's structs and the kernel's records
-(:mod:`sim._tick`): the address table of N simulations, the per-step output buffers, the threads
-that run blocks of simulations, per-simulation payload masses, and sensor noise draws.
+(:mod:`sim._tick`): the address table of N simulations, the per-step output buffers,
+per-simulation payload masses, and sensor noise draws. The threads that run blocks of
+simulations are :mod:`sim.threads`.
 """
 
 from __future__ import annotations
 
-import itertools
-import os
-import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import mujoco
@@ -95,96 +93,6 @@ def buffers(nsim: int, ticks: int, n: int, noisy: bool) -> Buffers:
     rows = ticks if noisy else 0
     noise = Noise(np.zeros((nsim, rows, n)), np.zeros((nsim, rows, n)))
     return Buffers(trace, terms, now, noise, now.q[:, 0], now.qd[:, 0], (trace, terms, now))
-
-
-def blocks(nsim: int) -> list[tuple[int, int]]:
-    """Disjoint blocks of simulations, one per core (at most one per simulation)."""
-    threads = min(nsim, os.cpu_count() or 1)
-    edges = np.linspace(0, nsim, threads + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
-
-
-class _Worker:
-    """A thread that runs one job when told, handed over with two locks.
-
-    Cheaper than a pool's queue and future: a one-tick step of 64 simulations waits for it
-    every tick.
-    """
-
-    def __init__(self) -> None:
-        self._go, self._done = threading.Lock(), threading.Lock()
-        self._go.acquire()
-        self._done.acquire()
-        self._job: tuple[Callable[..., object], tuple[object, ...]] | None = None
-        self._error: BaseException | None = None
-        threading.Thread(target=self._serve, name="ikservo-loop", daemon=True).start()
-
-    def _serve(self) -> None:
-        while True:
-            self._go.acquire()
-            assert self._job is not None
-            fn, args = self._job
-            try:
-                fn(*args)
-            except BaseException as error:  # handed to the caller in join()
-                self._error = error
-            self._done.release()
-
-    def start(self, fn: Callable[..., object], *args: object) -> None:
-        self._job = fn, args
-        self._go.release()
-
-    def join(self) -> None:
-        """Wait for the job (even through Ctrl-C: the arrays it writes must stay put)."""
-        try:
-            self._done.acquire()
-        except BaseException:
-            self._done.acquire()
-            raise
-        error, self._error = self._error, None
-        if error is not None:
-            raise error
-
-
-_WORKERS: list[_Worker] = []
-_WORKERS_BUSY = threading.Lock()  # one caller at a time uses the workers
-
-
-def _after_fork() -> None:
-    """A forked child has none of the parent's threads: it starts its own workers."""
-    global _WORKERS_BUSY
-    _WORKERS.clear()
-    _WORKERS_BUSY = threading.Lock()
-
-
-os.register_at_fork(after_in_child=_after_fork)
-
-
-def run_blocks(
-    entry: Callable[..., object], rows: Index, ints: Sequence[Index], reals: Array
-) -> None:
-    """``entry(rows, ints[i], reals)`` for every block i.
-
-    Block 0 runs in this thread, each other one in a worker thread of its own (started on first
-    use; :func:`blocks` makes one block per core).
-    """
-    with _WORKERS_BUSY:
-        while len(_WORKERS) < len(ints) - 1:
-            _WORKERS.append(_Worker())
-        workers = _WORKERS[: len(ints) - 1]
-        for worker, block in zip(workers, ints[1:], strict=True):
-            worker.start(entry, rows, block, reals)
-        try:
-            entry(rows, ints[0], reals)
-        finally:
-            errors = []
-            for worker in workers:  # every one, so that none is left running into the next call
-                try:
-                    worker.join()
-                except BaseException as error:
-                    errors.append(error)
-            if errors:
-                raise errors[0]
 
 
 def set_payload(
