@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ik._closed_form_kernel import is_pose
+from ik._jit import jit
 from ik.chain import Chain
 from ik.kinematics import fk
 from ik.lie import rotation_angle
@@ -187,18 +188,46 @@ def pose_errors(chain: Chain, q: Array, T_target: Array) -> tuple[float, float]:
 
 
 def pose_errors_many(T: Array, T_d: Array) -> tuple[Array, Array]:
-    """Position [m] and rotation-angle [rad] errors of poses T (..., 4, 4) against T_d.
+    """Position [m] and rotation-angle [rad] errors of poses T (..., K, 4, 4) against T_d.
 
     The vectorized form of :func:`pose_errors` (the angle from the trace and the skew part of
-    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`).
+    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`). T_d is (K, 4, 4) (or one
+    pose), the same for every leading index of T, or T's own shape.
     """
-    position = np.linalg.norm(T[..., :3, 3] - T_d[..., :3, 3], axis=-1)
-    R = np.einsum("...ji,...jk->...ik", T[..., :3, :3], T_d[..., :3, :3])
-    skew = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
-    )
-    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
-    return position, np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), cos)
+    T = np.asarray(T, dtype=np.float64)
+    T_d = np.asarray(T_d, dtype=np.float64)
+    while T_d.ndim > 3 and T_d.shape[0] == 1:  # (1, K, 4, 4): the same for every leading index
+        T_d = T_d[0]
+    if T.shape[-2:] != (4, 4) or T_d.ndim < 2 or T_d.shape != T.shape[T.ndim - T_d.ndim :]:
+        raise ValueError(f"pose_errors_many: T {T.shape} against T_d {T_d.shape}")
+    flat = np.ascontiguousarray(T.reshape(-1, 4, 4))
+    position, sin, cos = pose_errors_kernel(flat, np.ascontiguousarray(T_d.reshape(-1, 4, 4)))
+    rotation = np.arctan2(sin, cos)  # numpy's, whose SIMD form can differ from libm's by an ulp
+    return position.reshape(T.shape[:-2]), rotation.reshape(T.shape[:-2])
+
+
+@jit
+def pose_errors_kernel(T: Array, T_d: Array) -> tuple[Array, Array, Array]:
+    """Position error [m] and the rotation angle's sin and cos, each (m,), of T against T_d.
+
+    T is (m, 4, 4), T_d (k, 4, 4): row r against T_d[r % k]. Each sum runs left to right, as
+    numpy's over three terms, so the figures are the bits of the numpy form (einsum, norm,
+    trace; a test compares them).
+    """
+    m, k = T.shape[0], T_d.shape[0]
+    position, sin, cos = np.empty(m), np.empty(m), np.empty(m)
+    R = np.empty((3, 3))
+    for r in range(m):
+        A, B = T[r], T_d[r % k]
+        dx, dy, dz = A[0, 3] - B[0, 3], A[1, 3] - B[1, 3], A[2, 3] - B[2, 3]
+        position[r] = np.sqrt(dx * dx + dy * dy + dz * dz)
+        for i in range(3):  # R = Aᵀ B
+            for c in range(3):
+                R[i, c] = A[0, i] * B[0, c] + A[1, i] * B[1, c] + A[2, i] * B[2, c]
+        s0, s1, s2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+        sin[r] = 0.5 * np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        cos[r] = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    return position, sin, cos
 
 
 def wrap_angle(angle: float, near: float = 0.0) -> float:

@@ -7,7 +7,14 @@ import pytest
 
 from ik.chain import Chain
 from ik.kinematics import fk
-from ik.result import IKResult, closest, enforce_limits, require_finite, require_target_kind
+from ik.result import (
+    IKResult,
+    closest,
+    enforce_limits,
+    pose_errors_many,
+    require_finite,
+    require_target_kind,
+)
 from models.errors import ConfigError
 
 
@@ -50,3 +57,40 @@ def test_closest_says_how_far() -> None:
     assert closest(0.5, float("nan"), "closest reachable pose") == (
         "closest reachable position: 0.5 m away"
     )
+
+
+def _numpy_pose_errors(T: np.ndarray, T_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy form the compiled errors replace (the same sums, in numpy's order)."""
+    position = np.linalg.norm(T[..., :3, 3] - T_d[..., :3, 3], axis=-1)
+    R = np.einsum("...ji,...jk->...ik", T[..., :3, :3], T_d[..., :3, :3])
+    skew = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+    )
+    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    return position, np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), cos)
+
+
+def _random_poses(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    Q, _ = np.linalg.qr(rng.normal(size=(*shape, 3, 3)))
+    Q = Q * np.sign(np.linalg.det(Q))[..., None, None]  # proper rotations
+    T = np.zeros((*shape, 4, 4))
+    T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = Q, rng.normal(size=(*shape, 3)), 1.0
+    return T
+
+
+def test_many_pose_errors_are_the_bits_of_the_numpy_form_and_broadcast() -> None:
+    rng = np.random.default_rng(7)
+    T_d = _random_poses(rng, (50,))
+    near = T_d.copy()
+    near[:10, :3, 3] += 1e-9  # tiny errors, where the angle form matters
+    T = np.stack([_random_poses(rng, (50,)), near, T_d])  # (3, 50, 4, 4)
+    got, want = pose_errors_many(T, T_d), _numpy_pose_errors(T, T_d[None])
+    for g, w in zip(got, want, strict=True):
+        assert g.shape == (3, 50) and np.array_equal(g, w)
+    position, rotation = got
+    assert np.all(position[2] == 0.0) and np.all(rotation[2] == 0.0)  # Rᵀ R is symmetric
+    np.testing.assert_allclose(position[1, :10], np.sqrt(3) * 1e-9, rtol=1e-6)
+    same = pose_errors_many(T, T)  # T_d of T's own shape
+    assert np.all(same[0] == 0.0) and np.all(same[1] == 0.0)
+    with pytest.raises(ValueError, match="pose_errors_many"):
+        pose_errors_many(T, T_d[:7])
