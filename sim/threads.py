@@ -10,6 +10,7 @@ wakes it (and then pays that latency once).
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
 import threading
@@ -80,6 +81,7 @@ class _Worker:
                     time.sleep(_POLL_S)
                 except BaseException as exc:  # Ctrl-C: wait on, then raise it
                     interrupted = exc
+            kernels.await_done(self.control, job, 1)  # an acquire: the results are seen
         error, self._error = self._error, None
         if interrupted is not None:
             raise interrupted
@@ -98,7 +100,20 @@ def _after_fork() -> None:
     _WORKERS_BUSY = threading.Lock()
 
 
+def _settle() -> None:
+    """At exit, let every worker leave compiled code first (it sleeps ~1 ms after its last job).
+
+    A daemon thread still polling in compiled code while the interpreter tears down could run
+    into freed memory; one asleep on its condition cannot.
+    """
+    deadline = time.monotonic() + 1.0
+    for worker in _WORKERS:
+        while not worker._asleep and time.monotonic() < deadline:
+            time.sleep(_POLL_S)
+
+
 os.register_at_fork(after_in_child=_after_fork)
+atexit.register(_settle)
 
 
 def run_blocks(table: Table) -> None:

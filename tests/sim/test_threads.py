@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,11 +21,12 @@ from sim.plan import Plan, make_plan
 from sim.scenario import load_scenario
 
 NSIM = 3  # three blocks: two worker threads
+SHORT = ["duration=0.4", "trajectory.approach_time=0.2"]
 
 
 @pytest.fixture(scope="module")
 def plan() -> Plan:
-    return make_plan(load_scenario("circle", ["duration=0.4", "trajectory.approach_time=0.2"]))
+    return make_plan(load_scenario("circle", SHORT))
 
 
 @pytest.fixture(autouse=True)
@@ -110,3 +114,28 @@ def test_a_forked_child_starts_its_own_workers(plan: Plan) -> None:
         pytest.fail("the forked child hung on the parent's worker threads")
     assert child.exitcode == 0
     assert np.array_equal(np.array(queue.get(timeout=5)), _alone(plan))
+
+
+def test_a_script_that_ends_right_after_a_step_exits_cleanly() -> None:
+    """The workers are still polling then: the exit waits for them to sleep."""
+    script = (
+        "import os\n"
+        "os.cpu_count = lambda: 3\n"
+        "from sim.closed_loop import ClosedLoop\n"
+        "from sim.loop import loop_spec\n"
+        "from sim.plan import make_plan\n"
+        "from sim.scenario import load_scenario\n"
+        f"plan = make_plan(load_scenario('circle', {SHORT!r}))\n"
+        "loop = ClosedLoop(loop_spec(plan), 3)\n"
+        "loop.reset(plan.q0)\n"
+        "for k in range(50):\n"
+        "    loop.step(type(plan.setpoints)(*(x[k] for x in plan.setpoints)))\n"
+        "print('stepped')\n"
+    )
+    for _ in range(3):
+        done = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+            cwd=Path(__file__).resolve().parents[2], check=False,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert done.stdout.strip() == "stepped"
