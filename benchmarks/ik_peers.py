@@ -30,7 +30,7 @@ import numpy as np
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-from ik import _puma_kernel
+from ik import _puma_batch
 from ik.axes import point_on_axis
 from ik.chain import Chain
 from ik.kinematics import fk_many
@@ -111,11 +111,11 @@ def main() -> None:
     solve_arrays = puma.solve_arrays
     serial: dict[str, Callable[[], object]] = {
         "one": _one_per_call(lambda T_i: solve_arrays(T_i, prev), T),
-        "serial": lambda: _puma_kernel.solve_many_kernel(T, prevs, G, True),
-        "bare": lambda: _puma_kernel.solve_many_kernel(T, prevs, G, False),
+        "serial": lambda: _puma_batch.solve_many_kernel(T, prevs, G, True),
+        "bare": lambda: _puma_batch.solve_many_kernel(T, prevs, G, False),
     }
     threads: dict[str, Callable[[], object]] = {
-        "threads": lambda: _puma_kernel.solve_batch_kernel(T, prevs, G, True),
+        "threads": lambda: _puma_batch.solve_batch_kernel(T, prevs, G, True),
     }
     found = np.mean([len(solve_arrays(T[i], prev).rows) for i in range(N)])
     robot = _peer(chain)

@@ -35,7 +35,7 @@ from sim import metrics, recording
 from sim.loop import run
 from sim.recording import layout
 from sim.scenario import load_scenario, to_tables
-from sim.schema import dump_toml
+from sim.toml_writer import dump_toml
 
 PAIRS = 15  # runs with and without the recording, alternated
 TRAIL = "/world/actual_path"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit, jit_parallel, prange
+from ik._jit import jit
 from ik.subproblems import (
     IDENTITY,
     Vec,
@@ -285,57 +285,6 @@ def solve_kernel(
     return count, dropped, OK, flags
 
 
-Outputs = tuple[Array, IntArray, Array, IntArray]
-
-
-@jit
-def _outputs(n: int) -> Outputs:
-    """Allocate q (n, 8, 6), branch codes (n, 8), errors (n, 8, 2) and info (n, 4)."""
-    return (
-        np.zeros((n, MAX_SOLUTIONS, 6)),
-        np.zeros((n, MAX_SOLUTIONS), dtype=np.int64),
-        np.zeros((n, MAX_SOLUTIONS, 2)),
-        np.zeros((n, 4), dtype=np.int64),
-    )
-
-
-@jit
-def _fill(k: int, T: Array, prev: Array, G: Array, out: Outputs, residuals: bool) -> int:
-    """Solve pose k into row k of the outputs; info = (count, dropped, status, flags).
-
-    Returns:
-        1 when pose k or its previous q is not finite, else 0.
-    """
-    q_out, branch_out, err_out, info_out = out
-    c, dr, st, fl = solve_kernel(T[k], prev[k], G, q_out[k], branch_out[k], err_out[k], residuals)
-    info_out[k, 0], info_out[k, 1], info_out[k, 2], info_out[k, 3] = c, dr, st, fl
-    return int(st == NOT_FINITE)
-
-
-@jit
-def solve_many_kernel(T: Array, prev: Array, G: Array, residuals: bool) -> tuple[Outputs, int]:
-    """Solve N poses T (N, 4, 4) near prev (N, 6) on this thread (small N: no thread start-up).
-
-    Returns:
-        The outputs and how many poses were not finite.
-    """
-    out = _outputs(T.shape[0])
-    bad = 0
-    for k in range(T.shape[0]):
-        bad += _fill(k, T, prev, G, out, residuals)
-    return out, bad
-
-
-@jit_parallel
-def solve_batch_kernel(T: Array, prev: Array, G: Array, residuals: bool) -> tuple[Outputs, int]:
-    """Solve N poses T (N, 4, 4) near prev (N, 6), spread over the cores; as solve_many_kernel."""
-    out = _outputs(T.shape[0])
-    bad = 0
-    for k in prange(T.shape[0]):
-        bad += _fill(k, T, prev, G, out, residuals)
-    return out, bad
-
-
 @jit
 def pose_residual(G: Array, q: Array, T: Array) -> tuple[float, float]:
     """Return (‖p(q) − p_d‖ [m], angle of R(q)ᵀ R_d [rad]) of q (6,) [rad] against T (4, 4).
@@ -351,46 +300,3 @@ def pose_residual(G: Array, q: Array, T: Array) -> tuple[float, float]:
     wrist = turn(w4, r4, np.cos(q[4]), np.sin(q[4]), wrist)
     wrist = turn(w3, r3, np.cos(q[3]), np.sin(q[3]), wrist)
     return frame_residual(wrist, pull_back(arm, frame(T, 0, (T[0, 3], T[1, 3], T[2, 3]))))
-
-
-@jit
-def nearest_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, float, float, int]:
-    """Return the solution nearest to prev: (q (6,), branch code, errors [m, rad], found 0/1).
-
-    Only the chosen solution's residual is computed (:func:`pose_residual`); the errors are
-    zeros when nothing is found.
-    """
-    q = np.empty((MAX_SOLUTIONS, 6))
-    branch = np.empty(MAX_SOLUTIONS, dtype=np.int64)
-    err = np.empty((MAX_SOLUTIONS, 2))
-    count = solve_kernel(T, prev, G, q, branch, err, False)[0]
-    if count == 0:
-        return np.zeros(6), 0, 0.0, 0.0, 0
-    best, best_d = 0, np.inf
-    for m in range(count):
-        d = 0.0
-        for i in range(6):
-            d += (q[m, i] - prev[i]) ** 2
-        if d < best_d:
-            best, best_d = m, d
-    position, rotation = pose_residual(G, q[best], T)
-    return q[best].copy(), branch[best], position, rotation, 1
-
-
-@jit
-def solve_one_kernel(
-    T: Array, prev: Array, G: Array, residuals: bool
-) -> tuple[Array, int, int, int]:
-    """Solve one pose; return (rows, dropped, status, flags).
-
-    rows (k, 9): q, branch code, position and rotation errors of each solution.
-    """
-    q = np.zeros((MAX_SOLUTIONS, 6))
-    branch = np.zeros(MAX_SOLUTIONS, dtype=np.int64)
-    err = np.zeros((MAX_SOLUTIONS, 2))
-    count, dropped, status, flags = solve_kernel(T, prev, G, q, branch, err, residuals)
-    out = np.empty((count, 9))
-    for m in range(count):
-        out[m, :6] = q[m]
-        out[m, 6], out[m, 7], out[m, 8] = branch[m], err[m, 0], err[m, 1]
-    return out, dropped, status, flags

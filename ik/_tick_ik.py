@@ -18,7 +18,7 @@ from ik import _arm4dof_kernel, _task_kernel
 from ik._arm4dof_kernel import Arm4DofGeometry
 from ik._closed_form_kernel import nearest_row
 from ik._jit import jit
-from ik._puma_kernel import nearest_kernel
+from ik._puma_batch import nearest_kernel
 from ik._stanford_kernel import MAX_SOLUTIONS, StanfordGeometry, solve_kernel
 from ik._task_kernel import Task
 from ik.kinematics import fk_jacobian_kernel

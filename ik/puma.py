@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ik import _puma_batch as batch
 from ik import _puma_kernel as kernel
 from ik.axes import nearest_point, point_on_axis
 from ik.chain import Chain
@@ -237,7 +238,7 @@ class PumaIK:
             if q_prev is None
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
-        solve = kernel.solve_batch_kernel if len(T) >= _PARALLEL_FROM else kernel.solve_many_kernel
+        solve = batch.solve_batch_kernel if len(T) >= _PARALLEL_FROM else batch.solve_many_kernel
         (q, branch, err, info), bad = solve(T, prev, self.geometry, residuals)
         if bad:
             k = int(np.argmax(info[:, 2] == kernel.NOT_FINITE))
@@ -265,7 +266,7 @@ class PumaIK:
             q_prev: the previous configuration, shape (6,), float64.
             residuals: compute each solution's FK residual; without, the errors are NaN.
         """
-        found = PumaArrays._make(kernel.solve_one_kernel(T_sd, q_prev, self.geometry, residuals))
+        found = PumaArrays._make(batch.solve_one_kernel(T_sd, q_prev, self.geometry, residuals))
         if found.status == kernel.NOT_FINITE:
             _refuse_non_finite(T_sd, q_prev)
         return found
@@ -277,7 +278,7 @@ class PumaIK:
             ConfigError: T_sd or q_prev holds NaN or inf.
         """
         T, prev = np.asarray(T_sd, dtype=np.float64), np.asarray(q_prev, dtype=np.float64)
-        q, code, position, rotation, found = kernel.nearest_kernel(T, prev, self.geometry)
+        q, code, position, rotation, found = batch.nearest_kernel(T, prev, self.geometry)
         if not found:
             _refuse_non_finite(T, prev)  # only the failure path pays for the check
             return None

@@ -207,7 +207,7 @@ def _load(
 
 def _resolved_toml(s: Scenario, swept: bool) -> str:
     from sim.scenario import to_tables
-    from sim.schema import dump_toml
+    from sim.toml_writer import dump_toml
 
     note = (
         "# The gains were swept, one set per simulation: see runs[i].gains in metrics.json.\n"

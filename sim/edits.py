@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from models.errors import read_text, shown_path
-from sim.schema import Record, ScenarioError, declaration, declared, join, keys_of
+from sim.schema import Record, ScenarioError, declared, join
+from sim.schema_paths import declaration, keys_of
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?")
 

@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
-import re
 import types
 import typing
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import MISSING, dataclass
 from typing import Any, TypeVar, Union
 
@@ -91,7 +89,7 @@ class Declared:
     @property
     def record(self) -> type[Record] | None:
         """The record class of a sub-table or of an array of tables, else None."""
-        tp = _strip_none(self.type)
+        tp = strip_none(self.type)
         inner = typing.get_args(tp)[0] if typing.get_origin(tp) is tuple else tp
         return inner if isinstance(inner, type) and issubclass(inner, Record) else self.key.table
 
@@ -155,7 +153,8 @@ class Record:
         """Cross-key rules of a record (override; raise :class:`FieldError`)."""
 
 
-def _strip_none(tp: Any) -> Any:
+def strip_none(tp: Any) -> Any:
+    """``X`` of an ``X | None`` annotation (any other annotation as it is)."""
     if typing.get_origin(tp) in (Union, types.UnionType):
         rest = [a for a in typing.get_args(tp) if a is not type(None)]
         return rest[0] if len(rest) == 1 else Union[tuple(rest)]  # noqa: UP007
@@ -225,7 +224,7 @@ def read_record(cls: type[R], data: Mapping[str, Any], where: str = "", **extra:
         found, value = _lookup(data, d.path)
         sub = join(where, d.path)
         record = d.record if d.key.table is None else None
-        if record is not None and typing.get_origin(_strip_none(d.type)) is tuple:
+        if record is not None and typing.get_origin(strip_none(d.type)) is tuple:
             if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
                 if found:
                     raise FieldError(sub, f"must be an array of tables ([[{sub}]])")
@@ -295,70 +294,3 @@ def to_tables(record: Record) -> dict[str, Any]:
             node = node.setdefault(g, {})
         node[name] = value
     return out
-
-
-def keys_of(cls: type[Record], where: str = "") -> Iterator[tuple[str, Declared, type[Record]]]:
-    """Every leaf key a record declares, recursively: (dotted path, declaration, owning class).
-
-    Arrays of tables appear as ``name[0]``; a dict-valued table contributes its own keys.
-    """
-    for d in declared(cls):
-        path = join(where, d.path)
-        record = d.record
-        if record is None:
-            yield path, d, cls
-            continue
-        tp = _strip_none(d.type)
-        index = "[0]" if typing.get_origin(tp) is tuple else ""
-        yield from keys_of(record, path + index)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def dump_toml(data: Mapping[str, Any], prefix: str = "") -> str:
-    """Write nested dicts of scalars, lists and arrays of tables as TOML."""
-    scalars = {k: v for k, v in data.items() if not isinstance(v, dict) and not _is_tables(v)}
-    lines = [f"{k} = {_toml_value(v)}" for k, v in scalars.items() if v is not None]
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in data.items():
-        path = f"{prefix}.{k}" if prefix else k
-        if isinstance(v, dict):
-            out += f"\n[{path}]\n" + dump_toml(v, path)
-        elif _is_tables(v):
-            for item in v:
-                out += f"\n[[{path}]]\n" + dump_toml(item, path)
-    return out
-
-
-def _is_tables(v: Any) -> bool:
-    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
-
-
-def declaration(cls: type[Record], path: str) -> tuple[Declared | None, type[Record] | None]:
-    """The declaration at a dotted path (``[i]`` indexes ignored) and the record declaring it.
-
-    Returns:
-        ``(declaration, owner)``; ``(None, owner)`` for a group of keys such as ``ik`` (no field
-        of its own); ``(None, None)`` when nothing is declared there.
-    """
-    path = re.sub(r"\[\d+\]", "", path)
-    fields = declared(cls)
-    for d in fields:
-        if path == d.path:
-            return d, cls
-        record = d.record
-        if record is not None and path.startswith(f"{d.path}."):
-            return declaration(record, path[len(d.path) + 1 :])
-    if any(d.path.startswith(f"{path}.") for d in fields):
-        return None, cls
-    return None, None

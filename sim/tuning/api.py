@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from models.errors import ConfigError
-from sim.tuning.study import Context, Progress, Settings, open_context, plan_scenarios, work
+from sim.tuning.study import Context, Settings, open_context, plan_scenarios
+from sim.tuning.worker import Progress, work
 
 _SPAWN = multiprocessing.get_context("spawn")
 

@@ -32,8 +32,9 @@ from sim.tuning import plots
 from sim.tuning.evaluate import Batch, Evaluator
 from sim.tuning.space import Candidate
 from sim.tuning.storage import dashboard_command, stored_trials
-from sim.tuning.study import FAIL_REASON, Context, Progress, Say
+from sim.tuning.study import FAIL_REASON, Context, Say
 from sim.tuning.summary import best_trial, compare, holdout_plan
+from sim.tuning.worker import Progress
 
 __all__ = ["TrialRecorder", "dashboard", "holdout_plan", "write_all"]
 TOP = 20  # rows of the printed table (the CSV has every complete trial)
@@ -184,7 +185,7 @@ class TrialRecorder:
         """Write one recording per trial and scenario."""
         from sim import metrics, recording
         from sim.scenario import to_tables
-        from sim.schema import dump_toml
+        from sim.toml_writer import dump_toml
 
         folder = self.ctx.folder / "recordings"
         folder.mkdir(exist_ok=True)
@@ -207,7 +208,7 @@ def _record(
 ) -> dict[str, Path]:
     from sim import recording
     from sim.scenario import to_tables
-    from sim.schema import dump_toml
+    from sim.toml_writer import dump_toml
 
     (folder / "recordings").mkdir(exist_ok=True)
     written = {}

@@ -1,4 +1,4 @@
-"""A tuning study: its setup (stored with it and checked), its sampler, and the worker loop.
+"""A tuning study: its setup (stored with it and checked) and its sampler.
 
 :func:`open_context` loads and plans the scenarios, resolves the search space on the first
 scenario's plants, opens the storage and creates the study or loads it. A study stores what
@@ -17,25 +17,24 @@ import json
 import math
 import os
 import socket
-import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.storages import BaseStorage, fail_stale_trials
-from optuna.trial import TrialState
+from optuna.storages import BaseStorage
 
 from controllers.placement import JointPlant, joint_plants
 from models.errors import ConfigError
 from sim.plan import Plan
 from sim.tuning.baselines import Baselines, compute_baselines
-from sim.tuning.evaluate import Batch, Evaluator
+from sim.tuning.evaluate import Evaluator
 from sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
-from sim.tuning.space import SearchSpace, load_space
-from sim.tuning.storage import Heartbeat, open_storage
+from sim.tuning.space import SearchSpace
+from sim.tuning.space_file import load_space
+from sim.tuning.storage import open_storage
 
 SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
 RECORD = ("best", "all", "none")
@@ -258,110 +257,6 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
         if s.sampler == "nsga2":
             return samplers.NSGAIISampler(seed=seed)
         return samplers.GridSampler(space.grid(), seed=seed)
-
-
-@dataclass
-class Progress:
-    """One worker's counts so far."""
-
-    told: int = 0
-    failed: int = 0
-    physics_steps: int = 0
-    started: float = field(default_factory=time.perf_counter)
-    finished: float | None = None
-    stopped_by: str = ""
-
-    @property
-    def seconds(self) -> float:
-        """Wall time of the worker loop so far (or in all, once it finished) [s]."""
-        return (self.finished or time.perf_counter()) - self.started
-
-    @property
-    def steps_per_second(self) -> float:
-        """Physics steps simulated per wall second of the loop, sampler and storage included."""
-        return self.physics_steps / max(self.seconds, 1e-9)
-
-
-def work(
-    ctx: Context,
-    trials: int,
-    worker: int,
-    stop: Callable[[], bool],
-    say: Say,
-    on_batch: Callable[[list[optuna.trial.Trial], Batch], None] | None = None,
-) -> Progress:
-    """Run ``trials`` trials in batches (see the module docstring); returns the counts."""
-    s, study = ctx.settings, ctx.study
-    study.sampler = make_sampler(s, ctx.space, worker)
-    distributions = ctx.space.distributions()
-    heartbeat = Heartbeat(ctx.storage, s.heartbeat)
-    deadline = math.inf if s.timeout is None else time.monotonic() + s.timeout
-    progress = Progress()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)  # ask-and-tell
-        while progress.told < trials:
-            if stop():
-                progress.stopped_by = "interrupted"
-                break
-            if time.monotonic() > deadline:
-                progress.stopped_by = "timeout"
-                break
-            if isinstance(
-                study.sampler, optuna.samplers.GridSampler
-            ) and study.sampler.is_exhausted(study):
-                progress.stopped_by = "grid exhausted"
-                break
-            fail_stale_trials(study)
-            asked = [study.ask(distributions) for _ in range(min(s.batch, trials - progress.told))]
-            with heartbeat.running([t._trial_id for t in asked]):
-                try:
-                    candidates = [ctx.space.candidate(t.params) for t in asked]
-                    batch = ctx.evaluator.evaluate(candidates, keep=on_batch is not None)
-                except BaseException as exc:  # a second Ctrl-C, or a bug: fail them now
-                    for t in asked:
-                        heartbeat.done(t._trial_id)
-                        t.set_user_attr(FAIL_REASON, f"not evaluated: {type(exc).__name__}")
-                        study.tell(t, state=TrialState.FAIL)
-                    raise
-                for t, outcome in zip(asked, batch.outcomes, strict=True):
-                    heartbeat.done(t._trial_id)
-                    t.set_user_attr("worker", WORKER)
-                    t.set_user_attr("scenarios", outcome.per_scenario)
-                    if outcome.failure:
-                        t.set_user_attr(FAIL_REASON, outcome.failure)
-                        study.tell(t, state=TrialState.FAIL)
-                        progress.failed += 1
-                    else:
-                        study.tell(t, list(outcome.values))
-            progress.told += len(asked)
-            progress.physics_steps += batch.physics_steps
-            if on_batch is not None:
-                on_batch(asked, batch)
-            say(_line(ctx, worker, trials, progress))
-    progress.finished = time.perf_counter()
-    return progress
-
-
-def _line(ctx: Context, worker: int, trials: int, p: Progress) -> str:
-    counts = {"complete": 0, "fail": 0, "running": 0}
-    for t in ctx.study.get_trials(deepcopy=False):
-        name = t.state.name.lower()
-        if name in counts:
-            counts[name] += 1
-    if len(ctx.objectives) == 1:
-        try:
-            best = ctx.study.best_trial
-            lead = f"best {best.value:.5g} (trial {best.number})"
-        except ValueError:
-            lead = "no complete trial yet"
-    else:
-        lead = f"Pareto front {len(ctx.study.best_trials)} trials"
-    return (
-        f"worker {worker}: {p.told}/{trials} trials ({p.failed} failed) | study: "
-        f"{counts['complete']} complete, {counts['fail']} failed, {counts['running']} running | "
-        f"{lead} | {p.steps_per_second:,.0f} physics steps/s"
-    )
 
 
 def dataclass_dict(s: Settings) -> dict[str, Any]:

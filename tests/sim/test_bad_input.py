@@ -20,7 +20,8 @@ import pytest
 
 from sim.cli import main
 from sim.scenario import Disturbance, GainsSpec, Scenario, TrajectorySpec
-from sim.schema import Declared, Record, keys_of
+from sim.schema import Declared, Record
+from sim.schema_paths import keys_of
 
 BASE = """
 name = "b"

@@ -25,7 +25,9 @@ from sim.scenario import (
     shipped,
     to_tables,
 )
-from sim.schema import FieldError, declared, dump_toml, keys_of
+from sim.schema import FieldError, declared
+from sim.schema_paths import keys_of
+from sim.toml_writer import dump_toml
 
 BASE = """
 name = "t"

@@ -24,7 +24,7 @@ from sim.plan import make_plan
 from sim.scenario import load_scenario
 from sim.tuning.evaluate import Evaluator, _closed_loop, _sampled
 from sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
-from sim.tuning.space import load_space
+from sim.tuning.space_file import load_space
 
 SHORT = ["duration=1.5"]
 
