@@ -70,7 +70,36 @@ def jit(fn: F) -> F:
 
 
 def jit_parallel(fn: F) -> F:
-    """As :func:`jit`, with ``numba.prange`` loops spread over the cores (``NUMBA_NUM_THREADS``)."""
+    """As :func:`jit`, with ``numba.prange`` loops spread over the cores (``NUMBA_NUM_THREADS``).
+
+    Call such a kernel only where :func:`threads_allowed` says so, and call
+    :func:`threads_started` before it.
+    """
     if not COMPILED:
         return fn
     return cast(F, numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy")(fn))
+
+
+_threads = {"started": False, "forbidden": False}
+
+
+def threads_started() -> None:
+    """Note that a :func:`jit_parallel` kernel runs in this process (numba's threads start)."""
+    _threads["started"] = True
+
+
+def threads_allowed() -> bool:
+    """Whether a :func:`jit_parallel` kernel may run in this process.
+
+    Not in a process forked after one ran: with numba's OpenMP layer (GNU OpenMP) such a child
+    is ended on its next parallel call ("fork() called from a process already using GNU
+    OpenMP"). There the caller runs its serial kernel instead.
+    """
+    return not _threads["forbidden"]
+
+
+def _after_fork() -> None:
+    _threads["forbidden"] = _threads["forbidden"] or _threads["started"]
+
+
+os.register_at_fork(after_in_child=_after_fork)

@@ -42,6 +42,7 @@ import numpy.typing as npt
 
 from ik import _puma_batch as batch
 from ik import _puma_kernel as kernel
+from ik._jit import threads_allowed, threads_started
 from ik.axes import nearest_point, point_on_axis
 from ik.chain import Chain
 from ik.result import ClosedFormResult, Solution
@@ -238,7 +239,10 @@ class PumaIK:
             if q_prev is None
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
-        solve = batch.solve_batch_kernel if len(T) >= _PARALLEL_FROM else batch.solve_many_kernel
+        solve = batch.solve_many_kernel
+        if len(T) >= _PARALLEL_FROM and threads_allowed():
+            threads_started()
+            solve = batch.solve_batch_kernel
         (q, branch, err, info), bad = solve(T, prev, self.geometry, residuals)
         if bad:
             k = int(np.argmax(info[:, 2] == kernel.NOT_FINITE))

@@ -3,6 +3,7 @@ near-singular, unreachable and non-finite targets."""
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 
 from ik import _puma_kernel
 from ik.chain import Chain
-from ik.kinematics import fk
+from ik.kinematics import fk, fk_many
 from ik.lie import rotation_angle
 from ik.puma import PumaIK, branch_label
 from ik.subproblems import sp3
@@ -257,3 +258,24 @@ def test_nearest_reports_its_own_residual() -> None:
     # the same FK residual, to rounding: nearest evaluates it at the wrapped angles
     assert abs(best.position_error - own.position_error) < 1e-14
     assert abs(best.rotation_error - own.rotation_error) < 1e-14
+
+
+def _batch_in_child(T: np.ndarray, Q: np.ndarray, queue: multiprocessing.Queue[object]) -> None:
+    queue.put(SOLVER.solve_batch(T, Q).q.tolist())
+
+
+def test_a_process_forked_after_a_threaded_batch_solves_batches_too() -> None:
+    """GNU OpenMP ends a child forked after its threads ran: the child solves on one thread."""
+    rng = np.random.default_rng(11)
+    Q = rng.uniform(-1.0, 1.0, (80, 6))  # past the threaded batch's threshold
+    T = fk_many(SOLVER.chain, Q)
+    parent = SOLVER.solve_batch(T, Q).q
+    context = multiprocessing.get_context("fork")
+    queue: multiprocessing.Queue[object] = context.Queue()
+    child = context.Process(target=_batch_in_child, args=(T, Q, queue))
+    child.start()
+    child.join(timeout=60)
+    if child.is_alive():
+        child.kill()
+    assert child.exitcode == 0
+    assert np.array_equal(np.array(queue.get(timeout=5)), parent)
