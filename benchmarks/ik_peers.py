@@ -33,7 +33,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 from ik import _puma_batch
 from ik.axes import point_on_axis
 from ik.chain import Chain
-from ik.kinematics import fk_many
+from ik.kinematics_many import fk_many
 from ik.puma import PumaIK
 from models.loader import load
 

@@ -40,7 +40,7 @@ class Chain:
         q_upper: upper joint limits [rad or m], shape (n,); +inf where unlimited.
         body_homes: every body's T_world_body at q = 0, shape (nbody, 4, 4).
         body_depth: how many of the chain's first joints move each body, shape (nbody,); −1 for
-            a body moved by a joint off the chain (see :func:`ik.kinematics.link_frames`).
+            a body moved by a joint off the chain (see :func:`ik.kinematics_many.link_frames`).
     """
 
     site: str

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ik.kinematics import fk_many
+from ik.kinematics_many import fk_many
 from ik.result import pose_errors_many
 from sim.loop import RunData
 from sim.metrics_schema import strict_json

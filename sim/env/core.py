@@ -34,7 +34,8 @@ from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import ServoConfig
 from controllers.placement import joint_plants, place_all
 from ik.chain import Chain
-from ik.kinematics import fk_many, point_jacobian
+from ik.kinematics import point_jacobian
+from ik.kinematics_many import fk_many
 from ik.lie import exp_so3
 from ik.online import OnlineIK
 from models.errors import ConfigError

@@ -20,7 +20,7 @@ import numpy.typing as npt
 import rerun as rr
 
 from ik.chain import Chain
-from ik.kinematics import link_frames
+from ik.kinematics_many import link_frames
 from sim.output import new_recording_id
 from sim.recording.columns import Batch, matrix_to_xyzw
 from sim.recording.geometry import add_geometry, body_paths

@@ -14,9 +14,9 @@ from ik.kinematics import (
     fk_body,
     jacobian_body,
     jacobian_space,
-    link_frames,
     mujoco_jacobians,
 )
+from ik.kinematics_many import link_frames
 from ik.lie import exp_se3, inv_se3, log_se3
 from models.errors import ConfigError, UnknownNameError
 from models.loader import load

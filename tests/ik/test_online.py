@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ik.chain import Chain
-from ik.kinematics import fk_many
+from ik.kinematics_many import fk_many
 from ik.online import OnlineIK
 from ik.tracking import TrackOptions, track
 from models.errors import ConfigError

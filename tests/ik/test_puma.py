@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from ik import _puma_kernel
 from ik.chain import Chain
-from ik.kinematics import fk, fk_many
+from ik.kinematics import fk
+from ik.kinematics_many import fk_many
 from ik.lie import rotation_angle
 from ik.puma import PumaIK, branch_label
 from ik.subproblems import sp3

@@ -13,7 +13,7 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from ik.kinematics import link_frames
+from ik.kinematics_many import link_frames
 from models.loader import load
 from sim import metrics, recording
 from sim.cli import main

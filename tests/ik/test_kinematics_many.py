@@ -1,0 +1,32 @@
+"""Forward kinematics of many configurations (:mod:`ik.kinematics_many`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ik import kinematics_many
+from ik.chain import Chain
+from ik.kinematics import fk
+from ik.kinematics_many import fk_many
+
+
+def test_the_threaded_batch_gives_each_pose_the_bits_of_the_serial_one(
+    puma_chain: Chain,
+) -> None:
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-3.0, 3.0, (kinematics_many._THREADED_FROM + 17, puma_chain.n))
+    Q[5] = np.nan  # a diverged row stays NaN
+    S, M = puma_chain.S_space, puma_chain.M
+    serial = kinematics_many.fk_many_kernel(S, M, Q)
+    assert np.array_equal(kinematics_many.fk_many_threaded_kernel(S, M, Q), serial, equal_nan=True)
+    assert np.array_equal(fk_many(puma_chain, Q), serial, equal_nan=True)  # takes the threads
+    assert np.isnan(serial[5, :3]).all()  # the bottom row stays (0, 0, 0, 1)
+    for k in (0, 1000, len(Q) - 1):
+        np.testing.assert_allclose(serial[k], fk(puma_chain, Q[k]), atol=1e-13)
+
+
+def test_leading_dimensions_are_kept(puma_chain: Chain) -> None:
+    Q = np.zeros((2, 3, puma_chain.n))
+    T = fk_many(puma_chain, Q)
+    assert T.shape == (2, 3, 4, 4)
+    np.testing.assert_array_equal(T[1, 2], fk(puma_chain, np.zeros(puma_chain.n)))
