@@ -10,6 +10,10 @@ spread (min-max) of 5 repeats, so that a change can be told from the machine's n
    and 40 ticks per call (40 is the reach env's 0.04 s control period); with one tick per call
    also with the setpoints written into ``loop.inputs`` (no copy in ``step``).
 3. Whole runs (plan + loop + metrics, no recording), per physics step: what a user waits for.
+   Against two baselines: the short-window one of sections 1-2 (the median of three batches of
+   2000 or 50 steps), and as many bare steps as the run simulates, timed in one window right
+   before it. A run of about a second is more exposed to the host's bursts than a window of a
+   few milliseconds; the second baseline is exposed the same way.
 4. Tracking of the circle by the feedforward options (EE position RMS and max, path window).
 What the recording adds is ``benchmarks/recording.py``'s.
 
@@ -91,8 +95,14 @@ def _step_api(plan: Plan, nsim: int, ticks: int, in_place: bool = False) -> floa
     return _timed(lambda: [call(r) for r in rows]) / (len(rows) * ticks)
 
 
-def _whole_run(overrides: list[str], nsim: int) -> float:
-    """Seconds per physics step of plan + loop + metrics, as ``ikservo run --no-record``."""
+def _whole_run(
+    overrides: list[str], nsim: int, bare_steps: Callable[[int], float]
+) -> tuple[float, float]:
+    """Seconds per physics step of the run and of as many bare steps timed just before it.
+
+    The run is plan + loop + metrics, as ``ikservo run --no-record``; ``bare_steps(steps)``
+    gives the seconds of that many bare steps.
+    """
     scenario = load_scenario("circle", overrides)
 
     def once() -> None:
@@ -101,7 +111,9 @@ def _whole_run(overrides: list[str], nsim: int) -> float:
 
     once()  # warm up
     timeline = make_plan(scenario).timeline
-    return _timed(once) / (timeline.t_servo.size * timeline.rates.substeps)
+    steps = timeline.t_servo.size * timeline.rates.substeps
+    bare = bare_steps(steps)
+    return _timed(once) / steps, bare / steps
 
 
 def main() -> None:
@@ -119,10 +131,17 @@ def main() -> None:
     def bare64() -> float:
         return per_call_seconds(batch.step, number=50, repeat=3)
 
+    def bare_steps(nsim: int) -> Callable[[int], float]:
+        """Seconds of ``steps`` bare steps of nsim simulations, in one window."""
+        if nsim == 1:
+            return lambda steps: _timed(lambda: [mujoco.mj_step(model, data) for _ in range(steps)])
+        return lambda steps: _timed(lambda: [batch.step() for _ in range(steps)])
+
     measured = make_plan(load_scenario("circle", MEASURED_BIAS))
     rows: dict[str, list[float]] = {}
     step_rows: dict[str, list[float]] = {}
     whole: dict[str, list[float]] = {}
+    same: dict[str, list[float]] = {}  # against as many bare steps, timed just before
     for _ in range(REPEATS):  # each repeat measures its own baselines: the machine drifts
         b1, b64 = bare(), bare64()
         for label, plan, nsim, ref in (
@@ -144,8 +163,9 @@ def main() -> None:
             ("1 sim, IK at 250 Hz (ik_dt = 0.004)", ["rates.ik_dt=0.004"], 1, b1),
             ("--seeds 64, IK at 1 kHz (the plan shared)", [], 64, b64),
         ):
-            per_step = _whole_run(overrides, nsim)
+            per_step, bare_same = _whole_run(overrides, nsim, bare_steps(nsim))
             whole.setdefault(label, []).append(ref / per_step)  # both: one step of every sim
+            same.setdefault(label, []).append(bare_same / per_step)
 
     print(f"bare mj_step {bare() * 1e6:.2f} us; mujoco.batch step of 64 {bare64() * 1e6:.1f} us")
     print(f"\n1. fast path, circle{'':<34} {'x bare step rate, median [min-max]':>36}")
@@ -155,8 +175,9 @@ def main() -> None:
     for label, samples in step_rows.items():
         print(f"{label:<56} {_spread(samples):>16}")
     print(f"\n3. whole run: plan + loop + metrics{'':<20} {'x bare rate per physics step':>36}")
+    print(f"{'':<56} {'short windows':>16}   {'as many steps':>16}")
     for label, samples in whole.items():
-        print(f"{label:<56} {_spread(samples):>16}")
+        print(f"{label:<56} {_spread(samples):>16}   {_spread(same[label]):>16}")
     print(f"\n4. tracking the circle (0.25 m/s peak){'':<17} {'RMS mm':>8} {'max mm':>8}")
     off = ['servo.feedforward.bias="off"', "servo.feedforward.inverse_dynamics=false"]
     for label, overrides in (
