@@ -191,17 +191,18 @@ def pose_errors_many(T: Array, T_d: Array) -> tuple[Array, Array]:
     """Position [m] and rotation-angle [rad] errors of poses T (..., K, 4, 4) against T_d.
 
     The vectorized form of :func:`pose_errors` (the angle from the trace and the skew part of
-    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`). T_d is (K, 4, 4) (or one
-    pose), the same for every leading index of T, or T's own shape.
+    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`). T_d broadcasts against T.
     """
     T = np.asarray(T, dtype=np.float64)
-    T_d = np.asarray(T_d, dtype=np.float64)
-    while T_d.ndim > 3 and T_d.shape[0] == 1:  # (1, K, 4, 4): the same for every leading index
-        T_d = T_d[0]
-    if T.shape[-2:] != (4, 4) or T_d.ndim < 2 or T_d.shape != T.shape[T.ndim - T_d.ndim :]:
-        raise ValueError(f"pose_errors_many: T {T.shape} against T_d {T_d.shape}")
+    if T.ndim < 2 or T.shape[-2:] != (4, 4):
+        raise ValueError(f"pose_errors_many: T must be (..., 4, 4), got {T.shape}")
+    T_d = np.broadcast_to(np.asarray(T_d, dtype=np.float64), T.shape)
+    lead = 0  # the leading axes along which T_d repeats: the kernel cycles through the rest
+    while lead < T.ndim - 2 and T_d.strides[lead] == 0:
+        lead += 1
+    block = T_d[(0,) * lead]
     flat = np.ascontiguousarray(T.reshape(-1, 4, 4))
-    position, sin, cos = pose_errors_kernel(flat, np.ascontiguousarray(T_d.reshape(-1, 4, 4)))
+    position, sin, cos = pose_errors_kernel(flat, np.ascontiguousarray(block).reshape(-1, 4, 4))
     rotation = np.arctan2(sin, cos)  # numpy's, whose SIMD form can differ from libm's by an ulp
     return position.reshape(T.shape[:-2]), rotation.reshape(T.shape[:-2])
 

@@ -92,5 +92,9 @@ def test_many_pose_errors_are_the_bits_of_the_numpy_form_and_broadcast() -> None
     np.testing.assert_allclose(position[1, :10], np.sqrt(3) * 1e-9, rtol=1e-6)
     same = pose_errors_many(T, T)  # T_d of T's own shape
     assert np.all(same[0] == 0.0) and np.all(same[1] == 0.0)
-    with pytest.raises(ValueError, match="pose_errors_many"):
+    one = pose_errors_many(T, T_d[0])  # one pose for all
+    assert np.array_equal(one[0], _numpy_pose_errors(T, T_d[0])[0])
+    per_row = T_d[None, :1].repeat(3, axis=0)  # (3, 1, 4, 4): repeats along the middle axis
+    assert np.array_equal(pose_errors_many(T, per_row)[1], _numpy_pose_errors(T, per_row)[1])
+    with pytest.raises(ValueError, match="broadcast"):
         pose_errors_many(T, T_d[:7])
