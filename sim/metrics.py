@@ -102,8 +102,18 @@ def has_orientation(plan: Plan) -> bool:
 _LIMIT_SLACK = 1e-9  # [rad] a joint this close outside its range counts as inside
 
 
+def _mean(x: Array, axis: int | None = None) -> Any:
+    """``np.nanmean``; without NaN the same bits from ``np.mean`` (the same sum, no copy)."""
+    return np.nanmean(x, axis=axis) if np.isnan(x).any() else np.mean(x, axis=axis)
+
+
+def _max(x: Array, axis: int | None = None) -> Any:
+    """``np.nanmax``, as :func:`_mean` (a maximum is exact either way)."""
+    return np.nanmax(x, axis=axis) if np.isnan(x).any() else np.max(x, axis=axis)
+
+
 def _rms(x: Array, axis: int | None = None) -> Any:
-    return np.sqrt(np.nanmean(np.square(x), axis=axis))
+    return np.sqrt(_mean(np.square(x), axis=axis))
 
 
 def compute(data: RunData, ee: EETrack | None = None) -> list[dict[str, Any]]:
@@ -125,11 +135,11 @@ def _errors(
     return {
         "window": {"name": window.name, "start_s": window.start_s, "end_s": window.end_s},
         "ee_position_rms_m": float(_rms(p)),
-        "ee_position_max_m": float(np.nanmax(p)),
+        "ee_position_max_m": float(_max(p)),
         "ee_orientation_rms_rad": float(_rms(r)) if oriented else None,
-        "ee_orientation_max_rad": float(np.nanmax(r)) if oriented else None,
+        "ee_orientation_max_rad": float(_max(r)) if oriented else None,
         "joint_rms_rad": _rms(e, 0).tolist(),
-        "joint_max_rad": np.nanmax(np.abs(e), 0).tolist(),
+        "joint_max_rad": _max(np.abs(e), 0).tolist(),
     }
 
 
@@ -174,9 +184,9 @@ def _compute(data: RunData, ee: EETrack | None) -> list[dict[str, Any]]:
             "whole_run": over_all,
             "joints": list(chain.joint_names),
             "task": plan.task,
-            "saturation_fraction": np.nanmean(data.servo.saturated[i, whole], 0).tolist(),
+            "saturation_fraction": _mean(data.servo.saturated[i, whole], 0).tolist(),
             "joint_limit_violation_ticks": violations.sum(0).tolist(),
-            "joint_limit_excess_max_rad": np.maximum(np.nanmax(excess, 0), 0.0).tolist(),
+            "joint_limit_excess_max_rad": np.maximum(_max(excess, 0), 0.0).tolist(),
             **shared,
         }
         recovery = _recoveries(data, ee.position[i])
