@@ -112,12 +112,11 @@ def _states(out: Path) -> dict[int, TrialState]:
         return {}
 
 
-def test_a_killed_worker_loses_nothing_and_its_trial_is_retried(tmp_path: Path) -> None:
-    out = tmp_path / "killed"
+def _kill_mid_batch(out: Path) -> dict[int, TrialState]:
+    """Start a worker, SIGKILL it once trials are done and others run; the states after."""
     worker = _tune(out, "--trials", "200", "--batch", "2", "--heartbeat", "1", "--seed", "0",
                    "--set", "duration=3")  # fmt: skip
     deadline = time.monotonic() + 60
-    states: dict[int, TrialState] = {}
     while time.monotonic() < deadline:
         states = _states(out)
         done = [n for n, s in states.items() if s == TrialState.COMPLETE]
@@ -126,7 +125,15 @@ def test_a_killed_worker_loses_nothing_and_its_trial_is_retried(tmp_path: Path) 
         time.sleep(0.05)
     worker.send_signal(signal.SIGKILL)
     worker.wait(10)
-    states = _states(out)
+    return _states(out)
+
+
+def test_a_killed_worker_loses_nothing_and_its_trial_is_retried(tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    for _ in range(5):  # the kill can land between two batches, with no trial running: again
+        states = _kill_mid_batch(out)
+        if TrialState.RUNNING in states.values():
+            break
     complete = {n for n, s in states.items() if s == TrialState.COMPLETE}
     running = {n for n, s in states.items() if s == TrialState.RUNNING}
     assert len(complete) >= 2 and running, states
