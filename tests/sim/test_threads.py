@@ -35,15 +35,15 @@ def three_cores(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(os, "cpu_count", lambda: NSIM)
 
 
-def _step_all(plan: Plan, loop: ClosedLoop, pause_s: float = 0.0) -> np.ndarray:
+def _step_all(plan: Plan, loop: ClosedLoop, idle: bool = False) -> np.ndarray:
     """Step every planned tick one call at a time; the measured q of each, (K, N, n)."""
     out = []
     loop.reset(plan.q0)
     for k in range(plan.setpoints.q.shape[0]):
         sp = Setpoints(*(x[k] for x in plan.setpoints))  # (n,): the same for every simulation
         out.append(loop.step(sp).measured.q[:, 0].copy())
-        if pause_s and k % 100 == 0:
-            time.sleep(pause_s)
+        if idle and k % 100 == 0:
+            _wait_asleep()  # every worker idle long enough to sleep
     return np.array(out)
 
 
@@ -66,8 +66,7 @@ def test_one_tick_calls_in_threads_give_each_simulation_its_bits_alone(plan: Pla
 
 def test_workers_that_fell_asleep_wake_for_the_next_job(plan: Plan) -> None:
     loop = ClosedLoop(loop_spec(plan), NSIM)
-    got = _step_all(plan, loop, pause_s=0.02)  # 20 ms idle: longer than the polling
-    assert all(w._asleep for w in threads._WORKERS[: NSIM - 1])
+    got = _step_all(plan, loop, idle=True)  # the next step wakes them, five times
     assert np.array_equal(got[:, 2], _alone(plan))
 
 
