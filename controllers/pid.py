@@ -274,15 +274,23 @@ class PIDServo:
         p = self.params
         return p.kp.copy(), p.ki_dt / self.config.dt, p.kd.copy()
 
-    def reset(self, q_des: npt.ArrayLike | None = None) -> None:
-        """Zero the integral and the filter; the slew limiter restarts from q_des (B, n) or (n,)."""
-        self.state.integral[:] = 0.0
-        self.state.d_filtered[:] = 0.0
+    def reset(self, q_des: npt.ArrayLike | None = None, rows: npt.ArrayLike | None = None) -> None:
+        """Zero the integral and the filter; the slew limiter restarts from q_des.
+
+        Args:
+            q_des: (B, n), (R, n) with ``rows``, or (n,) [rad]; None: from the first update's.
+            rows: reset only these servos (indices (R,); the others run on); needs ``q_des``.
+        """
+        at = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
+        if rows is not None and q_des is None:
+            raise ConfigError("PIDServo.reset: a reset of some rows needs their q_des")
+        self.state.integral[at] = 0.0
+        self.state.d_filtered[at] = 0.0
         if q_des is None:
             self._primed = False
         else:
-            self.state.setpoint[:] = q_des
-            self._primed = True
+            self.state.setpoint[at] = q_des
+            self._primed = self._primed or rows is None
 
     def step(self) -> Array:
         """Run one update on :attr:`inputs`; return τ, shape (B, n) (a view of :attr:`out`)."""

@@ -168,9 +168,8 @@ class ClosedLoop:
             self._set_anti_windup(anti_windup)
             self.servo.reset(start)
             self.tick = 0
-        else:  # PIDServo.reset for these rows: integral and filter zero, slew limiter at q0
-            state = self.servo.state
-            state.integral[rows], state.d_filtered[rows], state.setpoint[rows] = 0.0, 0.0, start
+        else:
+            self.servo.reset(start, rows)
         status: tuple[npt.NDArray[Any], ...] = self.loop.status
         for field_, value in zip(status, (-1, 0, 0, 0, 0, 1), strict=True):
             field_[rows] = value  # diverged, code, detail, cursor, warnings, alive

@@ -161,3 +161,17 @@ def test_torque_limits_come_from_the_model() -> None:
     limits = torque_limits(model, joint_actuators(model, chain.joint_ids))
     np.testing.assert_allclose(limits, [97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
     assert isinstance(model, mujoco.MjModel)
+
+
+def test_a_reset_of_some_rows_leaves_the_others_running() -> None:
+    config = ServoConfig(dt=DT, torque_limit=[np.inf])
+    servo = PIDServo(PIDGains([50.0], [20.0], [5.0]), config, 3)
+    for _ in range(50):
+        servo.update(np.ones((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)))
+    before = servo.state.integral.copy()
+    servo.reset(np.array([[0.25]]), rows=[1])
+    assert servo.state.integral[1, 0] == 0.0 and servo.state.d_filtered[1, 0] == 0.0
+    assert servo.state.setpoint[1, 0] == 0.25
+    np.testing.assert_array_equal(servo.state.integral[[0, 2]], before[[0, 2]])
+    with pytest.raises(ConfigError, match="needs their q_des"):
+        servo.reset(rows=[0])
