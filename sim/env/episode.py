@@ -36,6 +36,7 @@ class EpisodeLog:
             raise ConfigError(f"record_dir: cannot create {folder}: {exc.strerror}") from None
         self.folder, self.core, self.count = folder, core, 0
         self.seed: int | None = None
+        self.goal, self.payload_kg = np.zeros(3), 0.0  # the buffered episode's, from its start
         self.ticks: dict[str, list[Array]] = {}
         self.steps: dict[str, list[Any]] = {}
 
@@ -43,6 +44,7 @@ class EpisodeLog:
         """Write the episode that ran (if any) and start buffering a new one."""
         self.flush()
         self.seed = seed
+        self.goal, self.payload_kg = self.core.goal[0].copy(), float(self.core.payload[0])
         self.ticks = {k: [] for k in ("q_des", "q", "tau", "p", "i", "d", "ff")}
         self.steps = {k: [] for k in ("ee", "reward", "distance", "is_success")}
         self.steps["ee"].append(self.core.ee[0].copy())
@@ -72,7 +74,7 @@ class EpisodeLog:
         steps = {k: np.array(v, dtype=np.float64) for k, v in self.steps.items()}
         episode = Episode(
             number=self.count, seed=self.seed, servo_dt=c.spec.servo.dt,
-            control_dt=c.config.control_dt, goal=c.goal[0].copy(), payload_kg=float(c.payload[0]),
+            control_dt=c.config.control_dt, goal=self.goal, payload_kg=self.payload_kg,
             **ticks, **steps,
         )  # fmt: skip
         write_episode(

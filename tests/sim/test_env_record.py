@@ -8,6 +8,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import rerun as rr
 
 import sim  # noqa: F401  (registers ikservo/PumaReach-v0)
@@ -44,3 +45,24 @@ def test_the_env_imports_rerun_only_to_record() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_each_recording_holds_its_own_episode_goal_and_payload(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sim.recording import episode
+
+    written: list[episode.Episode] = []
+    monkeypatch.setattr(episode, "write_episode", lambda path, ep, *a: written.append(ep))
+    env = gym.make(ENV_ID, record_dir=str(tmp_path / "eps"), payload_kg=[0.0, 3.0])
+    goals, payloads = [], []
+    for seed in (0, 1, 2):
+        obs, _ = env.reset(seed=seed)
+        goals.append(obs["desired_goal"].copy())
+        payloads.append(float(env.unwrapped.core.payload[0]))
+        env.step(np.zeros(3, np.float32))
+    env.close()
+    assert len(written) == 3
+    for ep, goal, payload in zip(written, goals, payloads, strict=True):
+        np.testing.assert_allclose(ep.goal, goal, atol=1e-6)  # the observation is float32
+        assert ep.payload_kg == payload
