@@ -59,7 +59,7 @@ def test_each_recording_holds_its_own_episode_goal_and_payload(
     for seed in (0, 1, 2):
         obs, _ = env.reset(seed=seed)
         goals.append(obs["desired_goal"].copy())
-        payloads.append(float(env.unwrapped.core.payload[0]))
+        payloads.append(float(env.unwrapped.core.payload[0]))  # type: ignore[attr-defined]
         env.step(np.zeros(3, np.float32))
     env.close()
     assert len(written) == 3
