@@ -72,34 +72,32 @@ def jit(fn: F) -> F:
 def jit_parallel(fn: F) -> F:
     """As :func:`jit`, with ``numba.prange`` loops spread over the cores (``NUMBA_NUM_THREADS``).
 
-    Call such a kernel only where :func:`threads_allowed` says so, and call
-    :func:`threads_started` before it.
+    Call such a kernel only where :func:`use_threads` says so.
     """
     if not COMPILED:
         return fn
     return cast(F, numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy")(fn))
 
 
-_threads = {"started": False, "forbidden": False}
+_threads_started = False  # a jit_parallel kernel ran in this process
+_threads_forbidden = False  # this process was forked after one ran
 
 
-def threads_started() -> None:
-    """Note that a :func:`jit_parallel` kernel runs in this process (numba's threads start)."""
-    _threads["started"] = True
-
-
-def threads_allowed() -> bool:
-    """Whether a :func:`jit_parallel` kernel may run in this process.
+def use_threads() -> bool:
+    """Whether a :func:`jit_parallel` kernel may run now; if so, it is noted as running.
 
     Not in a process forked after one ran: with numba's OpenMP layer (GNU OpenMP) such a child
     is ended on its next parallel call ("fork() called from a process already using GNU
     OpenMP"). There the caller runs its serial kernel instead.
     """
-    return not _threads["forbidden"]
+    global _threads_started
+    _threads_started = _threads_started or not _threads_forbidden
+    return not _threads_forbidden
 
 
 def _after_fork() -> None:
-    _threads["forbidden"] = _threads["forbidden"] or _threads["started"]
+    global _threads_forbidden
+    _threads_forbidden = _threads_forbidden or _threads_started
 
 
 os.register_at_fork(after_in_child=_after_fork)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit, jit_parallel, prange, threads_allowed, threads_started
+from ik._jit import jit, jit_parallel, prange, use_threads
 from ik.chain import Chain
 from ik.kinematics import _compose, _exp_screw, _pose_into, fk_jacobian_kernel
 
@@ -46,8 +46,7 @@ def fk_many(chain: Chain, Q: npt.ArrayLike) -> Array:
     Q = np.asarray(Q, dtype=np.float64)
     flat = np.ascontiguousarray(Q.reshape(-1, chain.n))
     kernel = fk_many_kernel
-    if len(flat) >= _THREADED_FROM and threads_allowed():
-        threads_started()
+    if len(flat) >= _THREADED_FROM and use_threads():
         kernel = fk_many_threaded_kernel
     return kernel(chain.S_space, chain.M, flat).reshape(*Q.shape[:-1], 4, 4)
 

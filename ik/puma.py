@@ -42,7 +42,7 @@ import numpy.typing as npt
 
 from ik import _puma_batch as batch
 from ik import _puma_kernel as kernel
-from ik._jit import threads_allowed, threads_started
+from ik._jit import use_threads
 from ik.axes import nearest_point, point_on_axis
 from ik.chain import Chain
 from ik.result import ClosedFormResult, Solution
@@ -240,8 +240,7 @@ class PumaIK:
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
         solve = batch.solve_many_kernel
-        if len(T) >= _PARALLEL_FROM and threads_allowed():
-            threads_started()
+        if len(T) >= _PARALLEL_FROM and use_threads():
             solve = batch.solve_batch_kernel
         (q, branch, err, info), bad = solve(T, prev, self.geometry, residuals)
         if bad:

@@ -29,15 +29,13 @@ from sim.plan import Plan
 from sim.scenario import DesignSpec
 from sim.tuning.space import Candidate
 
-NAMES = ("pole_placement", "manual")
-
 
 @dataclass(frozen=True)
 class Baselines:
     """The baselines' servos, and the manual procedure's trials.
 
     Attributes:
-        candidates: by name (:data:`NAMES`).
+        candidates: by name (``pole_placement``, ``manual``).
         manual_trials: every trial of the manual procedure, by joint.
     """
 

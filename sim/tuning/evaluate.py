@@ -15,8 +15,6 @@ undefined.
 
 from __future__ import annotations
 
-import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -80,14 +78,11 @@ class Evaluator:
         self.plans, self.objectives = list(plans), list(objectives)
         self._plant_models = [_sampled(p) for p in plants]
         self._loops: dict[tuple[int, int], ClosedLoop] = {}
-        self.physics_steps = 0
-        self.seconds = 0.0
 
     def evaluate(self, candidates: Sequence[Candidate], keep: bool = False) -> Batch:
         """Score every candidate on every scenario (see the module docstring)."""
         from sim import metrics
 
-        start = time.perf_counter()
         failures = [self.unstable(c) for c in candidates]
         values: list[dict[str, list[float]]] = [{} for _ in candidates]
         runs: dict[str, list[tuple[list[int], RunData, list[dict[str, object]]]]] = {}
@@ -124,8 +119,6 @@ class Evaluator:
                 continue
             means = np.mean([values[i][p.scenario.name] for p in self.plans], axis=0)
             outcomes.append(Outcome(tuple(float(v) for v in means), values[i]))
-        self.physics_steps += steps
-        self.seconds += time.perf_counter() - start
         return Batch(outcomes, runs, steps)
 
     def unstable(self, c: Candidate) -> str:
@@ -181,8 +174,3 @@ def _closed_loop(
     A_s = np.array([[1.0, 0.0], [0.0, 1.0 - alpha]])
     B_s = np.array([[-ki * dt, 0.0], [0.0, -alpha * kd]])
     return np.block([[Ad + Bd @ K_x, Bd @ K_s], [B_s, A_s]])
-
-
-def finite(values: Sequence[float]) -> bool:
-    """Whether every value is a finite number."""
-    return all(math.isfinite(v) for v in values)

@@ -37,7 +37,6 @@ from sim.tuning.summary import best_trial, compare, holdout_plan
 from sim.tuning.worker import Progress
 
 __all__ = ["TrialRecorder", "dashboard", "holdout_plan", "write_all"]
-TOP = 20  # rows of the printed table (the CSV has every complete trial)
 
 
 def dashboard(ctx: Context) -> str:
@@ -81,7 +80,7 @@ def write_all(
     text("failed_trials.csv", _failed_csv(failed))
     text("manual_tuning.csv", _manual_csv(ctx.baselines.manual_trials))
     text("summary.json", json.dumps(strict_json(summary), indent=2) + "\n")
-    for name, path in plots.write(ctx, best, summary).items():
+    for name, path in plots.write(ctx, best).items():
         paths[name] = path
     if ctx.settings.record == "best" and best is not None:
         cand = ctx.space.candidate(best.params)

@@ -31,9 +31,7 @@ from sim.tuning.study import Context
 STEP_DEG, STEP_SECONDS = 0.5, 0.5
 
 
-def write(
-    ctx: Context, best: optuna.trial.FrozenTrial | None, summary: dict[str, Any]
-) -> dict[str, Path]:
+def write(ctx: Context, best: optuna.trial.FrozenTrial | None) -> dict[str, Path]:
     """Write the PNGs that can be drawn; return them by name."""
     import matplotlib
 

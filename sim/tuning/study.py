@@ -12,7 +12,6 @@ are done, the time is up, the grid is exhausted or a stop was requested (between
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -257,8 +256,3 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
         if s.sampler == "nsga2":
             return samplers.NSGAIISampler(seed=seed)
         return samplers.GridSampler(space.grid(), seed=seed)
-
-
-def dataclass_dict(s: Settings) -> dict[str, Any]:
-    """The settings as plain data (to hand them to a worker process)."""
-    return dataclasses.asdict(s)
