@@ -38,6 +38,31 @@ def fk_many_threaded_kernel(S: Array, M: Array, Q: Array) -> Array:
     return out
 
 
+@jit
+def tool_points_kernel(S: Array, M: Array, Q: Array, J: Array) -> Array:
+    """The tool point p(q) (m, 3) of every row of Q (m, n); its Jacobian into J (m, 6, n)."""
+    out = np.empty((Q.shape[0], 3))
+    for k in range(Q.shape[0]):
+        _, p = fk_jacobian_kernel(S, M, Q[k], J[k])
+        out[k, 0], out[k, 1], out[k, 2] = p
+    return out
+
+
+def tool_points(chain: Chain, Q: Array, QD: Array) -> tuple[Array, Array]:
+    """The tool point [m] and its velocity J_v(q)·q̇ [m/s] of every row of Q, QD (m, n); (m, 3) each.
+
+    One compiled pass for the positions and the Jacobians (as :func:`ik.kinematics.point_jacobian`,
+    rows ω then ṗ), then the velocities.
+    """
+    Q = np.ascontiguousarray(Q, dtype=np.float64)
+    J = np.empty((Q.shape[0], 6, chain.n))
+    p = tool_points_kernel(chain.S_space, chain.M, Q, J)
+    v = np.empty_like(p)
+    for k in range(Q.shape[0]):
+        v[k] = J[k, 3:] @ QD[k]
+    return p, v
+
+
 _THREADED_FROM = 20_000  # poses from which threads pay (a run's recorded q: 6k per simulation)
 
 

@@ -34,8 +34,7 @@ from controllers.gains import PIDGains, joint_actuators, torque_limits
 from controllers.pid import ServoConfig
 from controllers.placement import joint_plants, place_all
 from ik.chain import Chain
-from ik.kinematics import point_jacobian
-from ik.kinematics_many import fk_many
+from ik.kinematics_many import fk_many, tool_points
 from ik.lie import exp_so3
 from ik.online import OnlineIK
 from models.errors import ConfigError
@@ -200,10 +199,12 @@ class ReachCore:
         else:  # a diverged simulation freezes where it was
             self.q[alive], self.qd[alive], self.qd[~alive] = state.q[alive], state.qd[alive], 0.0
         self.q_sp, self.alive, self.last_action = q_new.copy(), alive, a
-        p = fk_many(self.chain, np.concatenate([self.q, self.q_sp]))[:, :3, 3]  # one call
-        self.ee, p_sp = p[: self.nsim], p[self.nsim :]
         tracking = np.zeros(self.nsim)
-        if self.mode != "torque":
+        if self.mode == "torque":  # no setpoint to track
+            self.ee = fk_many(self.chain, self.q)[:, :3, 3]
+        else:
+            p = fk_many(self.chain, np.concatenate([self.q, self.q_sp]))[:, :3, 3]  # one call
+            self.ee, p_sp = p[: self.nsim], p[self.nsim :]
             tracking = np.sqrt(((p_sp - self.ee) ** 2).sum(axis=1))
         self.ik_failures += failed
         self.clipped_actions += clipped
@@ -254,10 +255,7 @@ class ReachCore:
             for r, rng in enumerate(rngs):
                 q[r] += rng.normal(0.0, position_std, self.chain.n)
                 qd[r] += rng.normal(0.0, velocity_std, self.chain.n)
-        p = fk_many(self.chain, q)[:, :3, 3]
-        v = np.zeros((rows.size, 3))
-        for r in range(rows.size):
-            v[r] = point_jacobian(self.chain, q[r])[3:] @ qd[r]
+        p, v = tool_points(self.chain, q, qd)
         command = {
             "ee_delta": [self.T_cmd[rows, :3, 3], self.q_sp[rows]],
             "joint_delta": [self.q_sp[rows]],

@@ -6,7 +6,7 @@ import numpy as np
 
 from ik import kinematics_many
 from ik.chain import Chain
-from ik.kinematics import fk
+from ik.kinematics import fk, point_jacobian
 from ik.kinematics_many import fk_many
 
 
@@ -30,3 +30,12 @@ def test_leading_dimensions_are_kept(puma_chain: Chain) -> None:
     T = fk_many(puma_chain, Q)
     assert T.shape == (2, 3, 4, 4)
     np.testing.assert_array_equal(T[1, 2], fk(puma_chain, np.zeros(puma_chain.n)))
+
+
+def test_tool_points_and_velocities_are_fk_and_the_point_jacobian(puma_chain: Chain) -> None:
+    rng = np.random.default_rng(5)
+    Q, QD = rng.uniform(-2.0, 2.0, (9, puma_chain.n)), rng.normal(size=(9, puma_chain.n))
+    p, v = kinematics_many.tool_points(puma_chain, Q, QD)
+    assert np.array_equal(p, fk_many(puma_chain, Q)[:, :3, 3])
+    for k in range(len(Q)):
+        assert np.array_equal(v[k], point_jacobian(puma_chain, Q[k])[3:] @ QD[k])
