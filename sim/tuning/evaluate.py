@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -27,6 +28,9 @@ from sim.loop import RunData, loop_spec, run
 from sim.plan import Plan
 from sim.tuning.objective import Objective, feedback_torque_rate_rms
 from sim.tuning.space import Candidate
+
+if TYPE_CHECKING:
+    from sim.metrics import EETrack
 
 Array = npt.NDArray[np.float64]
 
@@ -46,19 +50,34 @@ class Outcome:
     failure: str = ""
 
 
+class KeptRun(NamedTuple):
+    """One scenario's batched simulation of a group of candidates, kept for recording.
+
+    Attributes:
+        sims: the candidates' indices, in the order of the simulations.
+        data: what the loop measured.
+        ee: the end-effector track the metrics were computed from.
+        metrics: per-simulation metrics.
+    """
+
+    sims: list[int]
+    data: RunData
+    ee: EETrack
+    metrics: list[dict[str, Any]]
+
+
 @dataclass(frozen=True)
 class Batch:
     """A batch's outcomes, and (when kept) what each scenario's groups measured.
 
     Attributes:
         outcomes: one per candidate, in order.
-        runs: per scenario name, [(candidate indices, RunData, metrics)] (the simulations in
-            the order of those indices; kept only when asked: recordings need them).
+        runs: per scenario name, its kept runs (only when asked: recordings need them).
         physics_steps: physics steps simulated for this batch.
     """
 
     outcomes: list[Outcome]
-    runs: dict[str, list[tuple[list[int], RunData, list[dict[str, object]]]]]
+    runs: dict[str, list[KeptRun]]
     physics_steps: int
 
 
@@ -85,7 +104,7 @@ class Evaluator:
 
         failures = [self.unstable(c) for c in candidates]
         values: list[dict[str, list[float]]] = [{} for _ in candidates]
-        runs: dict[str, list[tuple[list[int], RunData, list[dict[str, object]]]]] = {}
+        runs: dict[str, list[KeptRun]] = {}
         steps = 0
         alive = [i for i in range(len(candidates)) if not failures[i]]
         for s, plan in enumerate(self.plans):
@@ -94,7 +113,8 @@ class Evaluator:
             name = plan.scenario.name
             data = self._run(s, plan, [candidates[i] for i in alive])
             steps += int(data.q.shape[0] * data.q.shape[1] * plan.timeline.rates.substeps)
-            per_sim = metrics.compute(data)
+            ee = metrics.ee_track(data)
+            per_sim = metrics.compute(data, ee)
             effort = feedback_torque_rate_rms(
                 data.servo.tau,
                 data.servo.ff,
@@ -111,7 +131,7 @@ class Evaluator:
                         failures[i] = f"{name}: {why}"
                 values[i][name] = [v for v, _ in scored]
             if keep:
-                runs[name] = [(alive, data, per_sim)]
+                runs[name] = [KeptRun(alive, data, ee, per_sim)]
         outcomes = []
         for i in range(len(candidates)):
             if failures[i]:

@@ -29,7 +29,7 @@ from sim.cli_args import write_text_atomic
 from sim.metrics_schema import strict_json
 from sim.plan import Plan
 from sim.tuning import plots
-from sim.tuning.evaluate import Batch, Evaluator
+from sim.tuning.evaluate import Batch, Evaluator, KeptRun
 from sim.tuning.space import Candidate
 from sim.tuning.storage import dashboard_command, stored_trials
 from sim.tuning.study import FAIL_REASON, Context, Say
@@ -182,52 +182,42 @@ class TrialRecorder:
 
     def __call__(self, asked: list[optuna.trial.Trial], batch: Batch) -> None:
         """Write one recording per trial and scenario."""
-        from sim import metrics, recording
-        from sim.scenario import to_tables
-        from sim.toml_writer import dump_toml
-
         folder = self.ctx.folder / "recordings"
         folder.mkdir(exist_ok=True)
         for plan in self.ctx.plans:
-            toml = dump_toml(to_tables(plan.scenario))
-            for group, data, per_sim in batch.runs.get(plan.scenario.name, []):
-                paths: list[Path | None] = [
-                    folder / _recording_name(asked[i].number, plan) for i in group
-                ]
-                ids = [recording.new_recording_id() for _ in group]
-                recording.write(data, metrics.ee_track(data), per_sim, toml, paths, ids)
+            for kept in batch.runs.get(plan.scenario.name, []):
+                _write_recordings(folder, plan, kept, [asked[i].number for i in kept.sims])
 
 
 def _recording_name(number: int, plan: Plan) -> str:
     return f"trial_{number:05d}_{plan.scenario.name}.rrd"
 
 
-def _record(
-    folder: Path, plans: list[Plan], ctx: Context, numbers: list[int], cands: list[Candidate]
-) -> dict[str, Path]:
+def _write_recordings(folder: Path, plan: Plan, kept: KeptRun, numbers: list[int]) -> list[str]:
+    """One recording per simulation of a kept run, named by trial number; the file names."""
     from sim import recording
     from sim.scenario import to_tables
     from sim.toml_writer import dump_toml
 
+    names = [_recording_name(n, plan) for n in numbers]
+    paths: list[Path | None] = [folder / n for n in names]
+    ids = [recording.new_recording_id() for _ in names]
+    toml = dump_toml(to_tables(plan.scenario))
+    recording.write(kept.data, kept.ee, kept.metrics, toml, paths, ids)
+    return names
+
+
+def _record(
+    folder: Path, plans: list[Plan], ctx: Context, numbers: list[int], cands: list[Candidate]
+) -> dict[str, Path]:
     (folder / "recordings").mkdir(exist_ok=True)
     written = {}
     for plan in plans:
         batch = Evaluator([plan], ctx.objectives, ctx.plants).evaluate(cands, keep=True)
-        for group, data, per_sim in batch.runs.get(plan.scenario.name, []):
-            names = [_recording_name(numbers[i], plan) for i in group]
-            paths: list[Path | None] = [folder / "recordings" / n for n in names]
-            from sim import metrics
-
-            ids = [recording.new_recording_id() for _ in group]
-            recording.write(
-                data,
-                metrics.ee_track(data),
-                per_sim,
-                dump_toml(to_tables(plan.scenario)),
-                paths,
-                ids,
-            )
-            written.update({f"recordings/{n}": folder / "recordings" / n for n in names})
+        for kept in batch.runs.get(plan.scenario.name, []):
+            chosen = [numbers[i] for i in kept.sims]
+            for n in _write_recordings(folder / "recordings", plan, kept, chosen):
+                written[f"recordings/{n}"] = folder / "recordings" / n
     return written
 
 

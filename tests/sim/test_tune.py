@@ -254,3 +254,20 @@ def test_bad_options_exit_2_with_one_line(
         assert code == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert match in line
+
+
+@pytest.mark.parametrize("record", ["all", "best"])
+def test_recordings_are_written_per_trial_and_read_back(tmp_path: Path, record: str) -> None:
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / record
+    result = sim.tune(["circle"], 4, batch=2, out=out, overrides=SHORT, seed=1, record=record,
+                      say=lambda s: None)  # fmt: skip
+    files = sorted((out / "recordings").glob("trial_*_circle.rrd"))
+    numbers = {int(f.name.split("_")[1]) for f in files}
+    if record == "all":
+        assert numbers == {0, 1, 2, 3}
+    else:
+        assert numbers == {result.study.best_trial.number}
+    entities = {str(c.entity_path) for c in RrdReader(files[0]).stream().to_chunks()}
+    assert {"/ee/position_error", "/meta/metrics"} <= entities
