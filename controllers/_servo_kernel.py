@@ -86,11 +86,12 @@ def law(
     slew_dt: float, alpha: float, inv_dt: float, integral: float, d_filtered: float,
     setpoint: float, q_des: float, q: float, qd: float, qd_ref: float, tau_ff: float,
     anti_windup: int, on_error: bool,
-) -> tuple[float, float, float, float, float, float, float, float, float]:  # fmt: skip
+) -> tuple[float, float, float, float, float, float, float, float]:  # fmt: skip
     """One joint's update on scalars (the fields of one (b, j) entry of the records).
 
     Returns:
-        (τ, P, I, D, τ_ff, saturated 0/1, then the new integral, filtered D and setpoint).
+        (τ, P, I, D, τ_ff, saturated 0/1, then the new integral and setpoint); the new filtered
+        D state is D itself.
     """
     r_prev = setpoint
     r = r_prev + min(max(q_des - r_prev, -slew_dt), slew_dt)
@@ -111,7 +112,7 @@ def law(
     i_term = i_new
     if anti_windup == BACK_CALCULATION:
         i_new += dt_tt * (tau - u)
-    return tau, prop, i_term, d, tau_ff, 1.0 if tau != u else 0.0, i_new, d, r
+    return tau, prop, i_term, d, tau_ff, 1.0 if tau != u else 0.0, i_new, r
 
 
 @jit
@@ -125,7 +126,7 @@ def update_joint(
         p.slew_dt[b, j], p.alpha[b, j], p.inv_dt[b, j], s.integral[b, j], s.d_filtered[b, j],
         s.setpoint[b, j], q_des, q, qd, qd_ref, tau_ff, anti_windup, on_error,
     )  # fmt: skip
-    s.integral[b, j], s.d_filtered[b, j], s.setpoint[b, j] = out[6], out[7], out[8]
+    s.integral[b, j], s.d_filtered[b, j], s.setpoint[b, j] = out[6], out[3], out[7]
     return out[0], out[1], out[2], out[3], out[4], out[5]
 
 

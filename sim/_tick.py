@@ -276,7 +276,7 @@ def run_one(
                 slew_dt[b, j], alpha[b, j], inv_dt[b, j], integral[b, j], d_filtered[b, j],
                 setpoint[b, j], q_des, xq[j], xqd[j], sp_qd[s, j], ff, aw, on_error,
             )  # fmt: skip
-            integral[b, j], d_filtered[b, j], setpoint[b, j] = out[6], out[7], out[8]
+            integral[b, j], d_filtered[b, j], setpoint[b, j] = out[6], out[3], out[7]
             ctrl[actuator[j]] = out[0]
             tau_o[b, row, j], p_o[b, row, j], i_o[b, row, j] = out[0], out[1], out[2]
             d_o[b, row, j], ff_o[b, row, j], sat_o[b, row, j] = out[3], out[4], out[5]
