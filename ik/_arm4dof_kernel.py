@@ -199,7 +199,7 @@ def solve_at_kernel(
 
     Writes up to 4 solutions into q_out (4, 4) and their errors into err_out (4, 2): the position
     error [m] and, when T is a (4, 4) target pose, the full rotation error, else (T of shape
-    (0, 0)) the approach error [rad].
+    (0, 0)) the approach error [rad]. An err_out of shape (0, 2) skips the errors (their FK).
 
     Returns:
         (count, dropped outside the limits, some branch reached p, flags).
@@ -221,7 +221,8 @@ def solve_at_kernel(
             if wrap_joints(q, prev, g.lower, g.upper, g.revolute, 0, 4):
                 q_out[count] = q
                 code_out[count] = label_code(g, q)
-                err_out[count, 0], err_out[count, 1] = _errors(g, q, p, a_d, T)
+                if err_out.shape[0] > 0:
+                    err_out[count, 0], err_out[count, 1] = _errors(g, q, p, a_d, T)
                 count += 1
             else:
                 dropped += 1
@@ -233,23 +234,26 @@ def solve_at_kernel(
 
 @jit
 def nearest_kernel(
-    g: Arm4DofGeometry, p: Array, phi: float, prev: Array, q: Array
+    g: Arm4DofGeometry, p: Array, phi: float, prev: Array, q: Array, errors: bool = True
 ) -> tuple[bool, int, float, float]:
     """Write the solution of (p, φ) nearest to prev (4,) (Euclidean) into q (4,).
 
     Returns:
-        (found, its branch code, position error [m], approach error [rad]).
+        (found, its branch code, position error [m], approach error [rad]); the errors are NaN
+        without ``errors`` (the online tick, which evaluates the chosen q itself).
     """
     n_branch, t1, _ = branches(g, p, prev[0])
     t1s, overs = np.array([t1, t1 + np.pi])[:n_branch], np.array([False, True])[:n_branch]
     q_all = np.empty((MAX_SOLUTIONS, 4))
     codes = np.empty(MAX_SOLUTIONS, dtype=np.int64)
-    err = np.empty((MAX_SOLUTIONS, 2))
+    err = np.full((MAX_SOLUTIONS if errors else 0, 2), np.nan)
     count = solve_at_kernel(g, p, phi, prev, t1s, overs, _NO_POSE, q_all, codes, err)[0]
     best = nearest_row(q_all, count, prev)
     if best < 0:
         return False, 0, np.nan, np.nan
     q[:] = q_all[best]
+    if not errors:
+        return True, codes[best], np.nan, np.nan
     return True, codes[best], err[best, 0], err[best, 1]
 
 

@@ -76,8 +76,13 @@ def wrap_joints(
 @jit
 def is_duplicate(q_out: Array, count: int, q: Array) -> bool:
     """Return whether q equals (within 1e-9) one of the first ``count`` rows of q_out."""
-    for m in range(count):  # noqa: SIM110 (numba compiles no generator expression)
-        if np.abs(q_out[m] - q).max() < 1e-9:
+    for m in range(count):  # loops, not array expressions: no temporary per row (online IK)
+        same = True
+        for i in range(q.shape[0]):
+            if not abs(q_out[m, i] - q[i]) < 1e-9:
+                same = False
+                break
+        if same:
             return True
     return False
 
@@ -87,7 +92,9 @@ def nearest_row(q_out: Array, count: int, prev: Array) -> int:
     """Return the index of the row of q_out[:count] nearest to prev (Euclidean); −1 if none."""
     best, best_d = -1, np.inf
     for m in range(count):
-        d = np.sum((q_out[m] - prev) ** 2)
+        d = 0.0
+        for i in range(prev.shape[0]):
+            d += (q_out[m, i] - prev[i]) ** 2
         if d < best_d:
             best, best_d = m, d
     return best

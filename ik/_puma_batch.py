@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ik._closed_form_kernel import nearest_row
 from ik._jit import jit, jit_parallel, prange
 from ik._puma_kernel import MAX_SOLUTIONS, NOT_FINITE, pose_residual, solve_kernel
 
@@ -68,11 +69,14 @@ def solve_batch_kernel(T: Array, prev: Array, G: Array, residuals: bool) -> tupl
 
 
 @jit
-def nearest_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, float, float, int]:
+def nearest_kernel(
+    T: Array, prev: Array, G: Array, residual: bool = True
+) -> tuple[Array, int, float, float, int]:
     """Return the solution nearest to prev: (q (6,), branch code, errors [m, rad], found 0/1).
 
-    Only the chosen solution's residual is computed (:func:`pose_residual`); the errors are
-    zeros when nothing is found.
+    Only the chosen solution's residual is computed (:func:`pose_residual`), and only with
+    ``residual`` (else NaN: the online tick evaluates the chosen q itself); the errors are zeros
+    when nothing is found.
     """
     q = np.empty((MAX_SOLUTIONS, 6))
     branch = np.empty(MAX_SOLUTIONS, dtype=np.int64)
@@ -80,14 +84,8 @@ def nearest_kernel(T: Array, prev: Array, G: Array) -> tuple[Array, int, float, 
     count = solve_kernel(T, prev, G, q, branch, err, False)[0]
     if count == 0:
         return np.zeros(6), 0, 0.0, 0.0, 0
-    best, best_d = 0, np.inf
-    for m in range(count):
-        d = 0.0
-        for i in range(6):
-            d += (q[m, i] - prev[i]) ** 2
-        if d < best_d:
-            best, best_d = m, d
-    position, rotation = pose_residual(G, q[best], T)
+    best = nearest_row(q, count, prev)
+    position, rotation = pose_residual(G, q[best], T) if residual else (np.nan, np.nan)
     return q[best].copy(), branch[best], position, rotation, 1
 
 

@@ -87,6 +87,8 @@ def solve_kernel(
 ) -> tuple[int, int, int, int]:
     """Solve one pose T (4, 4) near prev (6,); write up to 8 solutions into q_out (8, 6).
 
+    Their residuals go into err_out (8, 2); an err_out of shape (0, 2) skips them (their FK).
+
     Returns:
         (count, dropped outside the limits, status, flags).
     """
@@ -144,7 +146,8 @@ def solve_kernel(
                     continue
                 q_out[count] = q
                 code_out[count] = label_code(g, q)
-                err_out[count, 0], err_out[count, 1] = pose_residual(g.S, g.M, q, T)
+                if err_out.shape[0] > 0:
+                    err_out[count, 0], err_out[count, 1] = pose_residual(g.S, g.M, q, T)
                 if abs(q[2] - g.lower[2]) < TOL:
                     flags |= D3_LOWER
                 if abs(q[2] - g.upper[2]) < TOL:

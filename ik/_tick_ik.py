@@ -102,7 +102,7 @@ def puma_kernel(
     for r in range(T.shape[0]):
         if not sequential:
             prev = start[r].copy()
-        q, _, _, _, found = nearest_kernel(T[r], prev, G)
+        q, _, _, _, found = nearest_kernel(T[r], prev, G, False)
         if not found:
             q = prev.copy()
         _tick(S, M, q, found > 0, T, V, A, settings, task, out, info, r)
@@ -117,12 +117,12 @@ def stanford_kernel(
     """As :func:`puma_kernel`, for the Stanford-type closed form."""
     q_all = np.empty((MAX_SOLUTIONS, 6))
     codes = np.empty(MAX_SOLUTIONS, dtype=np.int64)
-    err = np.empty((MAX_SOLUTIONS, 2))
+    no_residuals = np.empty((0, 2))  # the tick evaluates the chosen q itself
     prev = start[0].copy()
     for r in range(T.shape[0]):
         if not sequential:
             prev = start[r].copy()
-        count = solve_kernel(T[r], prev, g, q_all, codes, err)[0]
+        count = solve_kernel(T[r], prev, g, q_all, codes, no_residuals)[0]
         best = nearest_row(q_all, count, prev)
         q = q_all[best].copy() if best >= 0 else prev.copy()
         _tick(g.S, g.M, q, best >= 0, T, V, A, settings, task, out, info, r)
@@ -142,7 +142,7 @@ def arm4dof_kernel(
         forward = _task_kernel.forward(task, prev)
         phi_d = _task_kernel.desired(task, T[r], V[r], A[r], forward)[0]
         q = np.empty(4)
-        found = _arm4dof_kernel.nearest_kernel(g, T[r, :3, 3].copy(), phi_d, prev, q)[0]
+        found = _arm4dof_kernel.nearest_kernel(g, T[r, :3, 3].copy(), phi_d, prev, q, False)[0]
         if not found:
             q = prev.copy()
         _tick(g.S, g.M, q, found, T, V, A, settings, task, out, info, r)
