@@ -16,7 +16,6 @@ without tuning).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,7 +71,7 @@ def _candidate_dict(c: Candidate) -> dict[str, Any]:
 
 def compute_baselines(plan: Plan, plants: list[JointPlant]) -> Baselines:
     """Design both baselines for the plan's arm (about 3 s for the PUMA: the manual steps)."""
-    design = DesignSpec(**{f.name: f.default for f in dataclasses.fields(DesignSpec)})  # type: ignore[arg-type]
+    design = DesignSpec()
     placed = place_all(plants, design.bandwidth, design.damping)
     tau, mode = plan.servo.filter_tau, plan.servo.anti_windup.value
     chain, model = plan.chain, plan.nominal

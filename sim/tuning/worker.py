@@ -19,7 +19,7 @@ from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
 from sim.tuning.evaluate import Batch
-from sim.tuning.storage import Heartbeat
+from sim.tuning.storage import Heartbeat, stored_trials
 from sim.tuning.study import FAIL_REASON, WORKER, Context, Say, make_sampler
 
 
@@ -107,11 +107,7 @@ def work(
 
 
 def _line(ctx: Context, worker: int, trials: int, p: Progress) -> str:
-    counts = {"complete": 0, "fail": 0, "running": 0}
-    for t in ctx.study.get_trials(deepcopy=False):
-        name = t.state.name.lower()
-        if name in counts:
-            counts[name] += 1
+    counts = stored_trials(ctx.study)
     if len(ctx.objectives) == 1:
         try:
             best = ctx.study.best_trial
