@@ -105,12 +105,12 @@ def _whole_run(
     """
     scenario = load_scenario("circle", overrides)
 
-    def once() -> None:
+    def once() -> Plan:
         plan = make_plan(scenario)
         metrics.compute(run(plan, nsim))
+        return plan
 
-    once()  # warm up
-    timeline = make_plan(scenario).timeline
+    timeline = once().timeline  # warm up
     steps = timeline.t_servo.size * timeline.rates.substeps
     bare = bare_steps(steps)
     return _timed(once) / steps, bare / steps

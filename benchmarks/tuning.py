@@ -71,11 +71,11 @@ def tuning_rate(folder: Path, trials: int, batch: int) -> tuple[float, float]:
 def main() -> None:
     """Print the table."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    plan = make_plan(load_scenario(SCENARIOS[0]))
+    plans = [make_plan(load_scenario(s)) for s in SCENARIOS]
+    plan = plans[0]
     model = plan.loaded.model
     scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-bench-"))
     sim.tune(SCENARIOS, BATCH, batch=BATCH, out=scratch / "warm", say=lambda s: None)  # caches
-    plans = [make_plan(load_scenario(s)) for s in SCENARIOS]
     bare, loop, tuned, per_trial = [], [], [], []
     for r in range(REPEATS):
         bare.append(bare_rate(model, plan.q0, BATCH, 2_000_000))
@@ -85,7 +85,7 @@ def main() -> None:
         per_trial.append(seconds)
     shutil.rmtree(scratch)
     b, t = float(np.median(bare)), float(np.median(tuned))
-    steps = sum(round(make_plan(load_scenario(s)).timeline.t_servo.size) for s in SCENARIOS)
+    steps = sum(p.timeline.t_servo.size * p.timeline.rates.substeps for p in plans)
     print(
         f"model {plan.loaded.name}, {os.cpu_count()} cores; tuning scenarios {', '.join(SCENARIOS)}"
         f" ({steps} physics steps per trial); {TRIALS} trials, batch {BATCH}, TPE, journal file"
