@@ -187,26 +187,38 @@ def step(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot(
-    png: Path, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
+def draw_step(
+    ax: Any, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
 ) -> None:
+    """Draw joint k's step response on ``ax``, in deg (hinge) or mm (slide).
+
+    The linear prediction at the plant's period, the simulated response y (t) [rad or m] and
+    the step ``size`` [rad or m].
+    """
     import control
-    import matplotlib
 
     from controllers.design import loops
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
     response = control.step_response(T, timepts=t)
     shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
-    fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t, shown(np.squeeze(response.outputs) * size), label="predicted (python-control)")
     ax.plot(t, shown(y), "--", label="simulated (MuJoCo)")
     ax.axhline(float(shown(size)), color="grey", lw=0.8)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{plant.joint} displacement [{unit}]")
+
+
+def _plot(
+    png: Path, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    draw_step(ax, plant, gains, k, t, y, size, hinge)
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 import optuna
 
+from sim.cli_gains import STEP_DEG, STEP_M
 from sim.tuning.study import Context
 
-STEP_DEG, STEP_SECONDS = 0.5, 0.5
+STEP_SECONDS = 0.5
 
 
 def write(ctx: Context, best: optuna.trial.FrozenTrial | None) -> dict[str, Path]:
@@ -84,11 +85,10 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
-    import control
     import matplotlib.pyplot as plt
 
-    from controllers.design import loops
     from controllers.step_test import simulate_joint_step
+    from sim.gains_commands import draw_step
 
     cand = ctx.space.candidate(best.params)
     plan = ctx.plans[0]
@@ -97,28 +97,24 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
     cols = min(n, 3)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False)
-    size = math.radians(STEP_DEG)
     dt = float(model.opt.timestep)  # the step test's servo runs at the physics step
     for j, (ax, plant) in enumerate(zip(axes.ravel(), ctx.plants, strict=False)):
+        hinge = bool(chain.revolute[j])
+        size = math.radians(STEP_DEG) if hinge else STEP_M
         sim = simulate_joint_step(model, chain, g, plant.joint, size, STEP_SECONDS, plan.q0)
         at_dt = dataclasses.replace(plant, dt=dt)
-        _, T = loops(at_dt, float(g.kp[j]), float(g.ki[j]), float(g.kd[j]))
-        predicted = control.step_response(T, timepts=sim.t)
-        ax.plot(sim.t, np.degrees(np.squeeze(predicted.outputs) * size), label="predicted")
-        ax.plot(sim.t, np.degrees(sim.y), "--", label="simulated (MuJoCo)")
-        ax.axhline(STEP_DEG, color="grey", lw=0.8)
+        draw_step(ax, at_dt, g, j, sim.t, sim.y, size, hinge)
         title = f"{plant.joint}: kp {g.kp[j]:.4g}, ki {g.ki[j]:.4g}, kd {g.kd[j]:.4g}"
         if sim.saturation_fraction > 0:  # the linear prediction does not hold there
             title += f"\ntorque saturated in {sim.saturation_fraction:.0%} of the steps"
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("displacement [deg]")
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(
-        f"trial {best.number}: {STEP_DEG}° step per joint, others held, gravity compensated "
+        f"trial {best.number}: a {STEP_DEG}° (hinge) or {STEP_M * 1e3:g} mm (slide) step per "
+        "joint, others held, gravity compensated "
         "(both without the derivative filter: the step test's servo has none)",
         fontsize=9,
     )

@@ -146,3 +146,35 @@ def test_a_slide_is_designed_and_stepped_in_metres(
     report = capsys.readouterr().out
     assert "j3: 0.005 m step" in report and report.rstrip().splitlines()[-2].endswith(" m")
     assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(("joint", "unit"), [("j1", "deg"), ("j3", "mm")])
+def test_a_step_plot_shows_a_hinge_in_degrees_and_a_slide_in_millimetres(
+    joint: str, unit: str
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from controllers.gains import PIDGains
+    from controllers.placement import joint_plants
+    from ik.chain import Chain
+    from models.loader import keyframe_qpos, load
+    from sim.gains_commands import draw_step
+
+    model = load("stanford").model
+    chain = Chain.from_model(model)
+    k = chain.joint_names.index(joint)
+    assert bool(chain.revolute[k]) == (unit == "deg")
+    q = keyframe_qpos(model)[chain.qpos_adr]
+    plant = joint_plants(model, chain, q, float(model.opt.timestep))[k]
+    gains = PIDGains(*(np.full(chain.n, v) for v in (400.0, 100.0, 40.0)))
+    t = np.arange(50, dtype=np.float64) * float(model.opt.timestep)
+    fig, ax = plt.subplots()
+    draw_step(ax, plant, gains, k, t, np.full(50, 0.004), 0.005, unit == "deg")
+    assert ax.get_ylabel() == f"{joint} displacement [{unit}]"
+    scale = 1e3 if unit == "mm" else np.degrees(1.0)
+    assert np.asarray(ax.lines[1].get_ydata())[0] == pytest.approx(0.004 * scale)
+    plt.close(fig)
