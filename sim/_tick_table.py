@@ -10,6 +10,10 @@ rebuilds the records as views of them (:func:`run_table`). The rebuilding and th
 reference-count calls, about 300 per call (0.8 µs); in one function numba prunes them, and a
 call that runs no tick costs 0.36 µs, about what numba's call of any kernel with three arrays does.
 
+:func:`step_table` is the same call for :meth:`~sim.closed_loop.ClosedLoop.step`, which also
+takes the step's setpoints by their tuple's address (see :mod:`sim._tick_arrays`) and copies them
+into the table's: a one-tick step of one simulation costs 1.3-1.4× the fast path per tick.
+
 This file is the one place that knows the table's layout: :data:`LAYOUT` names each row's record,
 dtype and rank; :func:`pack` writes the rows in that order and checks each array against it, and
 :func:`_unpack` reads them in the same order. The arrays must outlive the table (``Table.keep``).
@@ -28,6 +32,7 @@ from controllers.pid import ServoTerms
 from ik._jit import jit, jit_inline
 from sim import _tick as tick
 from sim._tick import Loop, Noise, Setpoints, Span, Trace
+from sim._tick_arrays import c_matrix, identities, layout_holds, triple
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -50,6 +55,8 @@ LAYOUT: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("clock", ("i1",)),
 )
 KINDS = tuple(kind for _, kinds in LAYOUT for kind in kinds)
+CLOCK = len(KINDS) - 1  # the clock's row
+JOB = 6  # the length of a Table.jobs vector
 
 # The int64 scalars, in order: this call's block and span, then the sizes, then MuJoCo's functions.
 B0, B1, TICKS, END, LAST, PER_SIM = range(6)
@@ -177,7 +184,7 @@ def _unpack(
     trace = Trace(_f3(T, 46), _f3(T, 47))
     terms = ServoTerms(_f3(T, 48), _f3(T, 49), _f3(T, 50), _f3(T, 51), _f3(T, 52), _f3(T, 53))
     now = Trace(_f3(T, 54), _f3(T, 55))
-    k0 = _i1(T, 56)[0]
+    k0 = _i1(T, CLOCK)[0]
     f, d = FUNCTIONS, DIMS
     fn = MjFunctions(S[f], S[f + 1], S[f + 2], S[f + 3], S[f + 4])
     dims = tick.Dims(S[d], S[d + 1], S[d + 2], S[d + 3], S[d + 4], S[d + 5])
@@ -194,7 +201,46 @@ def run_table(T: Index, S: Index, R: Array) -> None:
     tick.run_block(loop, S[B0], S[B1], span, sp, noise, trace, terms, now)
 
 
+@jit
+def step_table(args: int, k0: int, setpoints: int) -> bool:
+    """:func:`run_table` from tick k0, after copying a step's setpoints into the table's.
+
+    Args:
+        args: the address of an int64 vector: a ``Table.jobs`` vector of one block, then
+            :func:`sim._tick_arrays.identities` of :class:`Setpoints`.
+        k0: the first tick, written to the clock.
+        setpoints: ``id()`` of the setpoints (q, q̇, τ_ff).
+
+    Returns:
+        False, having run nothing (but written the clock), unless the setpoints are a tuple or
+        a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of the table's shape
+        (checked on their objects: see :mod:`sim._tick_arrays`).
+    """
+    J = longs(args, JOB + 4)
+    T, S, R = longs(J[0], (J[1], 4)), longs(J[2], J[3]), floats(J[4], J[5])
+    ids = J[JOB:]
+    longs(T[CLOCK, 0], 1)[0] = k0
+    loop, span, sp, noise, trace, terms, now = _unpack(T, S, R)
+    rows, cols = sp.q.shape
+    q, qd, tau_ff = triple(setpoints, ids)
+    a, b = c_matrix(q, ids, rows, cols), c_matrix(qd, ids, rows, cols)
+    c = c_matrix(tau_ff, ids, rows, cols)
+    if a == 0 or b == 0 or c == 0:
+        return False
+    sp.q[:] = floats(a, (rows, cols))
+    sp.qd[:] = floats(b, (rows, cols))
+    sp.tau_ff[:] = floats(c, (rows, cols))
+    tick.run_block(loop, S[B0], S[B1], span, sp, noise, trace, terms, now)
+    return True
+
+
+def step_args(table: Table) -> npt.NDArray[np.int64]:
+    """The ``args`` vector of :func:`step_table` for a table of one block."""
+    return np.concatenate([table.jobs[0], identities(Setpoints)])
+
+
 _ENTRY: Any = None
+_STEP_ENTRY: Any = None
 
 
 def entry() -> Any:
@@ -204,7 +250,26 @@ def entry() -> Any:
     """
     global _ENTRY
     if _ENTRY is None:
-        rows, ints, reals = np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1)
-        kernel: Any = run_table
-        _ENTRY = kernel.compile(tuple(kernel.typeof_pyval(a) for a in (rows, ints, reals)))
+        _ENTRY = _compiled(run_table, _TYPES)
     return _ENTRY
+
+
+def step_entry() -> Any:
+    """The compiled entry of :func:`step_table` (three integers), resolved once.
+
+    None where the objects' layout it reads is not this process's
+    (:func:`sim._tick_arrays.layout_holds`).
+    """
+    global _STEP_ENTRY
+    if _STEP_ENTRY is None and layout_holds():
+        _STEP_ENTRY = _compiled(step_table, (0,) * 3)
+    return _STEP_ENTRY
+
+
+def _compiled(kernel: Any, examples: tuple[Any, ...]) -> Any:
+    """The kernel's compiled entry for arguments of the examples' types."""
+    return kernel.compile(tuple(kernel.typeof_pyval(a) for a in examples))
+
+
+# An example of each argument type of the entries: rows, ints, reals.
+_TYPES = (np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1))

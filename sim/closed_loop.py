@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -36,7 +36,7 @@ from sim import _tick as tick
 from sim import simulations as sims
 from sim import threads
 from sim._tick import Noise, Setpoints, Span, Trace
-from sim._tick_table import Table, entry, pack
+from sim._tick_table import Table, entry, pack, step_args, step_entry
 from sim.loop_records import LoopSpec, LoopState, PlannedRun, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
@@ -50,6 +50,16 @@ _CHUNK_STEPS = 50_000  # simulation-ticks per compiled call of the fast path (�
 def _floats(x: Array) -> Array:
     """X as C-contiguous float64 (no copy when it is already)."""
     return np.ascontiguousarray(x, dtype=np.float64)
+
+
+class _Step(NamedTuple):
+    """What :meth:`ClosedLoop.step` passes for one number of ticks, looked up once."""
+
+    table: Table
+    call: Any  # sim._tick_table.step_entry() (None: several blocks, or none here)
+    args: int  # the address of its args vector
+    noise: Noise | None  # None: no sensor noise
+    state: tuple[Any, ...]  # the LoopState's fields but the tick
 
 
 class ClosedLoop:
@@ -103,7 +113,7 @@ class ClosedLoop:
         self._clock = np.zeros(1, np.int64)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
-        self._steps: dict[int, tuple[sims.Buffers, Table]] = {}
+        self._steps: dict[int, _Step] = {}
         self._entry: Any = entry()
         self._alive = st.alive.view(np.bool_)
         self.tick = 0
@@ -258,8 +268,11 @@ class ClosedLoop:
         Args:
             setpoints: q, q̇ (the D reference) and τ_ff per simulation, each (N, n), or (n,) for
                 every simulation; over several ticks the position is held to first order,
-                q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs`, unless they are
-                :attr:`inputs` itself, which a caller may fill in place (no copy).
+                q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs` (which a caller
+                may also fill in place and pass). Fastest as a tuple or :class:`Setpoints` of
+                C-ordered float64 arrays (N, n): the compiled call checks and copies those
+                itself when it runs one block of simulations (see :mod:`sim._tick_arrays`);
+                other forms are copied first, as ``np.copyto`` takes them.
             ticks: servo ticks to run (each followed by its physics substeps).
 
         Returns:
@@ -269,28 +282,36 @@ class ClosedLoop:
         Raises:
             ConfigError: setpoints of another shape, or ticks not an integer ≥ 1.
         """
-        prepared = self._steps.get(ticks)
-        if prepared is None:
-            prepared = self._steps[ticks] = self._prepare(ticks)
-        buf, table = prepared
-        if setpoints is not self.inputs:
-            copy_setpoints(self.inputs, setpoints)
-        if self.spec.noise:
-            self._noise(ticks, buf.noise)
-        self._clock[0] = self.tick
-        self._call(table)
+        step = self._steps.get(ticks) or self._prepare(ticks)
+        if step.noise is not None:
+            self._noise(ticks, step.noise)
+        # one block: the kernel checks and copies a tuple of float64 arrays of the shape
+        done = step.call is not None and step.call(step.args, self.tick, id(setpoints))
+        if not done:
+            self._clock[0] = self.tick
+            if setpoints is not self.inputs:
+                copy_setpoints(self.inputs, setpoints)
+            self._call(step.table)
         self.tick += ticks
         # tuple.__new__ skips the NamedTuple's own __new__ in Python (a third of its cost)
-        return _new_tuple(LoopState, (buf.q, buf.qd, buf.terms, buf.trace, self._alive, self.tick))
+        return _new_tuple(LoopState, (*step.state, self.tick))
 
-    def _prepare(self, ticks: int) -> tuple[sims.Buffers, Table]:
+    def _prepare(self, ticks: int) -> _Step:
         """The buffers and the kernel's table of steps of ``ticks`` ticks."""
         if not isinstance(ticks, int | np.integer) or ticks < 1:
             raise ConfigError(f"step: ticks must be an integer >= 1, got {ticks!r}")
-        ticks = int(ticks)
-        buf = sims.buffers(self.nsim, ticks, self.spec.chain.n, bool(self.spec.noise))
+        buf = sims.buffers(self.nsim, int(ticks), self.spec.chain.n, bool(self.spec.noise))
         span = Span(0, 0, sims.NEVER, True, self.spec.servo.dt, 0)
-        return buf, self._pack(self.inputs, buf.noise, buf.out, span, ticks, sims.NEVER)
+        table = self._pack(self.inputs, buf.noise, buf.out, span, int(ticks), sims.NEVER)
+        call = step_entry() if len(table.ints) == 1 else None  # compiled or loaded on first use
+        args = step_args(table)
+        step = _Step(
+            table._replace(keep=(*table.keep, args)), call, args.ctypes.data,
+            buf.noise if self.spec.noise else None,
+            (buf.q, buf.qd, buf.terms, buf.trace, self._alive),
+        )  # fmt: skip
+        self._steps[ticks] = step
+        return step
 
     @property
     def status(self) -> tick.Status:

@@ -115,9 +115,16 @@ def copy_setpoints(into: Setpoints, given: Setpoints) -> None:
         for mine, theirs in zip(into, given, strict=True):
             np.copyto(mine, theirs)
     except (ValueError, TypeError):
-        shapes = [np.shape(x) for x in given]
         nsim, n = into.q.shape
         raise ConfigError(
             f"step: setpoints are (q, qd, tau_ff), each ({nsim}, {n}) or ({n},) real; "
-            f"got shapes {shapes}"
+            f"got {_shapes(given)}"
         ) from None
+
+
+def _shapes(given: object) -> str:
+    """What a refused step was given, in a few words."""
+    try:
+        return f"shapes {[np.shape(x) for x in given]}"  # type: ignore[attr-defined]
+    except Exception:  # not a sequence of array-likes
+        return f"a {type(given).__name__}"

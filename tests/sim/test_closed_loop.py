@@ -11,6 +11,8 @@ import pytest
 from controllers.feedforward import Feedforward, FeedforwardConfig
 from models.errors import ConfigError
 from models.loader import load
+from sim import _tick_arrays as tick_arrays
+from sim import simulations as sims
 from sim._tick import Setpoints, Span
 from sim.closed_loop import ClosedLoop
 from sim.loop import loop_spec
@@ -162,28 +164,76 @@ def test_payload_and_derivative_filter_per_simulation() -> None:
         ClosedLoop(loop_spec(plan), 1).reset(plan.q0, payload_kg=[2.0])
 
 
-def test_setpoints_in_place_broadcast_or_copied_give_the_same_bits() -> None:
+class _Subclass(np.ndarray):
+    pass
+
+
+def _kinds_of_setpoints(row: Setpoints) -> dict[str, object]:
+    """The same setpoints in every form a step takes."""
+    q, qd, ff = row
+    strided = [np.repeat(x, 2, axis=1)[:, ::2] for x in row]  # not C-ordered (unless N = 1)
+    read_only = [x.copy() for x in row]
+    for x in read_only:
+        x.flags.writeable = False
+    return {
+        "Setpoints": row,
+        "tuple": tuple(x.copy() for x in row),
+        "list": [q, qd, ff],
+        "read-only": Setpoints(*read_only),
+        "broadcast": Setpoints(*(x[0] for x in row)),  # one (n,) setpoint for every simulation
+        "strided": Setpoints(*strided),
+        "other layouts": Setpoints(np.asfortranarray(q), qd.astype(">f8"), ff.tolist()),
+        "long double, a subclass": Setpoints(q, qd.astype(np.longdouble), ff.view(_Subclass)),
+        "a Setpoints subclass": type("Mine", (Setpoints,), {})(q, qd, ff),
+    }
+
+
+@pytest.mark.parametrize("nsim", [1, 3])
+def test_setpoints_in_every_form_give_the_same_bits(nsim: int) -> None:
     plan = _plan("circle")
-    nsim = 3
     loop = ClosedLoop(loop_spec(plan), nsim)
-    results = []
-    for how in ("copied", "broadcast", "other layouts", "in place"):
+    results = {}
+    for how in (*_kinds_of_setpoints(_rows(plan, 0, nsim)), "in place"):
         loop.reset(plan.q0)
         for k in range(20):
             row = _rows(plan, k, nsim)
-            if how == "copied":
-                state = loop.step(row)
-            elif how == "broadcast":  # one (n,) setpoint for every simulation
-                state = loop.step(Setpoints(*(x[0] for x in row)))
-            elif how == "other layouts":  # not the assigned fast case: copied by np.copyto
-                q, qd, ff = row
-                state = loop.step(Setpoints(np.asfortranarray(q), qd.astype(">f8"), ff.tolist()))
-            else:
+            if how == "in place":
                 for inputs, x in zip(loop.inputs, row, strict=True):
                     inputs[:] = x
                 state = loop.step(loop.inputs)
-        results.append(state.q.copy())
-    assert all(np.array_equal(results[0], other) for other in results[1:])
+            else:
+                state = loop.step(_kinds_of_setpoints(row)[how])  # type: ignore[arg-type]
+        results[how] = state.q.copy()
+    for how, q in results.items():
+        assert np.array_equal(q, results["in place"]), how
+
+
+def test_one_simulation_s_kernel_copies_exact_float64_arrays_and_nothing_else(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The kernel reads the setpoints' objects (sim._tick_arrays): what it takes, it copies
+    itself; anything else goes to copy_setpoints."""
+    from sim.loop_records import copy_setpoints
+
+    assert tick_arrays.layout_holds()
+    copied: list[object] = []
+
+    def counted(into: Setpoints, given: Setpoints) -> None:
+        copied.append(given)
+        copy_setpoints(into, given)
+
+    monkeypatch.setattr("sim.closed_loop.copy_setpoints", counted)
+    plan = _plan("circle")
+    loop = ClosedLoop(loop_spec(plan), 1)
+    loop.reset(plan.q0)
+    taken = {"Setpoints", "tuple", "read-only"}
+    for how, given in _kinds_of_setpoints(_rows(plan, 0, 1)).items():
+        copied.clear()
+        loop.step(given)  # type: ignore[arg-type]
+        assert (not copied) == (how in taken), how
+    copied.clear()
+    loop.step(loop.inputs)
+    assert not copied
 
 
 @pytest.mark.parametrize(
@@ -208,12 +258,33 @@ def test_a_step_refuses_setpoints_of_another_shape(
     assert loop.tick == 0
 
 
+@pytest.mark.parametrize(
+    "given",
+    [5, None, "abc", ("a", "b", "c"), (None,) * 3, [np.zeros((1, 6))] * 2, (np.zeros((2, 6)),) * 3,
+     (np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6), complex)), (np.zeros(7),) * 3],
+)  # fmt: skip
+def test_one_simulation_refuses_what_is_not_its_setpoints(given: object) -> None:
+    """Objects the kernel reads by address (sim._tick_arrays) and refuses, then copy_setpoints."""
+    plan = _plan("circle")
+    loop = ClosedLoop(loop_spec(plan), 1)
+    loop.reset(plan.q0)
+    with pytest.raises(ConfigError, match=r"step: setpoints are \(q, qd, tau_ff\), each \(1, 6\)"):
+        loop.step(given)  # type: ignore[arg-type]
+    assert loop.tick == 0 and np.array_equal(loop.step(loop.inputs).q, _fresh_step(plan))
+
+
+def _fresh_step(plan: Plan) -> np.ndarray:
+    loop = ClosedLoop(loop_spec(plan), 1)
+    loop.reset(plan.q0)
+    return loop.step(loop.inputs).q.copy()
+
+
 def test_the_kernel_table_refuses_an_array_of_another_layout() -> None:
     from sim._tick_table import pack
 
     plan = _plan("circle")
     loop = ClosedLoop(loop_spec(plan), 2)
-    buf, table = loop._prepare(1)
+    buf, table = sims.buffers(2, 1, plan.chain.n, False), loop._prepare(1).table
     assert table.rows.shape == (57, 4)
     transposed = Setpoints(loop.inputs.q.T, loop.inputs.qd, loop.inputs.tau_ff)
     span = Span(0, 0, 0, True, 0.0, 0)
