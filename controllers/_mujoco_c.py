@@ -8,7 +8,10 @@ and writes their arrays through views made from addresses (:func:`floats`). The 
 bit-identical to calling ``mujoco.mj_step`` from Python (a test keeps it so).
 
 The Python objects must outlive every call that uses their addresses (the closed loop keeps
-them). :func:`inverse_dynamics` is ``mj_inverse`` over many rows in one compiled call.
+them). :func:`inverse_rows` is ``mj_inverse`` over many rows in one compiled call.
+
+Uncompiled (``IKSERVO_JIT=0``, see :mod:`ik._jit`) numba is not imported: the views are numpy
+arrays over ctypes buffers and :func:`call` a ctypes call, so the same kernels run as Python.
 """
 
 from __future__ import annotations
@@ -21,12 +24,14 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 import numpy.typing as npt
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
-from numba.np.numpy_support import carray
 
-from ik._jit import jit
+from ik._jit import COMPILED, jit
+
+if COMPILED:
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+    from numba.np.numpy_support import carray
 
 
 def _library() -> ctypes.CDLL:
@@ -71,68 +76,92 @@ def address(array: npt.NDArray[Any]) -> int:
     return int(array.ctypes.data)
 
 
-def _pointer_cast(element: Any) -> Any:
-    """An intrinsic that reinterprets an int64 address as a pointer to ``element``."""
-    pointer = types.CPointer(element)  # type: ignore[no-untyped-call]
+if COMPILED:
 
-    def cast(typingctx: Any, addr: Any) -> Any:
+    def _pointer_cast(element: Any) -> Any:
+        """An intrinsic that reinterprets an int64 address as a pointer to ``element``."""
+        pointer = types.CPointer(element)  # type: ignore[no-untyped-call]
+
+        def cast(typingctx: Any, addr: Any) -> Any:
+            def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+                return builder.inttoptr(args[0], context.get_value_type(pointer))
+
+            return pointer(types.int64), codegen
+
+        return intrinsic(cast)
+
+    _float_pointer: Any = _pointer_cast(types.float64)  # double*
+    _int_pointer: Any = _pointer_cast(types.int32)  # int*
+    _long_pointer: Any = _pointer_cast(types.int64)  # int64_t*
+    _byte_pointer: Any = _pointer_cast(types.uint8)  # uint8_t*
+
+    def _call_model_data(typingctx: Any, fn: Any, model: Any, data: Any) -> Any:
+        """Call ``void fn(const mjModel*, mjData*)``, all three given as int64 addresses."""
+
         def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            return builder.inttoptr(args[0], context.get_value_type(pointer))
+            byte_pointer = ir.IntType(8).as_pointer()
+            function = ir.FunctionType(ir.VoidType(), [byte_pointer, byte_pointer])
+            target = builder.inttoptr(args[0], function.as_pointer())
+            pointers = [builder.inttoptr(a, byte_pointer) for a in args[1:]]
+            builder.call(target, pointers)
+            return context.get_dummy_value()
 
-        return pointer(types.int64), codegen
+        return types.void(types.int64, types.int64, types.int64), codegen
 
-    return intrinsic(cast)
+    call: Any = intrinsic(_call_model_data)  # call(f, model, data) in compiled code: f(model, data)
 
+    @jit
+    def floats(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.float64]:
+        """A C-ordered float64 view of ``shape`` at ``addr`` (inside compiled code only)."""
+        out: npt.NDArray[np.float64] = carray(_float_pointer(addr), shape)
+        return out
 
-_float_pointer: Any = _pointer_cast(types.float64)  # double*
-_int_pointer: Any = _pointer_cast(types.int32)  # int*
-_long_pointer: Any = _pointer_cast(types.int64)  # int64_t*
-_byte_pointer: Any = _pointer_cast(types.uint8)  # uint8_t*
+    @jit
+    def longs(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.int64]:
+        """A C-ordered int64 view of ``shape`` at ``addr`` (inside compiled code only)."""
+        out: npt.NDArray[np.int64] = carray(_long_pointer(addr), shape)
+        return out
 
+    @jit
+    def octets(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.uint8]:
+        """A C-ordered uint8 view of ``shape`` at ``addr`` (inside compiled code only)."""
+        out: npt.NDArray[np.uint8] = carray(_byte_pointer(addr), shape)
+        return out
 
-def _call_model_data(typingctx: Any, fn: Any, model: Any, data: Any) -> Any:
-    """Call ``void fn(const mjModel*, mjData*)``, all three given as int64 addresses."""
+    @jit
+    def ints(addr: int, size: int) -> npt.NDArray[np.int32]:
+        """An int32 view of ``size`` numbers at ``addr`` (inside compiled code only)."""
+        out: npt.NDArray[np.int32] = carray(_int_pointer(addr), (size,))
+        return out
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        byte_pointer = ir.IntType(8).as_pointer()
-        function = ir.FunctionType(ir.VoidType(), [byte_pointer, byte_pointer])
-        target = builder.inttoptr(args[0], function.as_pointer())
-        pointers = [builder.inttoptr(a, byte_pointer) for a in args[1:]]
-        builder.call(target, pointers)
-        return context.get_dummy_value()
+else:  # uncompiled (IKSERVO_JIT=0): the same views and calls through ctypes, at Python's speed
+    _CALL = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
 
-    return types.void(types.int64, types.int64, types.int64), codegen
+    def call(fn: int, model: int, data: int) -> None:
+        """``fn(model, data)``, all three given as addresses."""
+        _CALL(int(fn))(int(model), int(data))
 
+    def _view(kind: Any, addr: int, shape: int | tuple[int, ...]) -> Any:
+        size = int(np.prod(shape))
+        if size == 0:  # an empty view may have no address
+            return np.zeros(shape, np.dtype(kind))
+        return np.ctypeslib.as_array((kind * size).from_address(int(addr))).reshape(shape)
 
-call: Any = intrinsic(_call_model_data)  # call(f, model, data) in compiled code: f(model, data)
+    def floats(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.float64]:
+        """A C-ordered float64 view of ``shape`` at ``addr``."""
+        return _view(ctypes.c_double, addr, shape)  # type: ignore[no-any-return]
 
+    def longs(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.int64]:
+        """A C-ordered int64 view of ``shape`` at ``addr``."""
+        return _view(ctypes.c_int64, addr, shape)  # type: ignore[no-any-return]
 
-@jit
-def floats(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.float64]:
-    """A C-ordered float64 view of ``shape`` at ``addr`` (inside compiled code only)."""
-    out: npt.NDArray[np.float64] = carray(_float_pointer(addr), shape)
-    return out
+    def octets(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.uint8]:
+        """A C-ordered uint8 view of ``shape`` at ``addr``."""
+        return _view(ctypes.c_uint8, addr, shape)  # type: ignore[no-any-return]
 
-
-@jit
-def longs(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.int64]:
-    """A C-ordered int64 view of ``shape`` at ``addr`` (inside compiled code only)."""
-    out: npt.NDArray[np.int64] = carray(_long_pointer(addr), shape)
-    return out
-
-
-@jit
-def octets(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.uint8]:
-    """A C-ordered uint8 view of ``shape`` at ``addr`` (inside compiled code only)."""
-    out: npt.NDArray[np.uint8] = carray(_byte_pointer(addr), shape)
-    return out
-
-
-@jit
-def ints(addr: int, size: int) -> npt.NDArray[np.int32]:
-    """An int32 view of ``size`` numbers at ``addr`` (inside compiled code only)."""
-    out: npt.NDArray[np.int32] = carray(_int_pointer(addr), (size,))
-    return out
+    def ints(addr: int, size: int) -> npt.NDArray[np.int32]:
+        """An int32 view of ``size`` numbers at ``addr``."""
+        return _view(ctypes.c_int32, addr, (size,))  # type: ignore[no-any-return]
 
 
 WARNINGS = int(mujoco.mjtWarning.mjNWARNING)  # mjData.warning[i] = {int lastinfo; int number}

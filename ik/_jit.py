@@ -7,8 +7,9 @@ is first imported, :func:`jit` returns the function itself and numba is never im
 for a single solve (``ikservo ik``: numba's start-up, ~0.5 s, costs more than the solve in
 Python), for debugging or coverage (as numba's own ``NUMBA_DISABLE_JIT=1``, which still imports
 numba), and for a process that only unpickles and records runs (:mod:`sim.recording.serve`). The
-kernels that call MuJoCo by its function pointers (``controllers._mujoco_c``: inverse dynamics in
-the plan, the closed loop) use numba intrinsics, which do not run uncompiled.
+kernels that call MuJoCo by its function pointers and read its arrays by address
+(``controllers._mujoco_c``: inverse dynamics in the plan, the closed loop) do that through
+ctypes when uncompiled: a scenario runs at Python's speed to the same results within rounding.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ import numpy.typing as npt
 from controllers._mujoco_c import MjFunctions, floats, longs, octets
 from controllers._servo_kernel import ServoParams, ServoState
 from controllers.pid import ServoTerms
-from ik._jit import jit, jit_inline
+from ik._jit import COMPILED, jit, jit_inline
 from sim import _tick as tick
 from sim._tick import Loop, Noise, Setpoints, Span, Trace
 from sim._tick_arrays import c_matrix, identities, layout_holds, triple
@@ -267,7 +267,9 @@ def step_entry() -> Any:
 
 
 def _compiled(kernel: Any, examples: tuple[Any, ...]) -> Any:
-    """The kernel's compiled entry for arguments of the examples' types."""
+    """The kernel's compiled entry for arguments of the examples' types (uncompiled: itself)."""
+    if not COMPILED:
+        return kernel
     return kernel.compile(tuple(kernel.typeof_pyval(a) for a in examples))
 
 

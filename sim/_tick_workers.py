@@ -21,13 +21,15 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
 from controllers._mujoco_c import floats, longs
-from ik._jit import jit
+from ik._jit import COMPILED, jit
 from sim._tick_table import run_table
+
+if COMPILED:
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
 
 Index = npt.NDArray[np.int64]
 
@@ -40,49 +42,61 @@ CONTROL = JOB + 6
 SPINS = 80_000  # polls before giving up (a pause each: about 1 ms here, 0.2–4 ms by the CPU)
 
 
-def _load_acquire(typingctx: Any, array: Any, i: Any) -> Any:
-    """``array[i]`` (int64) as an atomic acquire load: never hoisted out of a polling loop."""
+if COMPILED:
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        kind = signature.args[0]
-        view = context.make_array(kind)(context, builder, args[0])
-        pointer = builder.gep(view.data, [args[1]])  # a 1-D C-ordered int64 array
-        return builder.load_atomic(pointer, "acquire", 8)
+    def _load_acquire(typingctx: Any, array: Any, i: Any) -> Any:
+        """``array[i]`` (int64) as an atomic acquire load: never hoisted out of a polling loop."""
 
-    return types.int64(array, i), codegen
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            kind = signature.args[0]
+            view = context.make_array(kind)(context, builder, args[0])
+            pointer = builder.gep(view.data, [args[1]])  # a 1-D C-ordered int64 array
+            return builder.load_atomic(pointer, "acquire", 8)
 
+        return types.int64(array, i), codegen
 
-def _store_release(typingctx: Any, array: Any, i: Any, value: Any) -> Any:
-    """``array[i] = value`` (int64) as an atomic release store: what precedes it is seen first."""
+    def _store_release(typingctx: Any, array: Any, i: Any, value: Any) -> Any:
+        """``array[i] = value`` (int64) as an atomic release store: what precedes it goes first."""
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        kind = signature.args[0]
-        view = context.make_array(kind)(context, builder, args[0])
-        pointer = builder.gep(view.data, [args[1]])
-        builder.store_atomic(args[2], pointer, "release", 8)
-        return context.get_dummy_value()
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            kind = signature.args[0]
+            view = context.make_array(kind)(context, builder, args[0])
+            pointer = builder.gep(view.data, [args[1]])
+            builder.store_atomic(args[2], pointer, "release", 8)
+            return context.get_dummy_value()
 
-    return types.void(array, i, value), codegen
+        return types.void(array, i, value), codegen
 
+    def _pause_hint(typingctx: Any) -> Any:
+        """The CPU's spin-wait hint (x86 ``pause``, nothing elsewhere): spares the sibling."""
 
-def _pause_hint(typingctx: Any) -> Any:
-    """The CPU's spin-wait hint (x86 ``pause``; nothing elsewhere): spares the sibling thread."""
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            if platform.machine().lower() in ("x86_64", "amd64"):
+                name, module = "llvm.x86.sse2.pause", builder.module
+                hint = module.globals.get(name) or ir.Function(
+                    module, ir.FunctionType(ir.VoidType(), []), name
+                )
+                builder.call(hint, [])
+            return context.get_dummy_value()
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        if platform.machine().lower() in ("x86_64", "amd64"):
-            name, module = "llvm.x86.sse2.pause", builder.module
-            hint = module.globals.get(name) or ir.Function(
-                module, ir.FunctionType(ir.VoidType(), []), name
-            )
-            builder.call(hint, [])
-        return context.get_dummy_value()
+        return types.void(), codegen
 
-    return types.void(), codegen
+    load_acquire: Any = intrinsic(_load_acquire)
+    store_release: Any = intrinsic(_store_release)
+    pause: Any = intrinsic(_pause_hint)
 
+else:  # uncompiled (IKSERVO_JIT=0): the GIL orders the plain reads and writes
 
-load_acquire: Any = intrinsic(_load_acquire)
-store_release: Any = intrinsic(_store_release)
-pause: Any = intrinsic(_pause_hint)
+    def load_acquire(array: Index, i: int) -> int:
+        """``array[i]``."""
+        return int(array[i])
+
+    def store_release(array: Index, i: int, value: int) -> None:
+        """``array[i] = value``."""
+        array[i] = value
+
+    def pause() -> None:
+        """Nothing."""
 
 
 @jit
