@@ -169,6 +169,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             when the command is done (skipping the interpreter's teardown) or at once on an
             interrupt.
     """
+    if argv is None and "mujoco" not in sys.modules:
+        # No command renders: importing mujoco then loads no OpenGL library (50-70 ms here).
+        os.environ["MUJOCO_GL"] = "disable"
     code: int | None = None
     try:
         with _watchdog() as (interrupted, acted), _collector_off():
