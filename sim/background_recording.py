@@ -3,9 +3,10 @@
 Importing Rerun and making a process's first recording cost a command about 0.3 s, more than
 planning, running and measuring the shipped circle together. ``ikservo run`` therefore starts
 :mod:`sim.recording.serve` first (:meth:`BackgroundRecorder.start`): it imports Rerun on the
-other core while this process plans and runs. After the loop the run goes to it in one message
-(:meth:`BackgroundRecorder.open`: a pickle of 6.6 MB for the circle, about 25 ms through the
-pipe), it sends the bulk to the files while this process computes the metrics, and
+other core, at the lowest priority, while this process plans and runs. After the loop the run
+goes to it in one message (:meth:`BackgroundRecorder.open`: a pickle of 6.6 MB for the circle,
+about 14 ms through the pipe), it sends the bulk to the files while this process computes the
+metrics, and
 :meth:`BackgroundRecorder.finish` sends those (2.3 MB) and waits until the files are complete:
 for the circle, 65-80 ms of recording in all, against 0.36-0.39 s in-process. This module does
 not import Rerun.
@@ -37,14 +38,19 @@ if TYPE_CHECKING:  # not imported: this module is imported before anything heavy
     from sim.metrics import EETrack
 
 MAX_BYTES = 256 * 2**20  # a larger run is recorded in-process: no second copy of it in memory
+PIPE_BYTES = 2**20  # Linux's pipe-max-size for unprivileged processes, by default
 # -P: the working folder is not put on sys.path (a "rerun.py" there would shadow rerun). The
-# collector is off while the process imports (see sim.cli._collector_off), and then frozen. An
-# import that fails ends it quietly: the run is then recorded in-process, where the same import
-# fails in the user's view if the fault is real.
+# collector is off while the process imports (see sim.cli._collector_off), and then frozen. It
+# runs at the lowest priority (nice 19): it needs 0.5 s of CPU before the loop ends, and on a
+# loaded machine it would take it from this process (the recording added 21% to the median
+# circle at nice 0, 14% at nice 19, 30 alternated rounds). An import that fails ends it quietly:
+# the run is then recorded in-process, where the same import fails in the user's view if the
+# fault is real.
 _COMMAND = (
     sys.executable, "-P", "-c",
-    "import gc\n"
+    "import gc, os\n"
     "gc.disable()\n"
+    "os.nice(19)\n"
     "try:\n"
     "    from sim.recording.serve import main\n"
     "except BaseException:\n"
@@ -67,6 +73,20 @@ def run_bytes(data: RunData) -> int:
     return sum(a.size * a.itemsize for a in per_tick) + data.q_des.nbytes + data.qd_des.nbytes
 
 
+def _widen(pipe: IO[bytes] | None) -> None:
+    """Give the run's pipe 1 MB where the system allows it (Linux: 64 kB by default).
+
+    The circle's hand-over (6.6 MB) then takes 14 ms instead of 22 ms: fewer turns between the
+    two processes.
+    """
+    try:
+        import fcntl
+
+        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)  # type: ignore[union-attr]
+    except (ImportError, AttributeError, OSError):  # not Linux, or a lower pipe-max-size
+        pass
+
+
 class BackgroundRecorder:
     """The recording process of one run (see the module docstring)."""
 
@@ -82,7 +102,8 @@ class BackgroundRecorder:
         env = {
             **os.environ,
             "PYTHONPATH": root if not path else root + os.pathsep + path,
-            "IKSERVO_JIT": "0",  # it runs no kernel: numba is not imported (0.3 s of CPU)
+            "IKSERVO_JIT": "0",  # it runs no kernel: numba is not imported (0.15 s of CPU)
+            "MUJOCO_GL": "disable",  # nor does it render: no OpenGL loaded (0.05 s)
             "OPENBLAS_NUM_THREADS": "1",  # nor does it need threads to compete with this process
         }
         try:
@@ -92,6 +113,7 @@ class BackgroundRecorder:
             )  # fmt: skip
         except OSError:
             return None
+        _widen(process.stdin)
         return cls(process)
 
     def open(

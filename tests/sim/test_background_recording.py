@@ -169,3 +169,24 @@ def test_a_recording_process_whose_import_fails_ends_quietly(tmp_path: Path) -> 
         background._COMMAND, env=env, capture_output=True, stdin=subprocess.DEVNULL, check=False
     )
     assert done.returncode == 3 and done.stderr == b""
+
+
+def test_the_recording_process_runs_at_the_lowest_priority_with_a_wide_pipe() -> None:
+    """It takes idle CPU only (nice 19), and the run goes to it through a 1 MB pipe (Linux)."""
+    import time
+
+    recorder = BackgroundRecorder.start()
+    assert recorder is not None
+    with recorder:
+        pid = recorder.process.pid
+        for _ in range(500):  # it lowers its own priority first thing
+            if os.getpriority(os.PRIO_PROCESS, pid) == 19:
+                break
+            time.sleep(0.01)
+        assert os.getpriority(os.PRIO_PROCESS, pid) == 19
+        if sys.platform == "linux":
+            import fcntl
+
+            stdin = recorder.process.stdin
+            assert stdin is not None
+            assert fcntl.fcntl(stdin.fileno(), fcntl.F_GETPIPE_SZ) == background.PIPE_BYTES
