@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -37,7 +37,7 @@ from sim import simulations as sims
 from sim import threads
 from sim._tick import Noise, Setpoints, Span, Trace
 from sim._tick_table import Table, entry, pack, step_args, step_entry
-from sim.loop_records import LoopSpec, LoopState, PlannedRun, copy_setpoints
+from sim.loop_records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
 
@@ -52,16 +52,6 @@ def _floats(x: Array) -> Array:
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
-class _Step(NamedTuple):
-    """What :meth:`ClosedLoop.step` passes for one number of ticks, looked up once."""
-
-    table: Table
-    call: Any  # sim._tick_table.step_entry() (None: several blocks, or none here)
-    args: int  # the address of its args vector
-    noise: Noise | None  # None: no sensor noise
-    state: tuple[Any, ...]  # the LoopState's fields but the tick
-
-
 class ClosedLoop:
     """N simulations of one arm under the PID servo (see the module docstring).
 
@@ -70,8 +60,8 @@ class ClosedLoop:
         nsim: number of simulations N.
 
     Attributes:
-        inputs: the setpoints :meth:`step` runs, (N, n) each; fill them in place and pass them
-            to skip the copy.
+        inputs: the setpoints :meth:`step` runs, (N, n) each; a caller may fill them in place
+            and pass them.
         tick: servo ticks run since the reset.
     """
 
@@ -113,7 +103,7 @@ class ClosedLoop:
         self._clock = np.zeros(1, np.int64)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
-        self._steps: dict[int, _Step] = {}
+        self._steps: dict[int, PreparedStep] = {}
         self._entry: Any = entry()
         self._alive = st.alive.view(np.bool_)
         self.tick = 0
@@ -296,7 +286,7 @@ class ClosedLoop:
         # tuple.__new__ skips the NamedTuple's own __new__ in Python (a third of its cost)
         return _new_tuple(LoopState, (*step.state, self.tick))
 
-    def _prepare(self, ticks: int) -> _Step:
+    def _prepare(self, ticks: int) -> PreparedStep:
         """The buffers and the kernel's table of steps of ``ticks`` ticks."""
         if not isinstance(ticks, int | np.integer) or ticks < 1:
             raise ConfigError(f"step: ticks must be an integer >= 1, got {ticks!r}")
@@ -305,7 +295,7 @@ class ClosedLoop:
         table = self._pack(self.inputs, buf.noise, buf.out, span, int(ticks), sims.NEVER)
         call = step_entry() if len(table.ints) == 1 else None  # compiled or loaded on first use
         args = step_args(table)
-        step = _Step(
+        step = PreparedStep(
             table._replace(keep=(*table.keep, args)), call, args.ctypes.data,
             buf.noise if self.spec.noise else None,
             (buf.q, buf.qd, buf.terms, buf.trace, self._alive),

@@ -2,13 +2,14 @@
 
 :class:`LoopSpec` is everything but the state (models, servo, disturbances, bounds);
 :class:`LoopState` is what a step returns and :class:`PlannedRun` what the fast path returns;
-:func:`copy_setpoints` takes a step's setpoints into the loop's own.
+:class:`PreparedStep` is what a step of some number of ticks calls; :func:`copy_setpoints`
+takes a step's setpoints into the loop's own.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -19,7 +20,8 @@ from controllers.pid import ServoConfig, ServoTerms
 from ik.chain import Chain
 from models.errors import ConfigError
 from sim import _tick as tick
-from sim._tick import Events, Setpoints, Trace
+from sim._tick import Events, Noise, Setpoints, Trace
+from sim._tick_table import Table
 
 Array = npt.NDArray[np.float64]
 _FLOAT64 = np.dtype(np.float64)
@@ -84,6 +86,25 @@ class LoopState(NamedTuple):
     measured: Trace
     alive: npt.NDArray[np.bool_]
     tick: int
+
+
+class PreparedStep(NamedTuple):
+    """What :meth:`ClosedLoop.step` passes for one number of ticks, looked up once.
+
+    Attributes:
+        table: the kernel's table (its arrays kept alive with it).
+        call: :func:`sim._tick_table.step_entry` (None: several blocks, or none in this
+            process), which takes ``args``.
+        args: the address of :func:`sim._tick_table.step_args` of the table.
+        noise: the buffers of the step's sensor noise (None: no noise).
+        state: the :class:`LoopState`'s fields but the tick (this step's buffers).
+    """
+
+    table: Table
+    call: Any
+    args: int
+    noise: Noise | None
+    state: tuple[Any, ...]
 
 
 class PlannedRun(NamedTuple):
