@@ -287,7 +287,7 @@ class ClosedLoop:
         return _new_tuple(LoopState, (*step.state, self.tick))
 
     def _prepare(self, ticks: int) -> PreparedStep:
-        """The buffers and the kernel's table of steps of ``ticks`` ticks."""
+        """What a step of ``ticks`` ticks calls: its buffers, the kernel's table and entry."""
         if not isinstance(ticks, int | np.integer) or ticks < 1:
             raise ConfigError(f"step: ticks must be an integer >= 1, got {ticks!r}")
         buf = sims.buffers(self.nsim, int(ticks), self.spec.chain.n, bool(self.spec.noise))
