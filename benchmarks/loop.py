@@ -6,10 +6,10 @@ spread (min-max) of 5 repeats, so that a change can be told from the machine's n
 
 1. The fast path (``ClosedLoop.run``: K planned ticks per compiled call), the shipped ``circle``:
    closed-form IK at 1 kHz planned before, the servo at 1 kHz with inverse-dynamics feedforward.
-2. The step API (``ClosedLoop.step``), per servo tick against the fast path per tick, with 1, 4
-   and 40 ticks per call (40 is the reach env's 0.04 s control period). The setpoints are new
-   arrays each call, which ``step`` copies; with one tick per call also written by the caller
-   into ``loop.inputs``, and held there (no copy at all: the step API's own cost).
+2. The step API (``ClosedLoop.step``), per servo tick against the fast path per tick timed right
+   before it, with 1, 4 and 40 ticks per call (40 is the reach env's 0.04 s control period).
+   The setpoints are new arrays each call, which ``step`` copies; with one tick per call also
+   written by the caller into ``loop.inputs``, and held there (the step API's own cost).
 3. Whole runs (plan + loop + metrics, no recording), per physics step: what a user waits for.
    Against two baselines: the short-window one of sections 1-2 (the median of three batches of
    2000 or 50 steps), and as many bare steps as the run simulates, timed in one window right
@@ -165,11 +165,11 @@ def main() -> None:
         ):
             rows.setdefault(label, []).append(ref / _fast_path(plan, nsim))
         for nsim in (1, 64):
-            fast = _fast_path(base, nsim)
             for ticks, feed in ((1, "new"), (1, "written"), (1, "held"), (4, "new"), (40, "new")):
                 how = {"new": "", "written": ", written into loop.inputs",
                        "held": ", held in loop.inputs"}[feed]  # fmt: skip
                 label = f"{nsim} simulation(s), {ticks} tick(s) per call{how}"
+                fast = _fast_path(base, nsim)  # right before: a pair sees the same load
                 per_tick = _step_api(base, nsim, ticks, feed)
                 step_rows.setdefault(label, []).append(per_tick / fast)
         for label, overrides, nsim, ref in (
