@@ -3,8 +3,9 @@
 The kernels compile on their first call and are cached beside their sources; without this, the
 first ``ikservo run`` after an install would wait 30-40 s in silence. ``make demo`` and
 ``make test`` run it right after installing (one line on stderr, then the time it took). It runs
-each shipped scenario, and each IK method on each shipped model, with the same argument types as
-the real commands, so that they find every kernel in the cache.
+each shipped scenario, each IK method on each shipped model, and a step of the reach env in each
+mode, with the same argument types as the real uses, so that they find every kernel in the cache
+(without the env's, its first step after an install waited 12 s).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 
 def warm() -> float:
@@ -42,7 +44,27 @@ def warm() -> float:
             solver(T, q)
         solve_dls(chain, T, q)
         newton_body(chain, T, q + 1e-3)
+    _warm_env()
     return time.perf_counter() - start
+
+
+def _warm_env() -> None:
+    """A step of the reach env in each action and IK mode, one env alone and a vector of them."""
+    import gymnasium as gym
+
+    import sim.env  # noqa: F401  (registers the env)
+    from sim.env.config import ACTION_MODES, IK_MODES
+
+    env_id = "ikservo/PumaReach-v0"
+    envs: list[gym.Env[Any, Any] | gym.vector.VectorEnv[Any, Any, Any]] = [
+        gym.make(env_id, action_mode=mode) for mode in ACTION_MODES
+    ]
+    envs += [gym.make(env_id, ik_mode=mode) for mode in IK_MODES]
+    envs.append(gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point"))
+    for env in envs:
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        env.close()
 
 
 def main() -> None:
