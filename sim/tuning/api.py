@@ -130,13 +130,14 @@ def tune(
     holdout_plan = outputs.holdout_plan(plans, settings.overrides, holdout)  # checked first
     folder.mkdir(parents=True, exist_ok=True)
     ctx = open_context(settings, folder, tell, plans=plans)
-    stop = _StopFlag()
     shares = [trials // workers + (i < trials % workers) for i in range(workers)]
+    stop = _StopFlag(shared=any(shares[1:]))
     with stop.handling(), _Workers(settings, folder, shares[1:], stop) as pool:
         recorder = outputs.TrialRecorder(ctx) if record == "all" else None
         progress = work(ctx, shares[0], 0, stop.is_set, tell, recorder)
         pool.join(tell)
     interrupted = stop.is_set()
+    del stop, pool  # a shared flag's semaphores go now: the console script's exit skips that
     summary, paths = outputs.write_all(ctx, holdout_plan, progress, tell)
     return TuneResult(
         ctx.study,
@@ -161,11 +162,17 @@ class _StopFlag:
     CLI's watchdog (which ends a command stuck in compiled code) is detached.
     """
 
-    def __init__(self) -> None:
-        self.event = _SPAWN.Event()
+    def __init__(self, shared: bool) -> None:
+        """A flag for this process alone, or ``shared`` with worker processes.
+
+        A shared flag is 5 named semaphores, which :mod:`multiprocessing` removes when the flag
+        is deleted or at the interpreter's exit; the console script ends without that exit, and
+        then its resource tracker warned of "5 leaked semaphore objects" after every ``tune``.
+        """
+        self.event: Any = _SPAWN.Event() if shared else threading.Event()
 
     def is_set(self) -> bool:
-        return self.event.is_set()
+        return bool(self.event.is_set())
 
     @contextlib.contextmanager
     def handling(self) -> Iterator[None]:

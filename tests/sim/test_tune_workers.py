@@ -67,6 +67,7 @@ def shared(tmp_path_factory: pytest.TempPathFactory) -> Path:
         code, stdout, err = _finish(p)
         assert code == 0, err
         assert "optuna-dashboard --host 127.0.0.1" in stdout
+        assert "leaked" not in err  # multiprocessing's resource tracker: nothing left behind
     return out
 
 
@@ -204,6 +205,7 @@ def test_two_workers_on_postgresql(postgres: str, tmp_path: Path) -> None:
                                       "--workers", "2", "--storage", postgres))  # fmt: skip
     assert code == 0, err
     assert f"optuna-dashboard --host 127.0.0.1 {postgres}" in stdout
+    assert "leaked" not in err  # the flag shared with the worker process is removed
     study = optuna.load_study(study_name="tune-planar_2r", storage=postgres)
     _check_counts(study, 8, 2)
     # a second machine's worker (here: process) continues the same study
