@@ -148,4 +148,4 @@ def _shapes(given: object) -> str:
     try:
         return f"shapes {[np.shape(x) for x in given]}"  # type: ignore[attr-defined]
     except Exception:  # not a sequence of array-likes
-        return f"a {type(given).__name__}"
+        return f"a value of type {type(given).__name__}"
