@@ -57,10 +57,7 @@ def tool_points(chain: Chain, Q: Array, QD: Array) -> tuple[Array, Array]:
     Q = np.ascontiguousarray(Q, dtype=np.float64)
     J = np.empty((Q.shape[0], 6, chain.n))
     p = tool_points_kernel(chain.S_space, chain.M, Q, J)
-    v = np.empty_like(p)
-    for k in range(Q.shape[0]):
-        v[k] = J[k, 3:] @ QD[k]
-    return p, v
+    return p, (J[:, 3:] @ np.asarray(QD, dtype=np.float64)[:, :, None])[:, :, 0]
 
 
 _THREADED_FROM = 20_000  # poses from which threads pay (a run's recorded q: 6k per simulation)
