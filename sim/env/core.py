@@ -256,11 +256,10 @@ class ReachCore:
                 q[r] += rng.normal(0.0, position_std, self.chain.n)
                 qd[r] += rng.normal(0.0, velocity_std, self.chain.n)
         p, v = tool_points(self.chain, q, qd)
-        command = {
-            "ee_delta": [self.T_cmd[rows, :3, 3], self.q_sp[rows]],
-            "joint_delta": [self.q_sp[rows]],
-            "torque": [self.last_action[rows]],
-        }[self.mode]
+        if self.mode == "ee_delta":  # only this mode's command is gathered
+            command = [self.T_cmd[rows, :3, 3], self.q_sp[rows]]
+        else:
+            command = [self.q_sp[rows] if self.mode == "joint_delta" else self.last_action[rows]]
         obs = np.concatenate([q, qd, p, v, *command], axis=1)
         return obs, self.ee[rows], self.goal[rows]
 
