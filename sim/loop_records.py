@@ -24,7 +24,6 @@ from sim._tick import Events, Noise, Setpoints, Trace
 from sim._tick_table import Table
 
 Array = npt.NDArray[np.float64]
-_FLOAT64 = np.dtype(np.float64)
 NO_EVENTS = Events(
     np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 6))
 )
@@ -117,22 +116,13 @@ class PlannedRun(NamedTuple):
 def copy_setpoints(into: Setpoints, given: Setpoints) -> None:
     """Copy a step's setpoints into the loop's own (each (N, n); given: (N, n) or (n,) each).
 
-    Float64 arrays of the full shape are assigned as they are: at one tick per call the copy
-    counts, and this costs a third of ``np.copyto``. Anything else goes through ``np.copyto``,
-    which refuses what cannot be cast to real numbers safely.
+    ``np.copyto`` refuses what cannot be cast to real numbers safely. (One simulation's kernel
+    copies exact float64 arrays itself: see :mod:`sim._tick_arrays`.)
 
     Raises:
         ConfigError: not three arrays, or one of another shape or not real.
     """
     try:
-        q, qd, tau_ff = given
-        if (
-            type(q) is type(qd) is type(tau_ff) is np.ndarray
-            and q.dtype is qd.dtype is tau_ff.dtype is _FLOAT64
-            and q.shape == qd.shape == tau_ff.shape == into.q.shape
-        ):
-            into.q[...], into.qd[...], into.tau_ff[...] = q, qd, tau_ff
-            return
         for mine, theirs in zip(into, given, strict=True):
             np.copyto(mine, theirs)
     except (ValueError, TypeError):
