@@ -21,6 +21,7 @@ dtype and rank; :func:`pack` writes the rows in that order and checks each array
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -239,31 +240,24 @@ def step_args(table: Table) -> npt.NDArray[np.int64]:
     return np.concatenate([table.jobs[0], identities(Setpoints)])
 
 
-_ENTRY: Any = None
-_STEP_ENTRY: Any = None
-
-
+@functools.cache
 def entry() -> Any:
     """The compiled entry of :func:`run_table`, resolved once: it skips numba's dispatch.
 
     The dispatch checks the argument types on every call; the types here never change.
     """
-    global _ENTRY
-    if _ENTRY is None:
-        _ENTRY = _compiled(run_table, _TYPES)
-    return _ENTRY
+    rows, ints, reals = np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1)
+    return _compiled(run_table, (rows, ints, reals))
 
 
+@functools.cache
 def step_entry() -> Any:
     """The compiled entry of :func:`step_table` (three integers), resolved once.
 
     None where the objects' layout it reads is not this process's
     (:func:`sim._tick_arrays.layout_holds`).
     """
-    global _STEP_ENTRY
-    if _STEP_ENTRY is None and layout_holds():
-        _STEP_ENTRY = _compiled(step_table, (0,) * 3)
-    return _STEP_ENTRY
+    return _compiled(step_table, (0, 0, 0)) if layout_holds() else None
 
 
 def _compiled(kernel: Any, examples: tuple[Any, ...]) -> Any:
@@ -271,7 +265,3 @@ def _compiled(kernel: Any, examples: tuple[Any, ...]) -> Any:
     if not COMPILED:
         return kernel
     return kernel.compile(tuple(kernel.typeof_pyval(a) for a in examples))
-
-
-# An example of each argument type of the entries: rows, ints, reals.
-_TYPES = (np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1))
