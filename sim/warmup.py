@@ -52,15 +52,15 @@ def _warm_env() -> None:
     """A step of the reach env in each action and IK mode, one env alone and a vector of them."""
     import gymnasium as gym
 
-    import sim.env  # noqa: F401  (registers the env)
+    from sim.env import ENV_ID, register
     from sim.env.config import ACTION_MODES, IK_MODES
 
-    env_id = "ikservo/PumaReach-v0"
+    register()
     envs: list[gym.Env[Any, Any] | gym.vector.VectorEnv[Any, Any, Any]] = [
-        gym.make(env_id, action_mode=mode) for mode in ACTION_MODES
+        gym.make(ENV_ID, action_mode=mode) for mode in ACTION_MODES
     ]
-    envs += [gym.make(env_id, ik_mode=mode) for mode in IK_MODES]
-    envs.append(gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point"))
+    envs += [gym.make(ENV_ID, ik_mode=mode) for mode in IK_MODES]
+    envs.append(gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point"))
     for env in envs:
         env.reset(seed=0)
         env.step(env.action_space.sample())
