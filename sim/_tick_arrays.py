@@ -32,6 +32,7 @@ FLOAT64 = np.dtype(np.float64)
 # The objects the kernels compare with, in this order: the array type, float64, and the two
 # kinds of tuple taken (a plain tuple and one NamedTuple class, given by the caller).
 ARRAY, F64, TUPLE, NAMED = range(4)
+IDENTITIES = NAMED + 1  # the length of identities()
 
 
 def identities(named: type[tuple[object, ...]]) -> np.ndarray:

@@ -32,8 +32,9 @@ from controllers._servo_kernel import ServoParams, ServoState
 from controllers.pid import ServoTerms
 from ik._jit import COMPILED, jit, jit_inline
 from sim import _tick as tick
+from sim._atomics import fetch_add
 from sim._tick import Loop, Noise, Setpoints, Span, Trace
-from sim._tick_arrays import c_matrix, identities, layout_holds, triple
+from sim._tick_arrays import IDENTITIES, c_matrix, identities, layout_holds, triple
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -57,11 +58,12 @@ LAYOUT: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 KINDS = tuple(kind for _, kinds in LAYOUT for kind in kinds)
 CLOCK = len(KINDS) - 1  # the clock's row
-JOB = 6  # the length of a Table.jobs vector
+JOB_SIZE = 6  # the length of a Table.job vector
+LINE = 8  # int64 per cache line: each claim counter has its own
 
-# The int64 scalars, in order: this call's block and span, then the sizes, then MuJoCo's functions.
-B0, B1, TICKS, END, LAST, PER_SIM = range(6)
-DIMS = 6
+# The int64 scalars, in order: the claims and the span, then the sizes, then MuJoCo's functions.
+CLAIMS, THREADS, CHUNK, COUNT, TICKS, END, LAST, PER_SIM = range(8)
+DIMS = 8
 FUNCTIONS = DIMS + len(tick.Dims._fields)
 # The float64 scalars.
 HOLD, BOUND = range(2)
@@ -72,26 +74,29 @@ class Table(NamedTuple):
 
     Attributes:
         rows: (M, 4) int64, per array: address, then its shape (unused dimensions 1).
-        ints: the int64 scalars, one vector per block of simulations (B0, B1 differ).
+        ints: the int64 scalars (CLAIMS ... PER_SIM, the sizes, MuJoCo's functions).
         reals: the float64 scalars (HOLD, BOUND).
+        claims: int64, one cache line (LINE) each: the threads that have begun this call, then
+            per thread's block the first simulation no thread has claimed yet (see
+            :func:`run_table`); :func:`open_claims` sets them before each call.
         keep: the arrays the rows point into.
-        jobs: per block, the call by address, as a worker thread takes it: the address and
-            length of ``rows``, of that block's ``ints`` and of ``reals`` (see
-            :mod:`sim._tick_workers`).
+        job: the call by address, as a worker thread takes it: the address and length of
+            ``rows``, of ``ints`` and of ``reals`` (see :mod:`sim._tick_workers`).
     """
 
     rows: Index
-    ints: tuple[Index, ...]
+    ints: Index
     reals: Array
+    claims: Index
     keep: tuple[Any, ...]
-    jobs: tuple[Index, ...]
+    job: Index
 
 
 def pack(
     loop: Loop, sp: Setpoints, noise: Noise, trace: Trace, terms: ServoTerms, now: Trace,
-    clock: Index, span: Span, blocks: list[tuple[int, int]], ticks: int, end: int,
+    clock: Index, span: Span, threads: int, chunk: int, ticks: int, end: int,
 ) -> Table:  # fmt: skip
-    """The table of a call over ``blocks`` (the span's k0, k1 and offset come from the clock).
+    """The table of a call (the span's k0, k1 and offset come from the clock).
 
     Args:
         loop: the simulations (see :func:`sim._tick.run_one` for this and the next five).
@@ -102,7 +107,8 @@ def pack(
         now: the state after the call, written.
         clock: (1,) int64, the first tick of the next call.
         span: its ``last``, ``per_sim`` and ``hold`` are used.
-        blocks: (b0, b1) of each thread.
+        threads: the threads that run each call.
+        chunk: simulations a thread claims at a time.
         ticks: ticks per call.
         end: no tick at or past this one (k1 = min(k0 + ticks, end)).
 
@@ -121,15 +127,32 @@ def pack(
             raise TypeError(f"table row {r}: need a C-ordered {kind}, got {a.dtype} {a.shape}")
         rows[r, 0] = a.ctypes.data
         rows[r, 1 : 1 + a.ndim] = a.shape
-    d = loop.dims
-    common = [span.last, int(span.per_sim), *d, *loop.fn]
-    ints = tuple(np.array([b0, b1, ticks, end, *common], np.int64) for b0, b1 in blocks)
+    nsim = int(loop.status.alive.shape[0])
+    claims = np.zeros((threads + 1) * LINE, np.int64)
+    head = [claims.ctypes.data, threads, chunk, nsim, ticks, end, span.last, int(span.per_sim)]
+    ints = np.array([*head, *loop.dims, *loop.fn], np.int64)
     reals = np.array([span.hold, loop.bound])
-    jobs = tuple(
-        np.array([rows.ctypes.data, len(rows), i.ctypes.data, i.size, reals.ctypes.data, 2])
-        for i in ints
-    )
-    return Table(rows, ints, reals, (*arrays, loop), jobs)
+    job = np.array([rows.ctypes.data, len(rows), ints.ctypes.data, ints.size, reals.ctypes.data, 2])
+    return Table(rows, ints, reals, claims, (*arrays, loop), job)
+
+
+@jit_inline
+def _block_start(block: int, nsim: int, threads: int) -> int:
+    """The first simulation of a thread's block (the blocks split nsim as evenly as can be)."""
+    return block * nsim // threads
+
+
+@jit
+def open_claims(S: Index) -> None:
+    """Set the claims of the table whose ints are S for its next call (see :func:`run_table`).
+
+    No thread has begun it, and no simulation of any block is claimed.
+    """
+    threads = S[THREADS]
+    claims = longs(S[CLAIMS], (threads + 1) * LINE)
+    claims[0] = 0
+    for j in range(threads):
+        claims[LINE * (1 + j)] = _block_start(j, S[COUNT], threads)
 
 
 @jit_inline
@@ -163,6 +186,12 @@ def _f3(T: Index, r: int) -> Array:
 
 
 @jit_inline
+def unpack_setpoints(T: Index) -> Setpoints:
+    """The table's setpoints (see LAYOUT)."""
+    return Setpoints(_f2(T, 41), _f2(T, 42), _f2(T, 43))
+
+
+@jit_inline
 def _unpack(
     T: Index, S: Index, R: Array
 ) -> tuple[Loop, Span, Setpoints, Noise, Trace, ServoTerms, Trace]:
@@ -180,7 +209,7 @@ def _unpack(
     state = ServoState(_f2(T, 31), _f2(T, 32), _f2(T, 33))
     status = tick.Status(_i1(T, 34), _i1(T, 35), _f1(T, 36), _i1(T, 37), _i1(T, 38), _u1(T, 39))
     modes = _i2(T, 40)
-    sp = Setpoints(_f2(T, 41), _f2(T, 42), _f2(T, 43))
+    sp = unpack_setpoints(T)
     noise = Noise(_f3(T, 44), _f3(T, 45))
     trace = Trace(_f3(T, 46), _f3(T, 47))
     terms = ServoTerms(_f3(T, 48), _f3(T, 49), _f3(T, 50), _f3(T, 51), _f3(T, 52), _f3(T, 53))
@@ -197,9 +226,26 @@ def _unpack(
 
 @jit
 def run_table(T: Index, S: Index, R: Array) -> None:
-    """:func:`sim._tick.run_block` over the block S[B0]..S[B1]−1, from a :class:`Table`."""
+    """:func:`sim._tick.run_block` from a :class:`Table`, over blocks claimed in turn.
+
+    The simulations are split into one block per thread. Each thread that runs this call takes
+    a block by the order it begins in, claims S[CHUNK] of its simulations at a time until none
+    is left, then claims what is left of the other blocks: a thread that begins late or is held
+    up leaves its share to the others (a one-tick step of 64 simulations is ~2.5 µs per
+    simulation), and the threads write one another's simulations (cache lines) only then.
+    Each simulation's results do not depend on the thread that runs it.
+    """
     loop, span, sp, noise, trace, terms, now = _unpack(T, S, R)
-    tick.run_block(loop, S[B0], S[B1], span, sp, noise, trace, terms, now)
+    threads, chunk, nsim = S[THREADS], S[CHUNK], S[COUNT]
+    claims = longs(S[CLAIMS], (threads + 1) * LINE)
+    home = fetch_add(claims, 0, 1)
+    for j in range(threads):
+        block = (home + j) % threads
+        end = _block_start(block + 1, nsim, threads)
+        b0 = fetch_add(claims, LINE * (1 + block), chunk)
+        while b0 < end:
+            tick.run_block(loop, b0, min(b0 + chunk, end), span, sp, noise, trace, terms, now)
+            b0 = fetch_add(claims, LINE * (1 + block), chunk)
 
 
 @jit
@@ -207,7 +253,7 @@ def step_table(args: int, k0: int, setpoints: int) -> bool:
     """:func:`run_table` from tick k0, after copying a step's setpoints into the table's.
 
     Args:
-        args: the address of an int64 vector: a ``Table.jobs`` vector of one block, then
+        args: the address of an int64 vector: a ``Table.job`` vector, then
             :func:`sim._tick_arrays.identities` of :class:`Setpoints`.
         k0: the first tick, written to the clock.
         setpoints: ``id()`` of the setpoints (q, q̇, τ_ff).
@@ -217,11 +263,34 @@ def step_table(args: int, k0: int, setpoints: int) -> bool:
         a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of the table's shape
         (checked on their objects: see :mod:`sim._tick_arrays`).
     """
-    J = longs(args, JOB + 4)
-    T, S, R = longs(J[0], (J[1], 4)), longs(J[2], J[3]), floats(J[4], J[5])
-    ids = J[JOB:]
-    longs(T[CLOCK, 0], 1)[0] = k0
+    T, S, R, ids = step_job(args, k0)
     loop, span, sp, noise, trace, terms, now = _unpack(T, S, R)
+    if not take_setpoints(sp, setpoints, ids):
+        return False
+    tick.run_block(loop, 0, S[COUNT], span, sp, noise, trace, terms, now)
+    return True
+
+
+@jit_inline
+def step_job(args: int, k0: int) -> tuple[Index, Index, Array, Index]:
+    """The table (rows, ints, reals) and the identities of a :func:`step_args` vector.
+
+    Writes k0 to the table's clock: the step's first tick.
+    """
+    J = longs(args, JOB_SIZE + IDENTITIES)
+    T, S, R = longs(J[0], (J[1], 4)), longs(J[2], J[3]), floats(J[4], J[5])
+    longs(T[CLOCK, 0], 1)[0] = k0
+    return T, S, R, J[JOB_SIZE:]
+
+
+@jit_inline
+def take_setpoints(sp: Setpoints, setpoints: int, ids: Index) -> bool:
+    """Copy the step's setpoints (by ``id()``) into ``sp``, if they are what a kernel takes.
+
+    That is a tuple or a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of
+    ``sp``'s shape, checked on their objects (see :mod:`sim._tick_arrays`); otherwise nothing
+    is copied.
+    """
     rows, cols = sp.q.shape
     q, qd, tau_ff = triple(setpoints, ids)
     a, b = c_matrix(q, ids, rows, cols), c_matrix(qd, ids, rows, cols)
@@ -231,13 +300,12 @@ def step_table(args: int, k0: int, setpoints: int) -> bool:
     sp.q[:] = floats(a, (rows, cols))
     sp.qd[:] = floats(b, (rows, cols))
     sp.tau_ff[:] = floats(c, (rows, cols))
-    tick.run_block(loop, S[B0], S[B1], span, sp, noise, trace, terms, now)
     return True
 
 
 def step_args(table: Table) -> npt.NDArray[np.int64]:
-    """The ``args`` vector of :func:`step_table` for a table of one block."""
-    return np.concatenate([table.jobs[0], identities(Setpoints)])
+    """The ``args`` vector of :func:`step_table`: the table's job, then the identities."""
+    return np.concatenate([table.job, identities(Setpoints)])
 
 
 @functools.cache
@@ -247,7 +315,7 @@ def entry() -> Any:
     The dispatch checks the argument types on every call; the types here never change.
     """
     rows, ints, reals = np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1)
-    return _compiled(run_table, (rows, ints, reals))
+    return compiled_entry(run_table, (rows, ints, reals))
 
 
 @functools.cache
@@ -257,10 +325,10 @@ def step_entry() -> Any:
     None where the objects' layout it reads is not this process's
     (:func:`sim._tick_arrays.layout_holds`).
     """
-    return _compiled(step_table, (0, 0, 0)) if layout_holds() else None
+    return compiled_entry(step_table, (0, 0, 0)) if layout_holds() else None
 
 
-def _compiled(kernel: Any, examples: tuple[Any, ...]) -> Any:
+def compiled_entry(kernel: Any, examples: tuple[Any, ...]) -> Any:
     """The kernel's compiled entry for arguments of the examples' types (uncompiled: itself)."""
     if not COMPILED:
         return kernel

@@ -1,4 +1,4 @@
-"""Handing blocks of simulations to other threads without waking them: compiled spin-waits.
+"""Handing kernel calls to other threads without waking them: compiled spin-waits.
 
 A thread that sleeps on a lock takes 50–100 µs to run again once woken on these machines (the
 idle core has to be woken too): a one-tick :meth:`sim.closed_loop.ClosedLoop.step` of 64
@@ -16,87 +16,31 @@ worker's acquire load of that number sees them (and the caller's of ``DONE`` see
 
 from __future__ import annotations
 
-import platform
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
 
 from controllers._mujoco_c import floats, longs
-from ik._jit import COMPILED, jit
-from sim._tick_table import run_table
-
-if COMPILED:
-    from llvmlite import ir
-    from numba import types
-    from numba.extending import intrinsic
+from ik._jit import jit
+from sim._atomics import load_acquire, load_seq, pause, store_release, store_seq
+from sim._tick_arrays import IDENTITIES
+from sim._tick_table import (
+    JOB_SIZE,
+    open_claims,
+    run_table,
+    step_job,
+    take_setpoints,
+    unpack_setpoints,
+)
 
 Index = npt.NDArray[np.int64]
 
 # The control vector of one worker (int64): the job's sequence number (GO), the last one done
-# (DONE), and from JOB on the job, a Table.jobs vector: the address and length of the table's
-# rows, of the block's ints and of the reals.
-GO, DONE, JOB = range(3)
-ROWS, ROW_COUNT, INTS, INT_COUNT, REALS, REAL_COUNT = range(JOB, JOB + 6)
-CONTROL = JOB + 6
+# (DONE), 1 while it sleeps or is about to (ASLEEP), and from JOB on the job, a Table.job
+# vector: the address and length of the table's rows, of its ints and of the reals.
+GO, DONE, ASLEEP, JOB = range(4)
+ROWS, ROW_COUNT, INTS, INT_COUNT, REALS, REAL_COUNT = range(JOB, JOB + JOB_SIZE)
+CONTROL = JOB + JOB_SIZE
 SPINS = 80_000  # polls before giving up (a pause each: about 1 ms here, 0.2–4 ms by the CPU)
-
-
-if COMPILED:
-
-    def _load_acquire(typingctx: Any, array: Any, i: Any) -> Any:
-        """``array[i]`` (int64) as an atomic acquire load: never hoisted out of a polling loop."""
-
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            kind = signature.args[0]
-            view = context.make_array(kind)(context, builder, args[0])
-            pointer = builder.gep(view.data, [args[1]])  # a 1-D C-ordered int64 array
-            return builder.load_atomic(pointer, "acquire", 8)
-
-        return types.int64(array, i), codegen
-
-    def _store_release(typingctx: Any, array: Any, i: Any, value: Any) -> Any:
-        """``array[i] = value`` (int64) as an atomic release store: what precedes it goes first."""
-
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            kind = signature.args[0]
-            view = context.make_array(kind)(context, builder, args[0])
-            pointer = builder.gep(view.data, [args[1]])
-            builder.store_atomic(args[2], pointer, "release", 8)
-            return context.get_dummy_value()
-
-        return types.void(array, i, value), codegen
-
-    def _pause_hint(typingctx: Any) -> Any:
-        """The CPU's spin-wait hint (x86 ``pause``, nothing elsewhere): spares the sibling."""
-
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            if platform.machine().lower() in ("x86_64", "amd64"):
-                name, module = "llvm.x86.sse2.pause", builder.module
-                hint = module.globals.get(name) or ir.Function(
-                    module, ir.FunctionType(ir.VoidType(), []), name
-                )
-                builder.call(hint, [])
-            return context.get_dummy_value()
-
-        return types.void(), codegen
-
-    load_acquire: Any = intrinsic(_load_acquire)
-    store_release: Any = intrinsic(_store_release)
-    pause: Any = intrinsic(_pause_hint)
-
-else:  # uncompiled (IKSERVO_JIT=0): the GIL orders the plain reads and writes
-
-    def load_acquire(array: Index, i: int) -> int:
-        """``array[i]``."""
-        return int(array[i])
-
-    def store_release(array: Index, i: int, value: int) -> None:
-        """``array[i] = value``."""
-        array[i] = value
-
-    def pause() -> None:
-        """Nothing."""
 
 
 @jit
@@ -133,3 +77,59 @@ def await_done(control: Index, job: int, spins: int) -> bool:
             return True
         pause()
     return bool(load_acquire(control, DONE) >= job)
+
+
+@jit
+def rest(control: Index) -> bool:
+    """Mark the worker asleep, then whether it has no job (it may sleep only then).
+
+    Both sequentially consistent: a :func:`step_threads` that posts a job after this store
+    sees the mark (and wakes the worker), or else this load sees the job.
+    """
+    store_seq(control, ASLEEP, 1)
+    return bool(load_seq(control, GO) == load_seq(control, DONE))
+
+
+# What step_threads did: nothing (the setpoints are not what it takes); all of it; posted the
+# jobs, of which one or more went to a worker asleep (wake it, then run the call and join);
+# ran its share, with a worker not done after SPINS polls (join).
+NOT_TAKEN, ALL_DONE, TO_WAKE, TO_JOIN = range(4)
+
+
+@jit
+def step_threads(args: int, k0: int, setpoints: int) -> int:
+    """:func:`sim._tick_table.step_table` of a table run by this thread and workers.
+
+    Args:
+        args: the address of :func:`threads_args` of the table and the workers.
+        k0: the first tick, written to the clock.
+        setpoints: ``id()`` of the setpoints (q, q̇, τ_ff).
+
+    Returns:
+        What it did (NOT_TAKEN, ALL_DONE, TO_WAKE, TO_JOIN). The caller holds the workers.
+    """
+    T, S, R, ids = step_job(args, k0)
+    if not take_setpoints(unpack_setpoints(T), setpoints, ids):
+        return NOT_TAKEN
+    open_claims(S)
+    head = JOB_SIZE + IDENTITIES  # then the count of workers, then their control vectors
+    A = longs(args, head + 1 + longs(args, head + 1)[head])
+    controls = A[head + 1 :]
+    for w in range(controls.size):  # the job, then its number: the release publishes the rest
+        control = longs(controls[w], CONTROL)
+        control[JOB:] = A[:JOB_SIZE]
+        store_seq(control, GO, control[GO] + 1)
+    for w in range(controls.size):
+        if load_seq(longs(controls[w], CONTROL), ASLEEP) != 0:
+            return TO_WAKE
+    run_table(T, S, R)
+    for w in range(controls.size):
+        control = longs(controls[w], CONTROL)
+        if not await_done(control, control[GO], SPINS):
+            return TO_JOIN
+    return ALL_DONE
+
+
+def threads_args(step_args: Index, controls: list[Index]) -> Index:
+    """The ``args`` vector of :func:`step_threads`: ``step_args``, then the workers' controls."""
+    return np.array([*step_args, len(controls), *(c.ctypes.data for c in controls)], np.int64)

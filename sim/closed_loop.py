@@ -36,7 +36,7 @@ from sim import _tick as tick
 from sim import simulations as sims
 from sim import threads
 from sim._tick import Noise, Setpoints, Span, Trace
-from sim._tick_table import Table, entry, pack, step_args, step_entry
+from sim._tick_table import Table, entry, open_claims, pack, step_args, step_entry
 from sim.loop_records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
@@ -99,7 +99,7 @@ class ClosedLoop:
             self.servo.state, st, modes.astype(np.int64), float(spec.max_joint_speed),
         )  # fmt: skip
         self._rngs = [np.random.default_rng(i) for i in range(nsim)]
-        self._blocks = threads.blocks(nsim)
+        self._threads, self._chunk = threads.count(nsim), threads.chunk(nsim)
         self._clock = np.zeros(1, np.int64)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
@@ -215,11 +215,12 @@ class ClosedLoop:
         return sims.draw_noise(self._rngs, self.spec.noise, out)
 
     def _call(self, table: Table) -> None:
-        """Run the kernel over every simulation: one call, or one per thread on disjoint blocks."""
-        if len(table.ints) == 1:
-            self._entry(table.rows, table.ints[0], table.reals)
+        """Run the kernel over every simulation: in this thread, or in one per core."""
+        if self._threads == 1:
+            open_claims(table.ints)
+            self._entry(table.rows, table.ints, table.reals)
         else:
-            threads.run_blocks(table)
+            threads.run_threads(table, self._threads)
 
     def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:
         """The fast path: run the K planned ticks of ``setpoints`` (K, n) from the reset state.
@@ -250,7 +251,9 @@ class ClosedLoop:
         ticks: int, end: int,
     ) -> Table:  # fmt: skip
         """The kernel's table for calls of ``ticks`` ticks (each from the clock's tick)."""
-        return pack(self.loop, sp, noise, *out, self._clock, span, self._blocks, ticks, end)
+        return pack(
+            self.loop, sp, noise, *out, self._clock, span, self._threads, self._chunk, ticks, end
+        )
 
     def step(self, setpoints: Setpoints, ticks: int = 1) -> LoopState:
         """Run ``ticks`` servo ticks with one setpoint per simulation; return the state after.
@@ -261,7 +264,7 @@ class ClosedLoop:
                 q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs` (which a caller
                 may also fill in place and pass). Fastest as a tuple or :class:`Setpoints` of
                 C-ordered float64 arrays (N, n): the compiled call checks and copies those
-                itself when it runs one block of simulations (see :mod:`sim._tick_arrays`);
+                itself when it runs them in one thread (see :mod:`sim._tick_arrays`);
                 other forms are copied first, as ``np.copyto`` takes them.
             ticks: servo ticks to run (each followed by its physics substeps).
 
@@ -275,8 +278,11 @@ class ClosedLoop:
         step = self._steps.get(ticks) or self._prepare(ticks)
         if step.noise is not None:
             self._noise(ticks, step.noise)
-        # one block: the kernel checks and copies a tuple of float64 arrays of the shape
-        done = step.call is not None and step.call(step.args, self.tick, id(setpoints))
+        # the kernel checks and copies a tuple of float64 arrays of the shape
+        if step.workers:
+            done = threads.step(step, self.tick, id(setpoints))
+        else:
+            done = step.call is not None and step.call(step.args, self.tick, id(setpoints))
         if not done:
             self._clock[0] = self.tick
             if setpoints is not self.inputs:
@@ -293,12 +299,15 @@ class ClosedLoop:
         buf = sims.buffers(self.nsim, int(ticks), self.spec.chain.n, bool(self.spec.noise))
         span = Span(0, 0, sims.NEVER, True, self.spec.servo.dt, 0)
         table = self._pack(self.inputs, buf.noise, buf.out, span, int(ticks), sims.NEVER)
-        call = step_entry() if len(table.ints) == 1 else None  # compiled or loaded on first use
-        args = step_args(table)
+        workers: tuple[object, ...] = ()
+        if self._threads == 1:  # the entries are compiled or loaded on first use
+            call, args = step_entry(), step_args(table)
+        else:
+            call, (args, workers) = threads.step_entry(), threads.step_args(table, self._threads)
         step = PreparedStep(
             table._replace(keep=(*table.keep, args)), call, args.ctypes.data,
             buf.noise if self.spec.noise else None,
-            (buf.q, buf.qd, buf.terms, buf.trace, self._alive),
+            (buf.q, buf.qd, buf.terms, buf.trace, self._alive), workers,
         )  # fmt: skip
         self._steps[ticks] = step
         return step

@@ -92,11 +92,14 @@ class PreparedStep(NamedTuple):
 
     Attributes:
         table: the kernel's table (its arrays kept alive with it).
-        call: :func:`sim._tick_table.step_entry` (None: several blocks, or none in this
-            process), which takes ``args``.
-        args: the address of :func:`sim._tick_table.step_args` of the table.
+        call: the compiled step, which takes ``args``: :func:`sim._tick_table.step_entry`
+            for one thread, :func:`sim.threads.step_entry` for several (None: none in this
+            process).
+        args: the address of the call's vector (:func:`sim._tick_table.step_args`, and for
+            several threads :func:`sim.threads.step_args`).
         noise: the buffers of the step's sensor noise (None: no noise).
         state: the :class:`LoopState`'s fields but the tick (this step's buffers).
+        workers: for several threads, the worker threads ``args`` names (empty: one thread).
     """
 
     table: Table
@@ -104,6 +107,7 @@ class PreparedStep(NamedTuple):
     args: int
     noise: Noise | None
     state: tuple[Any, ...]
+    workers: tuple[Any, ...]
 
 
 class PlannedRun(NamedTuple):

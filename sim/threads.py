@@ -1,38 +1,56 @@
-"""The threads that run blocks of simulations: one block per core, handed over in shared memory.
+"""The threads that run a kernel call over N simulations: one per core, in shared memory.
 
-:func:`run_blocks` runs block 0 of a kernel call in the calling thread and each other block in a
-worker thread of its own, started on first use and kept. A worker waits for its next job in
-compiled code, polling (:mod:`sim._tick_workers`): a thread woken from a lock starts 50–100 µs
-late on these machines, more than a one-tick step of 32 simulations takes. After about a
-millisecond with no job it sleeps on a condition, so an idle process holds no core; the next job
-wakes it (and then pays that latency once).
+:func:`run_threads` runs a kernel call in the calling thread and in worker threads, started on
+first use and kept; they claim the simulations a few at a time (see
+:func:`sim._tick_table.run_table`). A worker waits for its next job in compiled code, polling
+(:mod:`sim._tick_workers`): a thread woken from a lock starts 50–100 µs late on these machines,
+more than a one-tick step of 32 simulations takes. After about a millisecond with no job it
+sleeps on a condition, so an idle process holds no core; the next job wakes it (and then pays
+that latency once).
+
+:func:`step` is :meth:`sim.closed_loop.ClosedLoop.step` over several threads: one compiled call
+takes the setpoints, posts the job to the workers, runs its own share and waits for theirs
+(:func:`sim._tick_workers.step_threads`). Done in Python, those took 8–13 µs of a 64-simulation
+step of ~85 µs.
 """
 
 from __future__ import annotations
 
 import atexit
-import itertools
+import functools
 import os
 import threading
 import time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
+from ik._jit import COMPILED
 from sim import _tick_table
 from sim import _tick_workers as kernels
+from sim._tick_arrays import layout_holds
 from sim._tick_table import Table
+
+if TYPE_CHECKING:
+    from sim.loop_records import PreparedStep
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
 _POLL_S = 50e-6  # once a wait outlasts the compiled polling: sleep this long between looks
+CLAIMS_PER_THREAD = 16  # 64 simulations on 2 cores: 2 per claim, ~5 µs of a one-tick step
 
 
-def blocks(nsim: int) -> list[tuple[int, int]]:
-    """Disjoint blocks of simulations, one per core (at most one per simulation)."""
-    threads = min(nsim, os.cpu_count() or 1)
-    edges = np.linspace(0, nsim, threads + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+def count(nsim: int) -> int:
+    """The threads that run a call over nsim simulations: one per core, at most one each."""
+    return min(nsim, os.cpu_count() or 1)
+
+
+def chunk(nsim: int) -> int:
+    """Simulations a thread claims at a time: about CLAIMS_PER_THREAD claims each (all, alone)."""
+    threads = count(nsim)
+    return nsim if threads == 1 else max(1, nsim // (CLAIMS_PER_THREAD * threads))
 
 
 class _Worker:
@@ -43,10 +61,8 @@ class _Worker:
         self._wake = threading.Condition()
         self._asleep = False
         self._error: BaseException | None = None
+        self.here = True  # False in a forked child, which has no such thread
         threading.Thread(target=self._serve, name="ikservo-loop", daemon=True).start()
-
-    def _idle(self) -> bool:
-        return bool(self.control[kernels.GO] == self.control[kernels.DONE])
 
     def _serve(self) -> None:
         c = self.control
@@ -56,14 +72,22 @@ class _Worker:
             except BaseException as error:  # handed to the caller in join()
                 self._error = error
                 c[kernels.DONE] = c[kernels.GO]
-            with self._wake:  # the poster checks _asleep under the same lock: no job is missed
+            # start() checks _asleep under the same lock, and step_threads the ASLEEP mark that
+            # rest() sets before it looks for a job: either way no job is missed
+            with self._wake:
                 self._asleep = True
-                while self._idle():
+                while kernels.rest(c):
                     self._wake.wait()
+                kernels.post(c, kernels.ASLEEP, 0)
                 self._asleep = False
 
+    def wake(self) -> None:
+        """Wake the worker for a job posted by :func:`sim._tick_workers.step_threads`."""
+        with self._wake:
+            self._wake.notify()
+
     def start(self, job: Index) -> None:
-        """Post one ``run_table`` call, a ``Table.jobs`` vector (its arrays live until join)."""
+        """Post one ``run_table`` call, a ``Table.job`` vector (its arrays live until join)."""
         c = self.control
         c[kernels.JOB :] = job
         kernels.post(c, kernels.GO, int(c[kernels.GO]) + 1)
@@ -94,8 +118,13 @@ _WORKERS_BUSY = threading.Lock()  # one caller at a time uses the workers
 
 
 def _after_fork() -> None:
-    """A forked child has none of the parent's threads: it starts its own workers."""
+    """A forked child has none of the parent's threads: it starts its own workers.
+
+    A prepared step that names the parent's (:func:`step_args`) is not used here.
+    """
     global _WORKERS_BUSY
+    for worker in _WORKERS:
+        worker.here = False
     _WORKERS.clear()
     _WORKERS_BUSY = threading.Lock()
 
@@ -116,23 +145,84 @@ os.register_at_fork(after_in_child=_after_fork)
 atexit.register(_settle)
 
 
-def run_blocks(table: Table) -> None:
-    """``run_table(table.rows, table.ints[i], table.reals)`` for every block i, 0 in this thread."""
-    entry = _tick_table.entry()
+def _workers(count: int) -> list[_Worker]:
+    """The first ``count`` workers, started here if need be (call holding _WORKERS_BUSY)."""
+    while len(_WORKERS) < count:
+        _WORKERS.append(_Worker())
+    return _WORKERS[:count]
+
+
+def run_threads(table: Table, threads: int) -> None:
+    """``run_table(table.rows, table.ints, table.reals)`` in this thread and threads − 1 workers.
+
+    They claim the simulations from ``table.claims``, opened here before the workers are
+    posted the job (its release publishes them).
+    """
     with _WORKERS_BUSY:
-        while len(_WORKERS) < len(table.ints) - 1:
-            _WORKERS.append(_Worker())
-        workers = _WORKERS[: len(table.ints) - 1]
-        for worker, job in zip(workers, table.jobs[1:], strict=True):
-            worker.start(job)
-        try:
-            entry(table.rows, table.ints[0], table.reals)
-        finally:
-            errors = []
-            for worker in workers:  # every one, so that none is left running into the next call
-                try:
-                    worker.join()
-                except BaseException as error:
-                    errors.append(error)
-            if errors:
-                raise errors[0]
+        workers = _workers(threads - 1)
+        _tick_table.open_claims(table.ints)
+        for worker in workers:
+            worker.start(table.job)
+        _run_and_join(table, workers)
+
+
+def _run_and_join(table: Table, workers: Sequence[_Worker], run: bool = True) -> None:
+    """Run the call in this thread (unless ``run`` is False), then wait for every worker."""
+    try:
+        if run:
+            _tick_table.entry()(table.rows, table.ints, table.reals)
+    finally:
+        errors = []
+        for worker in workers:  # every one, so that none is left running into the next call
+            try:
+                worker.join()
+            except BaseException as error:
+                errors.append(error)
+        if errors:
+            raise errors[0]
+
+
+@functools.cache
+def step_entry() -> Any:
+    """The compiled entry of :func:`sim._tick_workers.step_threads`, resolved once.
+
+    None uncompiled (``IKSERVO_JIT=0``: :func:`run_threads` serves) or where the objects'
+    layout it reads is not this process's (:func:`sim._tick_arrays.layout_holds`).
+    """
+    if not COMPILED or not layout_holds():
+        return None
+    return _tick_table.compiled_entry(kernels.step_threads, (0, 0, 0))
+
+
+def step_args(table: Table, threads: int) -> tuple[Index, tuple[_Worker, ...]]:
+    """The ``args`` vector of :func:`step` for calls of ``table``, and the workers it names."""
+    with _WORKERS_BUSY:
+        workers = tuple(_workers(threads - 1))
+    controls = [worker.control for worker in workers]
+    return kernels.threads_args(_tick_table.step_args(table), controls), workers
+
+
+def step(prepared: PreparedStep, k0: int, setpoints: int) -> bool:
+    """A step over several threads in one compiled call (:func:`sim._tick_workers.step_threads`).
+
+    Args:
+        prepared: the step (its call, args, table and workers).
+        k0: the first tick.
+        setpoints: ``id()`` of the setpoints.
+
+    Returns:
+        False, having run nothing, where the setpoints are not what the call takes or the
+        workers are not this process's (a forked child): then :func:`run_threads` serves.
+    """
+    workers = prepared.workers
+    if prepared.call is None or not workers or not workers[0].here:
+        return False
+    with _WORKERS_BUSY:
+        did = prepared.call(prepared.args, k0, setpoints)
+        if did == kernels.NOT_TAKEN:
+            return False
+        if did == kernels.TO_WAKE:
+            for worker in workers:
+                worker.wake()
+        _run_and_join(prepared.table, workers, run=did == kernels.TO_WAKE)
+    return True

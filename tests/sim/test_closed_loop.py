@@ -289,4 +289,4 @@ def test_the_kernel_table_refuses_an_array_of_another_layout() -> None:
     transposed = Setpoints(loop.inputs.q.T, loop.inputs.qd, loop.inputs.tau_ff)
     span = Span(0, 0, 0, True, 0.0, 0)
     with pytest.raises(TypeError, match="table row 41"):
-        pack(loop.loop, transposed, buf.noise, *buf.out, loop._clock, span, [(0, 2)], 1, 1)
+        pack(loop.loop, transposed, buf.noise, *buf.out, loop._clock, span, 1, 2, 1, 1)

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sim import _tick_table, threads
 from sim import _tick_workers as kernels
-from sim import threads
 from sim._tick import Setpoints
 from sim.closed_loop import ClosedLoop
 from sim.loop import loop_spec
@@ -35,12 +35,19 @@ def three_cores(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(os, "cpu_count", lambda: NSIM)
 
 
-def _step_all(plan: Plan, loop: ClosedLoop, idle: bool = False) -> np.ndarray:
+FORMS = ("each", "shared")  # setpoints (N, n): taken by one compiled call; (n,): copied first
+
+
+def _step_all(plan: Plan, loop: ClosedLoop, idle: bool = False, form: str = "each") -> np.ndarray:
     """Step every planned tick one call at a time; the measured q of each, (K, N, n)."""
     out = []
     loop.reset(plan.q0)
+    shape = (loop.nsim, plan.chain.n)
     for k in range(plan.setpoints.q.shape[0]):
-        sp = Setpoints(*(x[k] for x in plan.setpoints))  # (n,): the same for every simulation
+        if form == "each":
+            sp = Setpoints(*(np.broadcast_to(x[k], shape).copy() for x in plan.setpoints))
+        else:
+            sp = Setpoints(*(x[k] for x in plan.setpoints))  # (n,): the same for every simulation
         out.append(loop.step(sp).measured.q[:, 0].copy())
         if idle and k % 100 == 0:
             _wait_asleep()  # every worker idle long enough to sleep
@@ -52,21 +59,72 @@ def _alone(plan: Plan) -> np.ndarray:
     return _step_all(plan, loop)[:, 0]
 
 
-def test_blocks_split_the_simulations_evenly() -> None:
-    assert threads.blocks(7) == [(0, 2), (2, 5), (5, 7)]
-    assert threads.blocks(2) == [(0, 1), (1, 2)]
+def test_one_thread_per_core_claims_a_few_simulations_at_a_time() -> None:
+    assert (threads.count(1), threads.chunk(1)) == (1, 1)
+    assert (threads.count(2), threads.chunk(2)) == (2, 1)
+    assert (threads.count(96), threads.chunk(96)) == (3, 2)  # 16 claims of 2 per thread
+    assert threads.chunk(40) == 1
 
 
-def test_one_tick_calls_in_threads_give_each_simulation_its_bits_alone(plan: Plan) -> None:
-    loop = ClosedLoop(loop_spec(plan), NSIM)
+@pytest.mark.parametrize("chunk", [1, 2, 3])
+def test_whatever_the_claims_each_simulation_gets_its_bits_alone(
+    plan: Plan, chunk: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(threads, "chunk", lambda nsim: chunk)
+    nsim = 5
+    loop = ClosedLoop(loop_spec(plan), nsim)
     got = _step_all(plan, loop)
+    alone = _alone(plan)
+    for i in range(nsim):
+        assert np.array_equal(got[:, i], alone)
+
+
+def test_a_thread_that_comes_late_finds_its_share_taken(plan: Plan) -> None:
+    """The caller alone runs every simulation, as the threads would; a worker posted after it
+    runs none."""
+    sp = Setpoints(*(np.broadcast_to(x[0], (NSIM, plan.chain.n)).copy() for x in plan.setpoints))
+    threaded = ClosedLoop(loop_spec(plan), NSIM)
+    threaded.reset(plan.q0)
+    expected = threaded.step(sp).q.copy()
+    loop = ClosedLoop(loop_spec(plan), NSIM)
+    loop.reset(plan.q0)
+    table = loop._prepare(1).table
+    for into, given in zip(loop.inputs, sp, strict=True):
+        into[:] = given
+    _tick_table.open_claims(table.ints)
+    _tick_table.entry()(table.rows, table.ints, table.reals)  # no worker posted
+    assert table.claims[0] == 1  # one thread began: it ran every block
+    q_after = loop._steps[1].state[0]
+    np.testing.assert_array_equal(q_after, expected)
+    worker = threads._Worker()
+    worker.start(table.job)
+    worker.join()
+    np.testing.assert_array_equal(q_after, expected)
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_one_tick_calls_in_threads_give_each_simulation_its_bits_alone(
+    plan: Plan, form: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    compiled = []
+    real = threads.step
+
+    def counted(*args: object) -> bool:
+        compiled.append(real(*args))  # type: ignore[arg-type]
+        return compiled[-1]
+
+    monkeypatch.setattr(threads, "step", counted)
+    loop = ClosedLoop(loop_spec(plan), NSIM)
+    got = _step_all(plan, loop, form=form)
     for i in range(NSIM):
         assert np.array_equal(got[:, i], _alone(plan))
+    assert len(compiled) == got.shape[0] and all(compiled) == (form == "each")
 
 
-def test_workers_that_fell_asleep_wake_for_the_next_job(plan: Plan) -> None:
+@pytest.mark.parametrize("form", FORMS)
+def test_workers_that_fell_asleep_wake_for_the_next_job(plan: Plan, form: str) -> None:
     loop = ClosedLoop(loop_spec(plan), NSIM)
-    got = _step_all(plan, loop, idle=True)  # the next step wakes them, five times
+    got = _step_all(plan, loop, idle=True, form=form)  # the next step wakes them, five times
     assert np.array_equal(got[:, 2], _alone(plan))
 
 
@@ -77,12 +135,14 @@ def _wait_asleep() -> None:
         time.sleep(0.005)
 
 
+@pytest.mark.parametrize("form", FORMS)
 def test_a_failing_worker_raises_in_the_caller_and_the_workers_serve_on(
-    plan: Plan, monkeypatch: pytest.MonkeyPatch
+    plan: Plan, form: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     loop = ClosedLoop(loop_spec(plan), NSIM)
     loop.reset(plan.q0)
-    sp = Setpoints(*(x[0] for x in plan.setpoints))
+    shape = (NSIM, plan.chain.n) if form == "each" else (plan.chain.n,)
+    sp = Setpoints(*(np.broadcast_to(x[0], shape).copy() for x in plan.setpoints))
     loop.step(sp)
     _wait_asleep()
     real = kernels.serve
@@ -94,18 +154,23 @@ def test_a_failing_worker_raises_in_the_caller_and_the_workers_serve_on(
     monkeypatch.setattr(kernels, "serve", broken)
     with pytest.raises(RuntimeError, match="worker failed"):
         loop.step(sp)
-    assert np.array_equal(_step_all(plan, loop)[:, 1], _alone(plan))
+    assert np.array_equal(_step_all(plan, loop, form=form)[:, 1], _alone(plan))
 
 
-def _child(plan: Plan, queue: multiprocessing.Queue[object]) -> None:
-    queue.put(_step_all(plan, ClosedLoop(loop_spec(plan), NSIM))[:, 2].tolist())
+def _child(plan: Plan, loop: ClosedLoop | None, queue: multiprocessing.Queue[object]) -> None:
+    loop = loop or ClosedLoop(loop_spec(plan), NSIM)
+    queue.put(_step_all(plan, loop)[:, 2].tolist())
 
 
-def test_a_forked_child_starts_its_own_workers(plan: Plan) -> None:
-    _step_all(plan, ClosedLoop(loop_spec(plan), NSIM))  # the parent's workers exist
+@pytest.mark.parametrize("whose", ["its own", "the parent's"])
+def test_a_forked_child_starts_its_own_workers(plan: Plan, whose: str) -> None:
+    """Also for a loop whose step the parent prepared, naming the parent's workers."""
+    parents = ClosedLoop(loop_spec(plan), NSIM)
+    _step_all(plan, parents)  # the parent's workers exist, and its step is prepared
     context = multiprocessing.get_context("fork")
     queue: multiprocessing.Queue[object] = context.Queue()
-    child = context.Process(target=_child, args=(plan, queue))
+    given = parents if whose == "the parent's" else None
+    child = context.Process(target=_child, args=(plan, given, queue))
     child.start()
     child.join(timeout=60)
     if child.is_alive():
