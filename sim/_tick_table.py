@@ -10,13 +10,12 @@ rebuilds the records as views of them (:func:`run_table`). The rebuilding and th
 reference-count calls, about 300 per call (0.8 µs); in one function numba prunes them, and a
 call that runs no tick costs 0.36 µs, about what numba's call of any kernel with three arrays does.
 
-:func:`step_table` is the same call for :meth:`~sim.closed_loop.ClosedLoop.step`, which also
-takes the step's setpoints by their tuple's address (see :mod:`sim._tick_arrays`) and copies them
-into the table's: a one-tick step of one simulation costs 1.3-1.4× the fast path per tick.
+:mod:`sim._tick_step` makes the same call for :meth:`~sim.closed_loop.ClosedLoop.step`,
+taking the step's setpoints by their tuple's address.
 
 This file is the one place that knows the table's layout: :data:`LAYOUT` names each row's record,
 dtype and rank; :func:`pack` writes the rows in that order and checks each array against it, and
-:func:`_unpack` reads them in the same order. The arrays must outlive the table (``Table.keep``).
+:func:`unpack` reads them in the same order. The arrays must outlive the table (``Table.keep``).
 """
 
 from __future__ import annotations
@@ -34,7 +33,6 @@ from ik._jit import COMPILED, jit, jit_inline
 from sim import _tick as tick
 from sim._atomics import fetch_add
 from sim._tick import Loop, Noise, Setpoints, Span, Trace
-from sim._tick_arrays import IDENTITIES, c_matrix, identities, layout_holds, triple
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -192,7 +190,7 @@ def unpack_setpoints(T: Index) -> Setpoints:
 
 
 @jit_inline
-def _unpack(
+def unpack(
     T: Index, S: Index, R: Array
 ) -> tuple[Loop, Span, Setpoints, Noise, Trace, ServoTerms, Trace]:
     """The records of :func:`sim._tick.run_one`, as views of the table's arrays (see LAYOUT)."""
@@ -235,7 +233,7 @@ def run_table(T: Index, S: Index, R: Array) -> None:
     simulation), and the threads write one another's simulations (cache lines) only then.
     Each simulation's results do not depend on the thread that runs it.
     """
-    loop, span, sp, noise, trace, terms, now = _unpack(T, S, R)
+    loop, span, sp, noise, trace, terms, now = unpack(T, S, R)
     threads, chunk, nsim = S[THREADS], S[CHUNK], S[COUNT]
     claims = longs(S[CLAIMS], (threads + 1) * LINE)
     home = fetch_add(claims, 0, 1)
@@ -248,66 +246,6 @@ def run_table(T: Index, S: Index, R: Array) -> None:
             b0 = fetch_add(claims, LINE * (1 + block), chunk)
 
 
-@jit
-def step_table(args: int, k0: int, setpoints: int) -> bool:
-    """:func:`run_table` from tick k0, after copying a step's setpoints into the table's.
-
-    Args:
-        args: the address of an int64 vector: a ``Table.job`` vector, then
-            :func:`sim._tick_arrays.identities` of :class:`Setpoints`.
-        k0: the first tick, written to the clock.
-        setpoints: ``id()`` of the setpoints (q, q̇, τ_ff).
-
-    Returns:
-        False, having run nothing (but written the clock), unless the setpoints are a tuple or
-        a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of the table's shape
-        (checked on their objects: see :mod:`sim._tick_arrays`).
-    """
-    T, S, R, ids = step_job(args, k0)
-    loop, span, sp, noise, trace, terms, now = _unpack(T, S, R)
-    if not take_setpoints(sp, setpoints, ids):
-        return False
-    tick.run_block(loop, 0, S[COUNT], span, sp, noise, trace, terms, now)
-    return True
-
-
-@jit_inline
-def step_job(args: int, k0: int) -> tuple[Index, Index, Array, Index]:
-    """The table (rows, ints, reals) and the identities of a :func:`step_args` vector.
-
-    Writes k0 to the table's clock: the step's first tick.
-    """
-    J = longs(args, JOB_SIZE + IDENTITIES)
-    T, S, R = longs(J[0], (J[1], 4)), longs(J[2], J[3]), floats(J[4], J[5])
-    longs(T[CLOCK, 0], 1)[0] = k0
-    return T, S, R, J[JOB_SIZE:]
-
-
-@jit_inline
-def take_setpoints(sp: Setpoints, setpoints: int, ids: Index) -> bool:
-    """Copy the step's setpoints (by ``id()``) into ``sp``, if they are what a kernel takes.
-
-    That is a tuple or a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of
-    ``sp``'s shape, checked on their objects (see :mod:`sim._tick_arrays`); otherwise nothing
-    is copied.
-    """
-    rows, cols = sp.q.shape
-    q, qd, tau_ff = triple(setpoints, ids)
-    a, b = c_matrix(q, ids, rows, cols), c_matrix(qd, ids, rows, cols)
-    c = c_matrix(tau_ff, ids, rows, cols)
-    if a == 0 or b == 0 or c == 0:
-        return False
-    sp.q[:] = floats(a, (rows, cols))
-    sp.qd[:] = floats(b, (rows, cols))
-    sp.tau_ff[:] = floats(c, (rows, cols))
-    return True
-
-
-def step_args(table: Table) -> npt.NDArray[np.int64]:
-    """The ``args`` vector of :func:`step_table`: the table's job, then the identities."""
-    return np.concatenate([table.job, identities(Setpoints)])
-
-
 @functools.cache
 def entry() -> Any:
     """The compiled entry of :func:`run_table`, resolved once: it skips numba's dispatch.
@@ -316,16 +254,6 @@ def entry() -> Any:
     """
     rows, ints, reals = np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1)
     return compiled_entry(run_table, (rows, ints, reals))
-
-
-@functools.cache
-def step_entry() -> Any:
-    """The compiled entry of :func:`step_table` (three integers), resolved once.
-
-    None where the objects' layout it reads is not this process's
-    (:func:`sim._tick_arrays.layout_holds`).
-    """
-    return compiled_entry(step_table, (0, 0, 0)) if layout_holds() else None
 
 
 def compiled_entry(kernel: Any, examples: tuple[Any, ...]) -> Any:

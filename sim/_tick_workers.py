@@ -23,14 +23,8 @@ from controllers._mujoco_c import floats, longs
 from ik._jit import jit
 from sim._atomics import load_acquire, load_seq, pause, store_release, store_seq
 from sim._tick_arrays import IDENTITIES
-from sim._tick_table import (
-    JOB_SIZE,
-    open_claims,
-    run_table,
-    step_job,
-    take_setpoints,
-    unpack_setpoints,
-)
+from sim._tick_step import step_job, take_setpoints
+from sim._tick_table import JOB_SIZE, open_claims, run_table, unpack_setpoints
 
 Index = npt.NDArray[np.int64]
 
@@ -98,7 +92,7 @@ NOT_TAKEN, ALL_DONE, TO_WAKE, TO_JOIN = range(4)
 
 @jit
 def step_threads(args: int, k0: int, setpoints: int) -> int:
-    """:func:`sim._tick_table.step_table` of a table run by this thread and workers.
+    """:func:`sim._tick_step.step_table` of a table run by this thread and workers.
 
     Args:
         args: the address of :func:`threads_args` of the table and the workers.

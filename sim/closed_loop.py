@@ -36,7 +36,8 @@ from sim import _tick as tick
 from sim import simulations as sims
 from sim import threads
 from sim._tick import Noise, Setpoints, Span, Trace
-from sim._tick_table import Table, entry, open_claims, pack, step_args, step_entry
+from sim._tick_step import step_args, step_entry
+from sim._tick_table import Table, entry, open_claims, pack
 from sim.loop_records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]

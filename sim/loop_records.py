@@ -92,10 +92,10 @@ class PreparedStep(NamedTuple):
 
     Attributes:
         table: the kernel's table (its arrays kept alive with it).
-        call: the compiled step, which takes ``args``: :func:`sim._tick_table.step_entry`
+        call: the compiled step, which takes ``args``: :func:`sim._tick_step.step_entry`
             for one thread, :func:`sim.threads.step_entry` for several (None: none in this
             process).
-        args: the address of the call's vector (:func:`sim._tick_table.step_args`, and for
+        args: the address of the call's vector (:func:`sim._tick_step.step_args`, and for
             several threads :func:`sim.threads.step_args`).
         noise: the buffers of the step's sensor noise (None: no noise).
         state: the :class:`LoopState`'s fields but the tick (this step's buffers).

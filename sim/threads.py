@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ik._jit import COMPILED
-from sim import _tick_table
+from sim import _tick_step, _tick_table
 from sim import _tick_workers as kernels
 from sim._tick_arrays import layout_holds
 from sim._tick_table import Table
@@ -199,7 +199,7 @@ def step_args(table: Table, threads: int) -> tuple[Index, tuple[_Worker, ...]]:
     with _WORKERS_BUSY:
         workers = tuple(_workers(threads - 1))
     controls = [worker.control for worker in workers]
-    return kernels.threads_args(_tick_table.step_args(table), controls), workers
+    return kernels.threads_args(_tick_step.step_args(table), controls), workers
 
 
 def step(prepared: PreparedStep, k0: int, setpoints: int) -> bool:
