@@ -36,10 +36,10 @@ def section() -> str:
 def main() -> None:
     """Rewrite the section in README.md."""
     readme = ROOT / "README.md"
-    text = readme.read_text()
-    head, rest = text.split(START, 1)
+    body = section()  # first: the README is read after the benchmarks, with any edit made meanwhile
+    head, rest = readme.read_text().split(START, 1)
     _, tail = rest.split(END, 1)
-    readme.write_text(f"{head}{START}\n{section()}\n{END}{tail}")
+    readme.write_text(f"{head}{START}\n{body}\n{END}{tail}")
     print(f"wrote the performance section of {readme}")
 
 

@@ -265,8 +265,8 @@ class ClosedLoop:
                 q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs` (which a caller
                 may also fill in place and pass). Fastest as a tuple or :class:`Setpoints` of
                 C-ordered float64 arrays (N, n): the compiled call checks and copies those
-                itself when it runs them in one thread (see :mod:`sim._tick_arrays`);
-                other forms are copied first, as ``np.copyto`` takes them.
+                itself (see :mod:`sim._tick_arrays`), in one thread or several; other forms
+                are copied first, as ``np.copyto`` takes them.
             ticks: servo ticks to run (each followed by its physics substeps).
 
         Returns:
