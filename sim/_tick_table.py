@@ -74,9 +74,9 @@ class Table(NamedTuple):
         rows: (M, 4) int64, per array: address, then its shape (unused dimensions 1).
         ints: the int64 scalars (CLAIMS ... PER_SIM, the sizes, MuJoCo's functions).
         reals: the float64 scalars (HOLD, BOUND).
-        claims: int64, one cache line (LINE) each: the threads that have begun this call, then
-            per thread's block the first simulation no thread has claimed yet (see
-            :func:`run_table`); :func:`open_claims` sets them before each call.
+        claims: int64, one cache line (LINE) per thread's block: the block's first simulation
+            no thread has claimed yet in this call (see :func:`run_table`);
+            :func:`open_claims` sets them before each call.
         keep: the arrays the rows point into.
         job: the call by address, as a worker thread takes it: the address and length of
             ``rows``, of ``ints`` and of ``reals`` (see :mod:`sim._tick_workers`).
@@ -126,7 +126,7 @@ def pack(
         rows[r, 0] = a.ctypes.data
         rows[r, 1 : 1 + a.ndim] = a.shape
     nsim = int(loop.status.alive.shape[0])
-    claims = np.zeros((threads + 1) * LINE, np.int64)
+    claims = np.zeros(threads * LINE, np.int64)
     head = [claims.ctypes.data, threads, chunk, nsim, ticks, end, span.last, int(span.per_sim)]
     ints = np.array([*head, *loop.dims, *loop.fn], np.int64)
     reals = np.array([span.hold, loop.bound])
@@ -142,15 +142,11 @@ def _block_start(block: int, nsim: int, threads: int) -> int:
 
 @jit
 def open_claims(S: Index) -> None:
-    """Set the claims of the table whose ints are S for its next call (see :func:`run_table`).
-
-    No thread has begun it, and no simulation of any block is claimed.
-    """
+    """Set the claims of the table whose ints are S for its next call: none claimed yet."""
     threads = S[THREADS]
-    claims = longs(S[CLAIMS], (threads + 1) * LINE)
-    claims[0] = 0
+    claims = longs(S[CLAIMS], threads * LINE)
     for j in range(threads):
-        claims[LINE * (1 + j)] = _block_start(j, S[COUNT], threads)
+        claims[LINE * j] = _block_start(j, S[COUNT], threads)
 
 
 @jit_inline
@@ -223,27 +219,27 @@ def unpack(
 
 
 @jit
-def run_table(T: Index, S: Index, R: Array) -> None:
+def run_table(T: Index, S: Index, R: Array, home: int) -> None:
     """:func:`sim._tick.run_block` from a :class:`Table`, over blocks claimed in turn.
 
-    The simulations are split into one block per thread. Each thread that runs this call takes
-    a block by the order it begins in, claims S[CHUNK] of its simulations at a time until none
-    is left, then claims what is left of the other blocks: a thread that begins late or is held
-    up leaves its share to the others (a one-tick step of 64 simulations is ~2.5 µs per
-    simulation), and the threads write one another's simulations (cache lines) only then.
-    Each simulation's results do not depend on the thread that runs it.
+    The simulations are split into one block per thread. Each thread that runs this call
+    claims S[CHUNK] simulations of its ``home`` block at a time until none is left, then what
+    is left of the other blocks: a thread that begins late or is held up leaves its share to
+    the others (a one-tick step of 64 simulations is ~2.5 µs per simulation). A thread keeps
+    its home from call to call (the caller's is 0, a worker's its number), so each
+    simulation's data stays in one core's cache but for what is taken over. Each simulation's
+    results do not depend on the thread that runs it.
     """
     loop, span, sp, noise, trace, terms, now = unpack(T, S, R)
     threads, chunk, nsim = S[THREADS], S[CHUNK], S[COUNT]
-    claims = longs(S[CLAIMS], (threads + 1) * LINE)
-    home = fetch_add(claims, 0, 1)
+    claims = longs(S[CLAIMS], threads * LINE)
     for j in range(threads):
         block = (home + j) % threads
         end = _block_start(block + 1, nsim, threads)
-        b0 = fetch_add(claims, LINE * (1 + block), chunk)
+        b0 = fetch_add(claims, LINE * block, chunk)
         while b0 < end:
             tick.run_block(loop, b0, min(b0 + chunk, end), span, sp, noise, trace, terms, now)
-            b0 = fetch_add(claims, LINE * (1 + block), chunk)
+            b0 = fetch_add(claims, LINE * block, chunk)
 
 
 @functools.cache
@@ -253,7 +249,7 @@ def entry() -> Any:
     The dispatch checks the argument types on every call; the types here never change.
     """
     rows, ints, reals = np.zeros((1, 4), np.int64), np.zeros(1, np.int64), np.zeros(1)
-    return compiled_entry(run_table, (rows, ints, reals))
+    return compiled_entry(run_table, (rows, ints, reals, 0))
 
 
 def compiled_entry(kernel: Any, examples: tuple[Any, ...]) -> Any:

@@ -29,9 +29,10 @@ from sim._tick_table import JOB_SIZE, open_claims, run_table, unpack_setpoints
 Index = npt.NDArray[np.int64]
 
 # The control vector of one worker (int64): the job's sequence number (GO), the last one done
-# (DONE), 1 while it sleeps or is about to (ASLEEP), and from JOB on the job, a Table.job
-# vector: the address and length of the table's rows, of its ints and of the reals.
-GO, DONE, ASLEEP, JOB = range(4)
+# (DONE), 1 while it sleeps or is about to (ASLEEP), its home block in a call (HOME: the
+# caller's is 0), and from JOB on the job, a Table.job vector: the address and length of the
+# table's rows, of its ints and of the reals.
+GO, DONE, ASLEEP, HOME, JOB = range(5)
 ROWS, ROW_COUNT, INTS, INT_COUNT, REALS, REAL_COUNT = range(JOB, JOB + JOB_SIZE)
 CONTROL = JOB + JOB_SIZE
 SPINS = 80_000  # polls before giving up (a pause each: about 1 ms here, 0.2–4 ms by the CPU)
@@ -57,7 +58,7 @@ def serve(control: Index, spins: int) -> None:
         T = longs(control[ROWS], (control[ROW_COUNT], 4))
         S = longs(control[INTS], control[INT_COUNT])
         R = floats(control[REALS], control[REAL_COUNT])
-        run_table(T, S, R)
+        run_table(T, S, R, control[HOME])
         done = go
         store_release(control, DONE, done)
         idle = 0
@@ -116,7 +117,7 @@ def step_threads(args: int, k0: int, setpoints: int) -> int:
     for w in range(controls.size):
         if load_seq(longs(controls[w], CONTROL), ASLEEP) != 0:
             return TO_WAKE
-    run_table(T, S, R)
+    run_table(T, S, R, 0)
     for w in range(controls.size):
         control = longs(controls[w], CONTROL)
         if not await_done(control, control[GO], SPINS):

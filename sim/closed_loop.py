@@ -219,7 +219,7 @@ class ClosedLoop:
         """Run the kernel over every simulation: in this thread, or in one per core."""
         if self._threads == 1:
             open_claims(table.ints)
-            self._entry(table.rows, table.ints, table.reals)
+            self._entry(table.rows, table.ints, table.reals, 0)
         else:
             threads.run_threads(table, self._threads)
 

@@ -56,8 +56,10 @@ def chunk(nsim: int) -> int:
 class _Worker:
     """A thread that runs the :func:`sim._tick_table.run_table` calls posted to it, in turn."""
 
-    def __init__(self) -> None:
+    def __init__(self, home: int) -> None:
+        """Start worker ``home`` (1, 2, …: its home block in a call; the caller's is 0)."""
         self.control = np.zeros(kernels.CONTROL, np.int64)
+        self.control[kernels.HOME] = home
         self._wake = threading.Condition()
         self._asleep = False
         self._error: BaseException | None = None
@@ -148,12 +150,12 @@ atexit.register(_settle)
 def _workers(count: int) -> list[_Worker]:
     """The first ``count`` workers, started here if need be (call holding _WORKERS_BUSY)."""
     while len(_WORKERS) < count:
-        _WORKERS.append(_Worker())
+        _WORKERS.append(_Worker(len(_WORKERS) + 1))
     return _WORKERS[:count]
 
 
 def run_threads(table: Table, threads: int) -> None:
-    """``run_table(table.rows, table.ints, table.reals)`` in this thread and threads − 1 workers.
+    """``run_table`` of ``table`` in this thread and in threads − 1 workers.
 
     They claim the simulations from ``table.claims``, opened here before the workers are
     posted the job (its release publishes them).
@@ -170,7 +172,7 @@ def _run_and_join(table: Table, workers: Sequence[_Worker], run: bool = True) ->
     """Run the call in this thread (unless ``run`` is False), then wait for every worker."""
     try:
         if run:
-            _tick_table.entry()(table.rows, table.ints, table.reals)
+            _tick_table.entry()(table.rows, table.ints, table.reals, 0)
     finally:
         errors = []
         for worker in workers:  # every one, so that none is left running into the next call

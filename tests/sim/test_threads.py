@@ -92,11 +92,12 @@ def test_a_thread_that_comes_late_finds_its_share_taken(plan: Plan) -> None:
     for into, given in zip(loop.inputs, sp, strict=True):
         into[:] = given
     _tick_table.open_claims(table.ints)
-    _tick_table.entry()(table.rows, table.ints, table.reals)  # no worker posted
-    assert table.claims[0] == 1  # one thread began: it ran every block
+    _tick_table.entry()(table.rows, table.ints, table.reals, 0)  # no worker posted
+    block_ends = np.arange(1, NSIM + 1)  # three threads: a block of one simulation each
+    assert (table.claims[:: _tick_table.LINE] >= block_ends).all()  # all claimed by the caller
     q_after = loop._steps[1].state[0]
     np.testing.assert_array_equal(q_after, expected)
-    worker = threads._Worker()
+    worker = threads._Worker(1)
     worker.start(table.job)
     worker.join()
     np.testing.assert_array_equal(q_after, expected)
