@@ -220,7 +220,13 @@ def step(prepared: PreparedStep, k0: int, setpoints: int) -> bool:
     if prepared.call is None or not workers or not workers[0].here:
         return False
     with _WORKERS_BUSY:
-        did = prepared.call(prepared.args, k0, setpoints)
+        try:
+            did = prepared.call(prepared.args, k0, setpoints)
+        except BaseException:  # Ctrl-C, raised as the call returns: the workers may be running
+            for worker in workers:
+                worker.wake()  # in case the job went to one asleep: they finish the call
+            _run_and_join(prepared.table, workers, run=False)
+            raise
         if did == kernels.NOT_TAKEN:
             return False
         if did == kernels.TO_WAKE:

@@ -158,6 +158,28 @@ def test_a_failing_worker_raises_in_the_caller_and_the_workers_serve_on(
     assert np.array_equal(_step_all(plan, loop, form=form)[:, 1], _alone(plan))
 
 
+@pytest.mark.parametrize("asleep", [False, True])
+def test_a_ctrl_c_as_the_compiled_step_returns_leaves_no_worker_running(
+    plan: Plan, asleep: bool
+) -> None:
+    loop = ClosedLoop(loop_spec(plan), NSIM)
+    loop.reset(plan.q0)
+    sp = Setpoints(*(np.broadcast_to(x[0], (NSIM, plan.chain.n)).copy() for x in plan.setpoints))
+    loop.step(sp)
+    prepared = loop._steps[1]
+    if asleep:
+        _wait_asleep()  # the job goes to workers asleep: nobody has woken them
+
+    def interrupted(*args: int) -> int:
+        prepared.call(*args)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        threads.step(prepared._replace(call=interrupted), loop.tick, id(sp))
+    for worker in prepared.workers:
+        assert worker.control[kernels.DONE] == worker.control[kernels.GO]
+
+
 def _child(plan: Plan, loop: ClosedLoop | None, queue: multiprocessing.Queue[object]) -> None:
     loop = loop or ClosedLoop(loop_spec(plan), NSIM)
     queue.put(_step_all(plan, loop)[:, 2].tolist())
