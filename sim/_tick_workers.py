@@ -45,6 +45,19 @@ def post(control: Index, i: int, value: int) -> None:
 
 
 @jit
+def post_job(control: Index, job: Index) -> bool:
+    """Post ``job`` (a Table.job vector) to a worker; whether it is asleep (then wake it).
+
+    The job's number goes last, sequentially consistent, and the ASLEEP mark is read after it:
+    a worker that marks itself asleep (:func:`rest`) before this store sees the job, or this
+    load sees the mark.
+    """
+    control[JOB:] = job
+    store_seq(control, GO, control[GO] + 1)
+    return bool(load_seq(control, ASLEEP) != 0)
+
+
+@jit
 def serve(control: Index, spins: int) -> None:
     """Run each job posted on ``control`` as it comes; return after ``spins`` idle polls."""
     done = control[DONE]
@@ -78,8 +91,8 @@ def await_done(control: Index, job: int, spins: int) -> bool:
 def rest(control: Index) -> bool:
     """Mark the worker asleep, then whether it has no job (it may sleep only then).
 
-    Both sequentially consistent: a :func:`step_threads` that posts a job after this store
-    sees the mark (and wakes the worker), or else this load sees the job.
+    Both sequentially consistent: a :func:`post_job` after this store sees the mark (and its
+    caller wakes the worker), or else this load sees the job.
     """
     store_seq(control, ASLEEP, 1)
     return bool(load_seq(control, GO) == load_seq(control, DONE))
@@ -110,13 +123,11 @@ def step_threads(args: int, k0: int, setpoints: int) -> int:
     head = JOB_SIZE + IDENTITIES  # then the count of workers, then their control vectors
     A = longs(args, head + 1 + longs(args, head + 1)[head])
     controls = A[head + 1 :]
-    for w in range(controls.size):  # the job, then its number: the release publishes the rest
-        control = longs(controls[w], CONTROL)
-        control[JOB:] = A[:JOB_SIZE]
-        store_seq(control, GO, control[GO] + 1)
+    asleep = False
     for w in range(controls.size):
-        if load_seq(longs(controls[w], CONTROL), ASLEEP) != 0:
-            return TO_WAKE
+        asleep |= post_job(longs(controls[w], CONTROL), A[:JOB_SIZE])
+    if asleep:
+        return TO_WAKE
     run_table(T, S, R, 0)
     for w in range(controls.size):
         control = longs(controls[w], CONTROL)

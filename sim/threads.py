@@ -61,7 +61,6 @@ class _Worker:
         self.control = np.zeros(kernels.CONTROL, np.int64)
         self.control[kernels.HOME] = home
         self._wake = threading.Condition()
-        self._asleep = False
         self._error: BaseException | None = None
         self.here = True  # False in a forked child, which has no such thread
         threading.Thread(target=self._serve, name="ikservo-loop", daemon=True).start()
@@ -74,28 +73,27 @@ class _Worker:
             except BaseException as error:  # handed to the caller in join()
                 self._error = error
                 c[kernels.DONE] = c[kernels.GO]
-            # start() checks _asleep under the same lock, and step_threads the ASLEEP mark that
-            # rest() sets before it looks for a job: either way no job is missed
+            # rest() marks it asleep before it looks for a job, and post_job() reads the mark
+            # after posting one: of the two, one sees the other's (no job is missed)
             with self._wake:
-                self._asleep = True
                 while kernels.rest(c):
                     self._wake.wait()
                 kernels.post(c, kernels.ASLEEP, 0)
-                self._asleep = False
+
+    @property
+    def asleep(self) -> bool:
+        """Whether it sleeps (or is about to) until woken: no longer in compiled code."""
+        return bool(self.control[kernels.ASLEEP])
 
     def wake(self) -> None:
-        """Wake the worker for a job posted by :func:`sim._tick_workers.step_threads`."""
+        """Wake the worker for a job posted to it asleep (:func:`sim._tick_workers.post_job`)."""
         with self._wake:
             self._wake.notify()
 
     def start(self, job: Index) -> None:
         """Post one ``run_table`` call, a ``Table.job`` vector (its arrays live until join)."""
-        c = self.control
-        c[kernels.JOB :] = job
-        kernels.post(c, kernels.GO, int(c[kernels.GO]) + 1)
-        with self._wake:
-            if self._asleep:
-                self._wake.notify()
+        if kernels.post_job(self.control, job):
+            self.wake()
 
     def join(self) -> None:
         """Wait for the job (even through Ctrl-C: the arrays it writes must stay put)."""
@@ -139,7 +137,7 @@ def _settle() -> None:
     """
     deadline = time.monotonic() + 1.0
     for worker in _WORKERS:
-        while not worker._asleep and time.monotonic() < deadline:
+        while not worker.asleep and time.monotonic() < deadline:
             time.sleep(_POLL_S)
 
 

@@ -131,7 +131,7 @@ def test_workers_that_fell_asleep_wake_for_the_next_job(plan: Plan, form: str) -
 
 def _wait_asleep() -> None:
     deadline = time.monotonic() + 10
-    while not all(w._asleep for w in threads._WORKERS):
+    while not all(w.asleep for w in threads._WORKERS):
         assert time.monotonic() < deadline, "the workers never went to sleep"
         time.sleep(0.005)
 
