@@ -122,12 +122,17 @@ def _collector_off() -> Iterator[None]:
     run as they come, walks all of them again and again: 0.1-0.2 s of ``ikservo run circle``'s
     1 s. A command's own objects hold few cycles; one that runs for long (``tune``) turns the
     collector back on once its imports are done (:func:`sim.cli_args.collect_from_now`).
+
+    On the way out every object goes to the oldest generation (``freeze`` then ``unfreeze``), as
+    if it had survived collections. Left in the youngest, the first allocation after
+    ``gc.enable()`` walked them all: 55-90 ms at the end of ``ikservo run circle``.
     """
     was_on = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
+        gc.freeze()
         gc.unfreeze()
         if was_on:
             gc.enable()

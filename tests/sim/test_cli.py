@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import re
@@ -16,7 +17,7 @@ from typing import Any
 import pytest
 
 from sim import loop, metrics, plan, recording
-from sim.cli import main
+from sim.cli import _collector_off, main
 from tests.sim.cases import KICK
 
 
@@ -126,6 +127,39 @@ def test_list(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(r["description"] for r in rows)
     assert main(["list"]) == 0
     assert "circle" in capsys.readouterr().out
+
+
+def test_the_collector_comes_back_on_with_nothing_young_to_walk() -> None:
+    """A command runs with the collector off; after it, what it made is in the oldest generation.
+
+    Left in the youngest, the first collection after the command walks it all (55-90 ms at the
+    end of ``ikservo run circle``, which has imported about a million objects by then).
+    """
+    young: list[int] = []
+
+    def count_young(phase: str, info: dict[str, int]) -> None:
+        if phase == "start" and not young:
+            young.append(len(gc.get_objects(generation=0)))
+
+    threshold = gc.get_threshold()[0]
+    gc.collect()
+    gc.callbacks.append(count_young)
+    try:
+        with _collector_off():
+            assert not gc.isenabled()
+            kept: list[list[int]] = [[] for _ in range(20 * threshold)]  # a command's imports, say
+        assert gc.isenabled()
+        made: list[list[int]] = [[] for _ in range(2 * threshold)]  # the next collection comes
+    finally:
+        gc.callbacks.remove(count_young)
+    assert kept and made and young and young[0] < 2 * threshold, young
+    gc.disable()
+    try:
+        with _collector_off():
+            pass
+        assert not gc.isenabled()  # as it was before the command
+    finally:
+        gc.enable()
 
 
 def test_bad_flag_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
