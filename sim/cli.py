@@ -177,6 +177,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv is None and "mujoco" not in sys.modules:
         # No command renders: importing mujoco then loads no OpenGL library (50-70 ms here).
         os.environ["MUJOCO_GL"] = "disable"
+    if argv is None and "numpy" not in sys.modules:
+        # No command multiplies matrices larger than 6 x 6, where BLAS threads never start work.
+        # Started, numpy's and scipy's OpenBLAS each spin a thread for 0.1 s of CPU at import,
+        # on the core the recording process needs (sim.background_recording). A user's own
+        # setting stands.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code: int | None = None
     try:
         with _watchdog() as (interrupted, acted), _collector_off():

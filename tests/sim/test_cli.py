@@ -251,6 +251,36 @@ def test_the_total_counts_from_the_process_start(tmp_path: Path) -> None:
     assert m["total_seconds"] < wall + tick
 
 
+_THREADS_AFTER_NUMPY = (
+    "import os, sys\n"
+    "import sim.cli\n"
+    "def command(argv):\n"
+    "    import numpy, scipy.linalg\n"
+    "    print(os.environ.get('OPENBLAS_NUM_THREADS'), len(os.listdir('/proc/self/task')))\n"
+    "    return 0\n"
+    "sim.cli._run = command\n"
+    "sys.argv = ['ikservo']\n"
+    "sim.cli.main()\n"
+)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+@pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("2", "2")])
+def test_the_console_script_starts_no_blas_threads(given: str | None, expected: str) -> None:
+    """Each OpenBLAS started (numpy's, scipy's) would spin a thread on the other core."""
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:  # a user's own setting stands
+        env["OPENBLAS_NUM_THREADS"] = given
+    done = subprocess.run(
+        [sys.executable, "-c", _THREADS_AFTER_NUMPY], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    setting, threads = done.stdout.split()
+    assert setting == expected
+    if given is None:
+        assert int(threads) == 2  # the main thread and the Ctrl-C watchdog
+
+
 @pytest.mark.parametrize(
     ("where", "message"),
     [
