@@ -43,6 +43,7 @@ from sim.metrics_schema import strict_json
 
 if TYPE_CHECKING:
     from sim.loop import RunData
+    from sim.plan import Plan
     from sim.scenario import Scenario
 
 PHASES = ("plan", "loop", "metrics", "recording")
@@ -156,24 +157,48 @@ def run_scenario(
     with clock.phase("plan"):
         plan = make_plan(scenario)
     per_sim_gains = None if sweep is None else gain_source.checked(sweep, plan.chain.n)
-    with clock.phase("loop"):
-        data = run(plan, nsim, progress, gains=per_sim_gains)
     toml = _resolved_toml(scenario, swept=sweep is not None)
-    if dest is None:
-        metrics = _measure(data, toml, [None] * nsim, live, clock, background)
-        return RunResult(_timed(metrics, run_id, data, clock), data, scenario, None, {})
-    with output.Staging(dest, run_id, output.iso(created)) as stage:
+    ids = [output.new_recording_id() for _ in range(nsim)]
+    with contextlib.ExitStack() as stack:  # left in reverse: the recording process ends first
+        stage = None
+        if dest is not None:  # the run's files are made before the loop, moved in place after
+            stage = stack.enter_context(output.Staging(dest, run_id, output.iso(created)))
         names = _recording_names(scenario.seed, nsim) if record else [None] * nsim
-        paths = [None if n is None else stage.path(n) for n in names]
-        measured = _measure(data, toml, paths, live, clock, background)
+        paths = [None if n is None or stage is None else stage.path(n) for n in names]
+        if background is not None:
+            stack.callback(background.close)
+            with clock.phase("recording"):  # what the plan gives goes to it during the loop
+                background = _prepared(background, plan, toml, paths, ids, live)
+        with clock.phase("loop"):
+            data = run(plan, nsim, progress, gains=per_sim_gains)
+        measured = _measure(data, toml, paths, ids, live, clock, background)
         metrics = _timed(measured, run_id, data, clock)
+        if stage is None:
+            return RunResult(metrics, data, scenario, None, {})
         stage.write_text("metrics.json", json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         stage.write_text("scenario.toml", toml)
         notes = stage.commit()
     for note in notes:
         say(note)
-    written = {n: dest.folder / n for n in [*stage.names, manifest.MANIFEST]}
-    return RunResult(metrics, data, scenario, dest.folder, written)
+    written = {n: stage.dest.folder / n for n in [*stage.names, manifest.MANIFEST]}
+    return RunResult(metrics, data, scenario, stage.dest.folder, written)
+
+
+def _prepared(
+    background: BackgroundRecorder, plan: Plan, toml: str, paths: list[Path | None],
+    ids: list[str], live: dict[str, Any],
+) -> BackgroundRecorder | None:  # fmt: skip
+    """``background``, given the plan, if it takes this run's files; else None (it is ended).
+
+    It takes them where every simulation has a file and no live viewer is asked for (whose
+    warnings belong to this process).
+    """
+    files = [p for p in paths if p is not None]
+    wanted = len(files) == len(paths) and serves(True, live["connect"], live["spawn"])
+    if wanted and background.prepare(plan, toml, files, ids):
+        return background
+    background.close()
+    return None
 
 
 class _Clock:
@@ -229,14 +254,14 @@ def _recording_names(seed: int, nsim: int) -> list[str | None]:
 
 
 def _measure(
-    data: RunData, toml: str, paths: list[Path | None], live: dict[str, Any], clock: _Clock,
-    background: BackgroundRecorder | None,
+    data: RunData, toml: str, paths: list[Path | None], ids: list[str], live: dict[str, Any],
+    clock: _Clock, background: BackgroundRecorder | None,
 ) -> dict[str, Any]:  # fmt: skip
     """Compute the metrics and, when there is anywhere to send them, the recordings.
 
-    The recordings go to ``background`` when it takes them and there is no live viewer (whose
-    warnings belong to this process), else they are made here; either way they are sent in two
-    phases around the metrics, which are computed meanwhile.
+    The recordings go to ``background`` when it was given the plan and the files
+    (:meth:`BackgroundRecorder.prepare`), else they are made here; either way the run is sent
+    before the metrics are computed, and the rest after.
     """
     from sim import metrics as metrics_mod
 
@@ -246,14 +271,12 @@ def _measure(
             per_sim = metrics_mod.compute(data, ee)
             return ee, per_sim, _summary(per_sim, data, ids, paths)
 
-    files = any(p is not None for p in paths)
-    if not files and not live["connect"] and not live["spawn"]:
+    if all(p is None for p in paths) and not live["connect"] and not live["spawn"]:
         return measure([None] * len(paths))[2]
-    ids = [output.new_recording_id() for _ in paths]
     measured = None
-    if background is not None and serves(files, live["connect"], live["spawn"]):
+    if background is not None:
         with clock.phase("recording"):
-            handed = background.open(data, toml, paths, ids)
+            handed = background.open(data)
         if handed:
             measured = measure(ids)  # the recording process sends the run's bulk meanwhile
             ee, per_sim, summary = measured

@@ -3,32 +3,41 @@
 Importing Rerun and making a process's first recording cost a command about 0.3 s, more than
 planning, running and measuring the shipped circle together. ``ikservo run`` therefore starts
 :mod:`sim.recording.serve` first (:meth:`BackgroundRecorder.start`): it imports Rerun on the
-other core, at the lowest priority, while this process plans and runs. After the loop the run
-goes to it in one message (:meth:`BackgroundRecorder.open`: a pickle of 6.6 MB for the circle,
-about 14 ms through the pipe), it sends the bulk to the files while this process computes the
-metrics, and
-:meth:`BackgroundRecorder.finish` sends those (2.3 MB) and waits until the files are complete:
-for the circle, 65-80 ms of recording in all, against 0.36-0.39 s in-process. This module does
-not import Rerun.
+other core, at the lowest priority, while this process imports and plans. The run then goes to
+it in three messages, each pickled here and written to its pipe by a thread while this process
+goes on (:meth:`BackgroundRecorder._post`):
+
+1. right after planning, the plan and the files' paths (:meth:`BackgroundRecorder.prepare`:
+   3.4 MB for the circle): it opens the files and sends what the plan gives while this process
+   runs the loop;
+2. right after the loop, the run without its plan (:meth:`BackgroundRecorder.open`: 3.3 MB):
+   it sends the bulk while this process computes the metrics;
+3. the end-effector track and the metrics (:meth:`BackgroundRecorder.finish`), which then waits
+   until the files are complete. Having answered, the process ends by itself: this one does not
+   wait for it (its exit takes 5-8 ms).
+
+This module does not import Rerun.
 
 It pays where it is started about a second before the loop ends, as ``ikservo run`` starts it
 (with the process). Started right before a short run in a warm process, it makes the recording
 wait for its imports instead.
 
 If the process cannot start, or ends without an answer, the caller records in-process instead
-(:meth:`open` and :meth:`finish` return False): the files are the same either way. So does a
-run above :data:`MAX_BYTES`, and one streamed to a live viewer (its warnings belong to this
-process). An error the recording process raises (a full disk, a refused path) is raised here,
-as it would be in-process.
+(:meth:`prepare`, :meth:`open` and :meth:`finish` return False): the files are the same either
+way. So does a run above :data:`MAX_BYTES`, and one streamed to a live viewer (its warnings
+belong to this process). An error the recording process raises (a full disk, a refused path) is
+raised here, as it would be in-process.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import pickle
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from types import TracebackType
 from typing import IO, TYPE_CHECKING, Any
@@ -36,6 +45,7 @@ from typing import IO, TYPE_CHECKING, Any
 if TYPE_CHECKING:  # not imported: this module is imported before anything heavy
     from sim.loop import RunData
     from sim.metrics import EETrack
+    from sim.plan import Plan
 
 MAX_BYTES = 256 * 2**20  # a larger run is recorded in-process: no second copy of it in memory
 PIPE_BYTES = 2**20  # Linux's pipe-max-size for unprivileged processes, by default
@@ -67,10 +77,18 @@ def serves(files: bool, connect: str | None, spawn: bool) -> bool:
     return files and connect is None and not spawn
 
 
-def run_bytes(data: RunData) -> int:
-    """The bytes of the per-tick arrays of ``data`` [B] (pickled with its plan: about twice)."""
-    per_tick = (data.q, data.qd, *data.servo, *data.gains)
-    return sum(a.size * a.itemsize for a in per_tick) + data.q_des.nbytes + data.qd_des.nbytes
+def run_bytes(plan: Plan, nsim: int) -> int:
+    """The bytes of the per-tick arrays of ``nsim`` simulations of ``plan`` [B].
+
+    What the loop records, per simulation and tick: q, qd, the servo's terms
+    (:class:`~controllers.pid.ServoTerms`) and the gains (kp, ki, kd), n values each, plus the
+    setpoints q_des and qd_des shared by the simulations.
+    """
+    from controllers.pid import ServoTerms
+
+    per_simulation = 2 + len(ServoTerms._fields) + 3
+    values = plan.timeline.t_servo.size * plan.chain.n * (nsim * per_simulation + 2)
+    return 8 * values  # float64
 
 
 def _widen(pipe: IO[bytes] | None) -> None:
@@ -87,12 +105,21 @@ def _widen(pipe: IO[bytes] | None) -> None:
         pass
 
 
+def _raise_failed(kind: str, value: Any) -> None:
+    """Raise what the recording process raised, if its answer says it failed."""
+    if kind == "failed":
+        raise value if isinstance(value, BaseException) else RuntimeError(str(value))
+
+
 class BackgroundRecorder:
     """The recording process of one run (see the module docstring)."""
 
     def __init__(self, process: subprocess.Popen[bytes]) -> None:
         """Take a started :mod:`sim.recording.serve` process."""
         self.process = process
+        self._posting: threading.Thread | None = None  # the thread writing the last message
+        self._posted = True  # whether every message so far was written whole
+        self.answered = False  # the files are complete, and the process ends by itself
 
     @classmethod
     def start(cls) -> BackgroundRecorder | None:
@@ -116,18 +143,31 @@ class BackgroundRecorder:
         _widen(process.stdin)
         return cls(process)
 
-    def open(
-        self, data: RunData, scenario_toml: str, paths: list[Path | None], recording_ids: list[str]
+    def prepare(
+        self, plan: Plan, scenario_toml: str, paths: list[Path], recording_ids: list[str]
     ) -> bool:
-        """Hand over the run; False (and the process ended) if it is gone or the run too large.
+        """Hand over the plan and the files, before the loop; False if they cannot go.
+
+        They cannot when the process is gone or the run would be above :data:`MAX_BYTES`; the
+        process is then ended, and the caller records in-process.
+        """
+        if run_bytes(plan, len(paths)) <= MAX_BYTES and self._post(
+            ("prepare", plan, scenario_toml, paths, recording_ids)
+        ):
+            return True
+        return self._give_up()
+
+    def open(self, data: RunData) -> bool:
+        """Hand over the run, after :meth:`prepare`; False (and the process ended) if it is gone.
 
         On False the caller records in-process.
+
+        Raises:
+            Exception: what the recording process raised before it ended.
         """
-        message = ("open", data, scenario_toml, paths, recording_ids)
-        if run_bytes(data) <= MAX_BYTES and self._send(message):
-            return True
-        self.close()
-        return False
+        fields = {f.name: getattr(data, f.name) for f in dataclasses.fields(data)}
+        del fields["plan"]  # it went with prepare()
+        return self._post(("open", fields)) or self._give_up()
 
     def finish(self, ee: EETrack, metrics: list[dict[str, Any]]) -> bool:
         """Send the metrics and wait until the files are complete; False if the process is gone.
@@ -135,39 +175,77 @@ class BackgroundRecorder:
         Raises:
             Exception: what the recording process raised (an OSError for a full disk, ...).
         """
-        sent = self._send(("finish", ee, metrics))
+        sent = self._post(("finish", ee, metrics)) and self._wait_posted()
+        kind, value = self._answer()
+        self.answered = kind == "done"
+        self.close()
+        _raise_failed(kind, value)
+        return sent and self.answered
+
+    def _give_up(self) -> bool:
+        """End the process, and return False; raise what it raised if it ended having failed."""
+        kind, value = self._answer() if self.process.poll() is not None else ("gone", None)
+        self.close()
+        _raise_failed(kind, value)
+        return False
+
+    def _answer(self) -> tuple[str, Any]:
+        """The process's answer (it blocks until there is one); ``("gone", None)`` if none."""
         stdout: IO[bytes] | None = self.process.stdout
         try:
             kind, value = pickle.load(stdout) if stdout is not None else ("gone", None)
         except Exception:  # no answer, or one this process cannot read: record here instead
-            kind, value = "gone", None
-        self.close()
-        if kind == "failed":
-            raise value if isinstance(value, BaseException) else RuntimeError(str(value))
-        return sent and kind == "done"
+            return "gone", None
+        return str(kind), value
 
-    def _send(self, message: tuple[Any, ...]) -> bool:
-        """Write one message; False if the process has ended or the message could not be sent.
+    def _post(self, message: tuple[Any, ...]) -> bool:
+        """Pickle one message and write it from a thread; False if it cannot go.
 
-        A message cut short is dropped by the process, which then owes no answer.
+        It cannot when the process has ended, an earlier message was not written whole, or this
+        one cannot be pickled. The pipe holds 1 MB: the process reads a 3 MB message as it
+        comes, and this process goes on meanwhile (the write releases the GIL). A message cut
+        short is dropped by the process, which then owes no answer.
         """
         stdin = self.process.stdin
-        if stdin is None or self.process.poll() is not None:
+        if stdin is None or not self._wait_posted() or self.process.poll() is not None:
             return False
         try:
-            pickle.dump(message, stdin, protocol=pickle.HIGHEST_PROTOCOL)
-            stdin.flush()
-        except Exception:  # a broken pipe (it ended: finish() reads why, if it said), or pickling
+            blob = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:
             return False
+        self._posting = threading.Thread(
+            target=self._write, args=(stdin, blob), name="ikservo-recording-post", daemon=True
+        )
+        self._posting.start()
         return True
 
+    def _write(self, stdin: IO[bytes], blob: bytes) -> None:
+        try:
+            stdin.write(blob)
+            stdin.flush()
+        except Exception:  # a broken pipe (it ended: finish() reads why, if it said)
+            self._posted = False
+
+    def _wait_posted(self) -> bool:
+        """Wait for the message being written; whether every message so far went whole."""
+        if self._posting is not None:
+            self._posting.join()
+            self._posting = None
+        return self._posted
+
     def close(self) -> None:
-        """End the process (it has answered, or its unfinished files are the caller's to drop)."""
+        """End the process: it has answered, or its unfinished files are the caller's to drop.
+
+        One that has not answered is killed and waited for, so that it writes no more.
+        """
+        if self._posting is not None:  # a message on its way to a process that is not done
+            self.process.kill()  # so that the write ends (a broken pipe)
+            self._wait_posted()
         for pipe in (self.process.stdin, self.process.stdout):
             if pipe is not None:
                 with contextlib.suppress(OSError):  # unflushed bytes to a reader that is gone
                     pipe.close()
-        if self.process.returncode is None:
+        if self.process.returncode is None and not self.answered:
             self.process.kill()
             self.process.wait()
 

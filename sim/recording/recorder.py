@@ -11,6 +11,7 @@ import rerun as rr
 
 from sim.loop import RunData
 from sim.metrics import EETrack
+from sim.plan import Plan
 from sim.recording.layout import APPLICATION_ID
 from sim.recording.live import LIVE_TIMEOUT, NoViewerError, spawn_viewer, unreachable
 from sim.recording.writer import StreamWriter
@@ -21,7 +22,8 @@ class Recorder:
 
     Opening, right after the loop, sends what the run alone gives (the bulk of the data), so
     Rerun encodes it on its own threads while the caller computes the end-effector track and the
-    metrics; :meth:`finish` sends those and flushes. A live viewer
+    metrics; :meth:`finish` sends those and flushes. :meth:`ahead` and :meth:`open` split the
+    opening for files: what the plan gives, before the loop, then the run. A live viewer
     (``connect``, ``spawn``) gets streams of its own, so a file never waits for the network, and
     one that cannot be reached only warns.
 
@@ -53,24 +55,52 @@ class Recorder:
         try:
             for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
                 if path is not None:
-                    self.files.append(self._open(rr.FileSink(str(path)), data, i, rid))
-                    self.files[-1].send(scenario_toml)
+                    self.files.append(self._open(rr.FileSink(str(path)), data.plan, i, rid))
+                    self.files[-1].send(scenario_toml, data)
                 if self.url is not None:
                     self._stream_live(data, i, rid, scenario_toml)
         except BaseException:
             self.close()
             raise
 
+    @classmethod
+    def ahead(
+        cls, plan: Plan, scenario_toml: str, paths: list[Path], recording_ids: list[str]
+    ) -> Recorder:
+        """Files only, before the loop: one file per simulation, sent what the plan gives.
+
+        :meth:`open` sends the run, then :meth:`finish` the rest.
+        """
+        self = cls.__new__(cls)
+        self.files, self.live, self.where, self.url = [], [], None, None
+        try:
+            for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
+                self.files.append(self._open(rr.FileSink(str(path)), plan, i, rid))
+                self.files[-1].send_plan(scenario_toml)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def open(self, data: RunData) -> None:
+        """Send the run to every file of :meth:`ahead`."""
+        try:
+            for writer in self.files:
+                writer.send_run(data)
+        except BaseException:
+            self.close()
+            raise
+
     @staticmethod
-    def _open(sink: Any, data: RunData, i: int, rid: str) -> StreamWriter:
+    def _open(sink: Any, plan: Plan, i: int, rid: str) -> StreamWriter:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
         rec.set_sinks(sink)
-        return StreamWriter(rec, data, i)
+        return StreamWriter(rec, plan, i)
 
     def _stream_live(self, data: RunData, i: int, rid: str, toml: str) -> None:
-        writer = self._open(rr.GrpcSink(str(self.url)), data, i, rid)
+        writer = self._open(rr.GrpcSink(str(self.url)), data.plan, i, rid)
         try:
-            writer.send(toml)
+            writer.send(toml, data)
             self.live.append(writer)
         except Exception as exc:  # rerun raises its own errors for viewers that went away
             self._give_up(writer.rec, exc)

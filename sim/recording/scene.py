@@ -69,20 +69,17 @@ def trail_segments(
     return index, offsets
 
 
-def arm(static: Batch, data: RunData, sim: int, ticks: npt.NDArray[np.int64]) -> Batch:
-    """Add the world's axes and the arm's geometry to ``static``; return the link poses.
-
-    Args:
-        static: the static batch to add to.
-        data: the run.
-        sim: which simulation.
-        ticks: the servo ticks to send poses at (:func:`arm_ticks`).
-    """
+def world(static: Batch, model: mujoco.MjModel) -> None:
+    """Add the world's axes, the tool frames' axis lengths and the arm's geometry to ``static``."""
     static.add("/world", "ViewCoordinates", "xyz", "ViewCoordinates", _z_up())
     for path in ("/world/target", "/world/tool"):
         static.add(path, "TransformAxes3D", "axis_length", "AxisLength", _AXIS_LENGTH)
-    model = data.plan.loaded.model
     add_geometry(static, model)
+
+
+def arm(data: RunData, sim: int, ticks: npt.NDArray[np.int64]) -> Batch:
+    """The link poses of simulation ``sim`` at the servo ticks ``ticks`` (:func:`arm_ticks`)."""
+    model = data.plan.loaded.model
     links = link_poses(data, sim, ticks)[:, 1:]  # (k, nbody − 1, 4, 4): the world body left out
     quats = matrix_to_xyzw(links[..., :3, :3].reshape(-1, 3, 3)).reshape(*links.shape[:2], 4)
     frames = [(p, links[:, b, :3, 3], quats[:, b]) for b, p in enumerate(body_paths(model))]

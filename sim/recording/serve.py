@@ -2,13 +2,16 @@
 
 It imports Rerun (about 0.25 s) and makes a throwaway recording (the first one in a process costs
 about 40 ms more: the blueprint's and the Arrow conversions' first calls) while the command that
-started it plans and runs on the other core. Then it takes one run's recordings in two messages,
-as :class:`sim.recording.recorder.Recorder` takes them in two phases:
+started it imports and plans on the other core. Then it takes one run's recordings in three
+messages, as :class:`sim.recording.recorder.Recorder` takes them in three phases (files only: a
+live viewer is served in-process):
 
-1. ``("open", data, scenario_toml, paths, recording_ids)``, right after the loop (files only:
-   a live viewer is served in-process);
-   it opens the streams and sends the bulk while the caller computes the metrics;
-2. ``("finish", ee, metrics)``; it sends the rest, flushes, and answers.
+1. ``("prepare", plan, scenario_toml, paths, recording_ids)``, right after planning: it opens
+   the files and sends what the plan gives (the blueprint, the IK series, the geometry, the
+   texts) while the caller runs the loop;
+2. ``("open", run)``, right after the loop (``run``: the :class:`~sim.loop.RunData` fields but
+   the plan): it sends the run while the caller computes the metrics;
+3. ``("finish", ee, metrics)``: it sends the rest, flushes, and answers; then it ends.
 
 Each message is one pickle on stdin; the answer is one pickle, ``("done", None)`` or
 ``("failed", exception)``, on the stdout it was started with (anything a library prints goes to
@@ -22,11 +25,12 @@ import os
 import pickle
 import signal
 import sys
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, NoReturn
 
 import numpy as np
 import rerun as rr
 
+from sim.loop import RunData
 from sim.recording.columns import Batch
 from sim.recording.layout import APPLICATION_ID, send_blueprint
 from sim.recording.recorder import Recorder
@@ -72,14 +76,19 @@ def _message(jobs: BinaryIO, kind: str) -> list[Any] | None:
 
 
 def serve(jobs: BinaryIO, out: BinaryIO) -> int:
-    """Take one run's two messages from ``jobs``; answer on ``out``. Return the exit status."""
-    opening = _message(jobs, "open")
-    if opening is None:  # nothing to record (the caller did not need it), or no run to read
+    """Take one run's three messages from ``jobs``; answer on ``out``. Return the exit status."""
+    prepared = _message(jobs, "prepare")
+    if prepared is None:  # nothing to record (the caller did not need it), or no plan to read
         return 0
     recorder: Recorder | None = None
     try:
-        data, toml, paths, ids = opening
-        recorder = Recorder(data, toml, paths, ids)
+        plan, toml, paths, ids = prepared
+        recorder = Recorder.ahead(plan, toml, paths, ids)
+        opening = _message(jobs, "open")
+        if opening is None:  # no run came (the caller failed or was stopped): it drops the files
+            return 1
+        (fields,) = opening
+        recorder.open(RunData(plan=plan, **fields))
         closing = _message(jobs, "finish")
         if closing is None:  # the files stay unfinished: the caller drops them
             return 1
@@ -94,15 +103,21 @@ def serve(jobs: BinaryIO, out: BinaryIO) -> int:
     return 0
 
 
-def main() -> int:
-    """Serve one run on stdin and the original stdout (which becomes stderr for the rest)."""
+def main() -> NoReturn:
+    """Serve one run on stdin and the original stdout (which becomes stderr for the rest).
+
+    Then end at once: every file is closed, and the interpreter's teardown (Rerun's threads,
+    about a million objects) would take 50-100 ms of CPU from the command that started it.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     out = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     _warm_up()
     gc.freeze()  # the imports' objects are never walked by the collector again: 30-50 ms less
     gc.enable()
-    return serve(sys.stdin.buffer, out)
+    code = serve(sys.stdin.buffer, out)
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -4,9 +4,11 @@ One recording per simulation, application id ``ikservo``, an explicit recording 
 ``sim_time`` (duration) and ``step`` (sequence). Everything is buffered by the loop and sent in
 columns as Arrow record batches: one ``rr.log`` per step would cost more than the physics step.
 
-A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in two phases:
-:meth:`StreamWriter.send` (what the run alone gives), then :meth:`StreamWriter.finish` (what the
-end-effector track and the metrics give).
+A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in three
+phases: :meth:`StreamWriter.send_plan` (what the plan gives: the blueprint, the IK series, the
+geometry, the texts), :meth:`StreamWriter.send_run` (what the loop gives), then
+:meth:`StreamWriter.finish` (what the end-effector track and the metrics give). The first can
+go before the loop has run (:mod:`sim.background_recording` sends it then).
 
 Entities:
 - ``meta/scenario``, ``meta/versions``, ``meta/metrics``, ``meta/timeline``, ``meta/gains`` —
@@ -44,6 +46,7 @@ import rerun as rr
 from sim.loop import GainTrace, RunData
 from sim.metrics import EETrack
 from sim.metrics_schema import strict_json
+from sim.plan import Plan
 from sim.recording import scene
 from sim.recording.columns import Batch, Mask
 from sim.recording.layout import JointUnits, chain_joints, joint_units, send_blueprint
@@ -111,21 +114,32 @@ def send_batch(rec: rr.RecordingStream, batch: Batch) -> None:
 
 
 class StreamWriter:
-    """Sends one simulation's recording to one stream (a file's or a live viewer's)."""
+    """Sends one simulation's recording to one stream (a file's or a live viewer's).
 
-    def __init__(self, rec: rr.RecordingStream, data: RunData, sim: int) -> None:
-        """Write simulation ``sim`` of ``data`` to ``rec``."""
-        self.rec, self.data, self.sim = rec, data, sim
+    Args:
+        rec: the stream (its sinks may be set later: Rerun buffers until then).
+        plan: the plan of the run.
+        sim: which simulation of the run.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, plan: Plan, sim: int) -> None:
+        """Write simulation ``sim`` of a run of ``plan`` to ``rec``."""
+        self.rec, self.plan, self.sim = rec, plan, sim
         self.static = Batch()  # texts, paths, geometry, series names: sent at the end of a phase
         self.labels: list[tuple[str, list[str]]] = []  # each series' names, by entity path
-        self.joints = chain_joints(data.plan.chain)
+        self.joints = chain_joints(plan.chain)
         self.units: list[JointUnits] = [joint_units(revolute) for _, revolute in self.joints]
-        diverged = int(data.diverged[sim])
-        self.end = data.t.size if diverged < 0 else max(diverged, 1)
+        self._data: RunData | None = None
+        self.end = plan.timeline.t_servo.size  # ticks that ran (fewer if the run diverged)
         self.nulls: Mask | None = None
-        if self.end < data.t.size:
-            self.nulls = np.arange(data.t.size) >= self.end
-        self.ticks = scene.arm_ticks(data.plan.timeline.rates.servo_dt, self.end)
+        self.ticks = scene.arm_ticks(plan.timeline.rates.servo_dt, self.end)
+
+    @property
+    def data(self) -> RunData:
+        """The run (after :meth:`send_run`)."""
+        if self._data is None:
+            raise RuntimeError("StreamWriter.send_run has not been called")
+        return self._data
 
     def _send(self, batch: Batch) -> None:
         send_batch(self.rec, batch)
@@ -135,14 +149,32 @@ class StreamWriter:
         self._send(self.static)
         self.static, self.labels = Batch(), []
 
-    def send(self, scenario_toml: str) -> None:
-        """Send what the run alone gives: name, blueprint, joint and IK series, the arm, texts."""
-        plan, i = self.data.plan, self.sim
+    def send(self, scenario_toml: str, data: RunData) -> None:
+        """:meth:`send_plan`, then :meth:`send_run`."""
+        self.send_plan(scenario_toml)
+        self.send_run(data)
+
+    def send_plan(self, scenario_toml: str) -> None:
+        """Send what the plan gives: name, blueprint, IK series, world and geometry, texts."""
+        plan, i = self.plan, self.sim
         self.rec.send_recording_name(f"{plan.scenario.name} seed {plan.scenario.seed + i}")
         send_blueprint(self.rec, self.joints)
-        self.series()
-        self.arm()
+        self._ik()
+        scene.world(self.static, plan.loaded.model)
         self.meta(scenario_toml)
+        self._send_static()
+
+    def send_run(self, data: RunData) -> None:
+        """Send what the loop gives: the joint series, the piecewise-constant ones, the arm."""
+        self._data = data
+        diverged = int(data.diverged[self.sim])
+        self.end = data.t.size if diverged < 0 else max(diverged, 1)
+        if self.end < data.t.size:
+            self.nulls = np.arange(data.t.size) >= self.end
+        self.ticks = scene.arm_ticks(self.plan.timeline.rates.servo_dt, self.end)
+        self._servo()
+        self._piecewise_constant()
+        self._send(scene.arm(data, self.sim, self.ticks))
         self._send_static()
 
     def finish(self, ee: EETrack, metrics: dict[str, Any]) -> None:
@@ -159,12 +191,6 @@ class StreamWriter:
         text = json.dumps(strict_json(metrics), indent=1, allow_nan=False)  # JSON has no NaN
         self.static.text("/meta/metrics", text)
         self._send_static()
-
-    def series(self) -> None:
-        """The joints' servo-rate series, the piecewise-constant ones and the IK series."""
-        self._servo()
-        self._piecewise_constant()
-        self._ik()
 
     def _servo(self) -> None:
         d, i, nulls = self.data, self.sim, self.nulls
@@ -224,7 +250,7 @@ class StreamWriter:
 
     def _ik(self) -> None:
         """IK iterations, residuals, damping and manipulability, at the IK rate."""
-        plan = self.data.plan
+        plan = self.plan
         tr, t = plan.tracking, plan.timeline.t_ik
         batch = Batch(t, np.round(t / plan.timeline.rates.servo_dt).astype(np.int64))
         for path, values, label in (
@@ -247,7 +273,7 @@ class StreamWriter:
 
     def meta(self, scenario_toml: str) -> None:
         """The static texts: scenario, versions, the timeline's rates and windows, the gains."""
-        g, joints = self.data.plan.gains, self.data.plan.chain.joint_names
+        g, joints = self.plan.gains, self.plan.chain.joint_names
         u = self.units
         rows = "\n".join(
             f"| {j} | {g.kp[i]:.6g} {u[i].kp} | {g.ki[i]:.6g} {u[i].ki} | {g.kd[i]:.6g} {u[i].kd} |"
@@ -255,13 +281,9 @@ class StreamWriter:
         )
         self.static.text("/meta/scenario", scenario_toml)
         self.static.text("/meta/versions", versions())
-        self.static.text("/meta/timeline", json.dumps(timeline_record(self.data.plan.timeline)))
+        self.static.text("/meta/timeline", json.dumps(timeline_record(self.plan.timeline)))
         table = "| joint | kp | ki | kd |\n|---|---|---|---|\n" + rows
         self.static.text("/meta/gains", table, "text/markdown")
-
-    def arm(self) -> None:
-        """The world's axes, the arm's geometry and its link poses at ``ARM_RATE_HZ``."""
-        self._send(scene.arm(self.static, self.data, self.sim, self.ticks))
 
     def frames(self, T: Array, T_d: Array) -> None:
         """The desired and the growing actual tool path, and the target and tool frames."""

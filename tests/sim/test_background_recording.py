@@ -62,7 +62,8 @@ def test_the_recording_process_writes_what_the_run_writes_in_process(
     with BackgroundRecorder.start() as recorder:  # type: ignore[union-attr]
         there = run_scenario("circle", SHORT, out=tmp_path / "there", background=recorder)
     here = run_scenario("circle", SHORT, out=tmp_path / "here")
-    assert answers == [True] and recorder.process.returncode is not None  # it ended with the run
+    assert answers == [True]
+    assert recorder.process.wait(timeout=30) == 0  # having answered, it ends by itself
     _same_recordings(there.paths["recording.rrd"], here.paths["recording.rrd"])
 
 
@@ -95,10 +96,32 @@ def test_an_error_in_the_recording_process_is_raised_here(tmp_path: Path) -> Non
     recorder = BackgroundRecorder.start()
     assert recorder is not None
     missing = tmp_path / "no such folder" / "recording.rrd"
-    assert recorder.open(data, dump_toml(to_tables(scenario)), [missing], ["id"])
+    assert recorder.prepare(data.plan, dump_toml(to_tables(scenario)), [missing], ["id"])
+
+    def hand_over() -> None:  # it failed opening the file: raised as soon as it is seen
+        if recorder.open(data):
+            recorder.finish(ee, metrics.compute(data, ee))
+
     with pytest.raises(RuntimeError, match="No such file or directory"):
-        recorder.finish(ee, metrics.compute(data, ee))
+        hand_over()
     assert recorder.process.returncode is not None and not missing.parent.exists()
+
+
+def test_a_run_that_stops_before_the_loop_ends_leaves_no_file(tmp_path: Path) -> None:
+    """The process opened the files with the plan; the staging folder goes with them."""
+    from sim import loop as loop_mod
+
+    def interrupted(*args: Any, **kwargs: Any) -> Any:
+        raise KeyboardInterrupt
+
+    recorder = BackgroundRecorder.start()
+    assert recorder is not None
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(loop_mod, "run", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            run_scenario("circle", SHORT, out=tmp_path / "run", background=recorder)
+    assert recorder.process.returncode is not None  # killed and waited for before the clean-up
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_run_too_large_to_copy_is_recorded_in_process(
@@ -109,7 +132,10 @@ def test_a_run_too_large_to_copy_is_recorded_in_process(
         result = run_scenario("circle", SHORT, out=tmp_path / "run", background=recorder)
     assert read(result.paths["recording.rrd"]).recording_id == result.metrics["recording_id"]
     scenario = load_scenario("circle", SHORT)
-    assert background.run_bytes(run(make_plan(scenario))) > 1000
+    data = run(make_plan(scenario))
+    assert background.run_bytes(data.plan, 1) > 1000
+    recorded = (data.q, data.qd, *data.servo, *data.gains, data.q_des, data.qd_des)
+    assert background.run_bytes(data.plan, 1) == sum(a.size * a.itemsize for a in recorded)
 
 
 def test_closing_with_bytes_the_gone_process_cannot_take_does_not_raise(
@@ -141,7 +167,12 @@ def test_an_exception_that_cannot_be_pickled_is_answered_as_its_type_and_text() 
 
 @pytest.mark.parametrize(
     "jobs",
-    [b"", pickle.dumps(("open", 1, 2, 3))[:-5], pickle.dumps(("finish", None, None))],
+    [
+        b"",
+        pickle.dumps(("prepare", 1, 2, 3, 4))[:-5],
+        pickle.dumps(("open", 1, 2)),
+        pickle.dumps(("finish", None, None)),
+    ],
 )
 def test_a_message_cut_short_or_out_of_turn_is_dropped_and_owes_no_answer(jobs: bytes) -> None:
     from sim.recording.serve import serve
