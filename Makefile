@@ -38,8 +38,10 @@ pytest: $(BIN)/.installed
 	$(BIN)/pytest -q
 
 # Every benchmark (figures as ratios against baselines measured in the same run); the README's
-# performance section is rewritten from them by `$(BIN)/python benchmarks/readme.py`.
+# performance section is rewritten from them by `$(BIN)/python benchmarks/readme.py`. The bench
+# extra holds the peer that benchmarks/ik_peers.py measures the closed form against (EAIK).
 bench: $(BIN)/.installed
+	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	for b in benchmarks/[!_]*.py; do [ $$b = benchmarks/readme.py ] || $(BIN)/python $$b || exit 1; done
 
 clean:
