@@ -117,7 +117,7 @@ class StreamWriter:
     """Sends one simulation's recording to one stream (a file's or a live viewer's).
 
     Args:
-        rec: the stream (its sinks may be set later: Rerun buffers until then).
+        rec: the stream, its sink set.
         plan: the plan of the run.
         sim: which simulation of the run.
     """
@@ -130,9 +130,9 @@ class StreamWriter:
         self.joints = chain_joints(plan.chain)
         self.units: list[JointUnits] = [joint_units(revolute) for _, revolute in self.joints]
         self._data: RunData | None = None
-        self.end = plan.timeline.t_servo.size  # ticks that ran (fewer if the run diverged)
-        self.nulls: Mask | None = None
-        self.ticks = scene.arm_ticks(plan.timeline.rates.servo_dt, self.end)
+        self.end = plan.timeline.t_servo.size  # ticks that ran: send_run() knows (divergence)
+        self.nulls: Mask | None = None  # True past the end
+        self.ticks = scene.arm_ticks(plan.timeline.rates.servo_dt, self.end)  # the 3D scene's
 
     @property
     def data(self) -> RunData:
