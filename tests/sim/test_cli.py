@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import gc
 import json
 import os
 import re
 import socket
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -17,8 +15,8 @@ from typing import Any
 import pytest
 
 from sim import loop, metrics, plan, recording
-from sim.cli import _collector_off, main
-from tests.sim.cases import KICK
+from sim.cli import main
+from tests.sim.cases import KICK, SHORT_FLAGS
 
 
 def test_help_and_version(capsys: pytest.CaptureFixture[str]) -> None:
@@ -129,39 +127,6 @@ def test_list(capsys: pytest.CaptureFixture[str]) -> None:
     assert "circle" in capsys.readouterr().out
 
 
-def test_the_collector_comes_back_on_with_nothing_young_to_walk() -> None:
-    """A command runs with the collector off; after it, what it made is in the oldest generation.
-
-    Left in the youngest, the first collection after the command walks it all (55-90 ms at the
-    end of ``ikservo run circle``, which has imported about a million objects by then).
-    """
-    young: list[int] = []
-
-    def count_young(phase: str, info: dict[str, int]) -> None:
-        if phase == "start" and not young:
-            young.append(len(gc.get_objects(generation=0)))
-
-    threshold = gc.get_threshold()[0]
-    gc.collect()
-    gc.callbacks.append(count_young)
-    try:
-        with _collector_off():
-            assert not gc.isenabled()
-            kept: list[list[int]] = [[] for _ in range(20 * threshold)]  # a command's imports, say
-        assert gc.isenabled()
-        made: list[list[int]] = [[] for _ in range(2 * threshold)]  # the next collection comes
-    finally:
-        gc.callbacks.remove(count_young)
-    assert kept and made and young and young[0] < 2 * threshold, young
-    gc.disable()
-    try:
-        with _collector_off():
-            pass
-        assert not gc.isenabled()  # as it was before the command
-    finally:
-        gc.enable()
-
-
 def test_bad_flag_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_bad:
         main(["run", "circle", "--seeds", "abc"])
@@ -178,17 +143,14 @@ def test_out_that_holds_other_files_is_refused(
     assert (tmp_path / "thesis.tex").read_text() == "precious"
 
 
-SHORT = ["--set", "duration=1.2"]  # the approach and a little of the path
-PHASES = ("plan_seconds", "loop_seconds", "metrics_seconds", "recording_seconds")
-
-
 def test_each_run_gets_a_new_folder_and_latest_points_at_the_newest(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     monkeypatch.chdir(tmp_path)
-    assert main(["run", "circle", *SHORT]) == 0
+    assert main(["run", "circle", *SHORT_FLAGS]) == 0
     first = capsys.readouterr().out
-    assert main(["run", "circle", *SHORT, "--set", "trajectory.radius=0.05", "--no-record"]) == 0
+    smaller = ["--set", "trajectory.radius=0.05", "--no-record"]
+    assert main(["run", "circle", *SHORT_FLAGS, *smaller]) == 0
     second = capsys.readouterr().out
     folders = sorted(p for p in (tmp_path / "runs" / "circle").iterdir() if p.name != "latest")
     assert len(folders) == 2 and all(
@@ -207,7 +169,7 @@ def test_each_run_gets_a_new_folder_and_latest_points_at_the_newest(
 
 def test_no_record_writes_no_recording(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "plain"
-    assert main(["run", "circle", *SHORT, "--out", str(out), "--no-record", "--json"]) == 0
+    assert main(["run", "circle", *SHORT_FLAGS, "--out", str(out), "--no-record", "--json"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert sorted(p.name for p in out.iterdir()) == [
         "ikservo-run.json",
@@ -215,70 +177,6 @@ def test_no_record_writes_no_recording(tmp_path: Path, capsys: pytest.CaptureFix
         "scenario.toml",
     ]
     assert m["recording_id"] is None and m["recording"] is None and m["recording_seconds"] == 0
-
-
-def test_timings_cover_the_command_and_every_simulation(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    argv = ["run", "disturbance_pulse", "--set", "duration=1.6", "--seeds", "2"]
-    assert main([*argv, "--out", str(tmp_path / "t")]) == 0
-    summary = capsys.readouterr().out
-    m = json.loads((tmp_path / "t" / "metrics.json").read_text())
-    assert m["simulations"] == 2 and all(m[k] > 0 for k in PHASES)
-    assert m["total_seconds"] >= sum(m[k] for k in PHASES)
-    simulated = 2 * m["simulated_seconds"]  # every simulation counts
-    assert m["realtime_factor"] == pytest.approx(simulated / m["total_seconds"], rel=1e-12)
-    assert m["loop_realtime_factor"] == pytest.approx(simulated / m["loop_seconds"], rel=1e-12)
-    assert "wall_seconds" not in m and all("realtime_factor" not in r for r in m["runs"])
-    line = next(x for x in summary.splitlines() if x.startswith("time: "))
-    assert "2 simulations x 1.60 s = 3.20 s simulated in" in line
-    assert all(f"{p} " in line for p in ("plan", "loop", "metrics", "recording"))
-    assert "start-up, imports and the rest" in line
-    assert "mean ± std over 2 seeds" in summary
-
-
-def test_the_total_counts_from_the_process_start(tmp_path: Path) -> None:
-    ikservo = Path(sys.executable).with_name("ikservo")
-    argv = [str(ikservo), "run", "circle", *SHORT, "--no-record", "--json"]
-    start = time.perf_counter()
-    done = subprocess.run([*argv, "--out", str(tmp_path / "p")], capture_output=True, text=True)
-    wall = time.perf_counter() - start
-    assert done.returncode == 0, done.stderr
-    m = json.loads(done.stdout)
-    before_the_phases = m["total_seconds"] - sum(m[k] for k in PHASES)
-    assert before_the_phases > 0.05  # importing numpy, MuJoCo and numba cannot be faster
-    tick = 1 / os.sysconf("SC_CLK_TCK")  # /proc gives the start in whole ticks, rounded down
-    assert m["total_seconds"] < wall + tick
-
-
-_THREADS_AFTER_NUMPY = (
-    "import os, sys\n"
-    "import sim.cli\n"
-    "def command(argv):\n"
-    "    import numpy, scipy.linalg\n"
-    "    print(os.environ.get('OPENBLAS_NUM_THREADS'), len(os.listdir('/proc/self/task')))\n"
-    "    return 0\n"
-    "sim.cli._run = command\n"
-    "sys.argv = ['ikservo']\n"
-    "sim.cli.main()\n"
-)
-
-
-@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
-@pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("2", "2")])
-def test_the_console_script_starts_no_blas_threads(given: str | None, expected: str) -> None:
-    """Each OpenBLAS started (numpy's, scipy's) would spin a thread on the other core."""
-    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
-    if given is not None:  # a user's own setting stands
-        env["OPENBLAS_NUM_THREADS"] = given
-    done = subprocess.run(
-        [sys.executable, "-c", _THREADS_AFTER_NUMPY], env=env, capture_output=True, text=True
-    )
-    assert done.returncode == 0, done.stderr
-    setting, threads = done.stdout.split()
-    assert setting == expected
-    if given is None:
-        assert int(threads) == 2  # the main thread and the Ctrl-C watchdog
 
 
 @pytest.mark.parametrize(
@@ -324,7 +222,7 @@ def test_out_replaces_an_earlier_run_with_its_report_but_never_a_users_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "run"
-    argv = ["run", "circle", *SHORT, "--out", str(out), "--json"]
+    argv = ["run", "circle", *SHORT_FLAGS, "--out", str(out), "--json"]
     assert main(argv) == 0
     first = json.loads(capsys.readouterr().out)["run_id"]
     assert main(["report", str(out)]) == 0  # its PNGs join the run's manifest
@@ -356,7 +254,7 @@ def test_metrics_warnings_go_to_stderr(
         ]
 
     monkeypatch.setattr(metrics, "compute", warned)
-    assert main(["run", "circle", *SHORT, "--no-record", "--out", str(tmp_path / "w")]) == 0
+    assert main(["run", "circle", *SHORT_FLAGS, "--no-record", "--out", str(tmp_path / "w")]) == 0
     assert "ikservo: warning: torque saturates 97 % of the time on j2\n" in capsys.readouterr().err
 
 
@@ -369,7 +267,7 @@ def test_designed_gains_flow_into_a_run_and_its_records(
     assert "pole placement" in capsys.readouterr().out
     designed = tomllib.loads(gains_file.read_text())["servo"]["gains"]
     out = tmp_path / "run"
-    argv = ["run", "circle", *SHORT, "--gains", str(gains_file), "--out", str(out), "--json"]
+    argv = ["run", "circle", *SHORT_FLAGS, "--gains", str(gains_file), "--out", str(out), "--json"]
     assert main(argv) == 0
     used = json.loads(capsys.readouterr().out)["gains"]
     resolved = tomllib.loads((out / "scenario.toml").read_text())["servo"]
@@ -388,7 +286,7 @@ def test_unset_removes_a_table_so_that_set_can_give_gains(
         f"servo.gains.{k}=[{', '.join([v] * 6)}]"
         for k, v in (("kp", "2e3"), ("ki", "0"), ("kd", "1e2"))
     ]
-    argv = ["run", "circle", *SHORT, "--unset", "servo.design", "--no-record", "--json"]
+    argv = ["run", "circle", *SHORT_FLAGS, "--unset", "servo.design", "--no-record", "--json"]
     argv += [f"--set={g}" for g in gains] + ["--out", str(tmp_path / "u")]
     assert main(argv) == 0
     m = json.loads(capsys.readouterr().out)
@@ -411,7 +309,7 @@ def test_a_run_killed_while_replacing_is_recovered_by_the_next_and_said(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "run"
-    argv = ["run", "circle", *SHORT, "--out", str(out), "--no-record"]
+    argv = ["run", "circle", *SHORT_FLAGS, "--out", str(out), "--no-record"]
     assert main(argv) == 0
     capsys.readouterr()
     killed = subprocess.run([sys.executable, "-c", _KILLED_RUN, *argv], capture_output=True)
