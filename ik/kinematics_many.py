@@ -60,7 +60,7 @@ def tool_points(chain: Chain, Q: Array, QD: Array) -> tuple[Array, Array]:
     return p, (J[:, 3:] @ np.asarray(QD, dtype=np.float64)[:, :, None])[:, :, 0]
 
 
-_THREADED_FROM = 20_000  # poses from which threads pay (a run's recorded q: 6k per simulation)
+THREADED_FROM = 20_000  # poses from which threads pay (a run's recorded q: 6k per simulation)
 
 
 def fk_many(chain: Chain, Q: npt.ArrayLike) -> Array:
@@ -68,7 +68,7 @@ def fk_many(chain: Chain, Q: npt.ArrayLike) -> Array:
     Q = np.asarray(Q, dtype=np.float64)
     flat = np.ascontiguousarray(Q.reshape(-1, chain.n))
     kernel = fk_many_kernel
-    if len(flat) >= _THREADED_FROM and use_threads():
+    if len(flat) >= THREADED_FROM and use_threads():
         kernel = fk_many_threaded_kernel
     return kernel(chain.S_space, chain.M, flat).reshape(*Q.shape[:-1], 4, 4)
 

@@ -51,7 +51,7 @@ from models.errors import ConfigError
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 _TOL = kernel.TOL
-_PARALLEL_FROM = 64  # poses per batch from which threads pay for their start-up
+THREADED_FROM = 64  # poses per batch from which threads pay for their start-up
 
 
 _NOTES = (
@@ -240,7 +240,7 @@ class PumaIK:
             else np.ascontiguousarray(q_prev, dtype=np.float64)
         )
         solve = batch.solve_many_kernel
-        if len(T) >= _PARALLEL_FROM and use_threads():
+        if len(T) >= THREADED_FROM and use_threads():
             solve = batch.solve_batch_kernel
         (q, branch, err, info), bad = solve(T, prev, self.geometry, residuals)
         if bad:

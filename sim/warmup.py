@@ -21,13 +21,12 @@ def warm() -> float:
     """Compile (or load) every kernel; return the seconds it took."""
     import numpy as np
 
+    from ik import kinematics_many, puma
     from ik.chain import Chain
     from ik.closed_form import closed_form_solver
     from ik.dls import solve_dls
     from ik.kinematics import fk
-    from ik.kinematics_many import _THREADED_FROM, fk_many
     from ik.newton import newton_body
-    from ik.puma import _PARALLEL_FROM, PumaIK
     from models.loader import available, keyframe_qpos, load
     from sim.api import run_scenario
     from sim.scenario import shipped
@@ -48,11 +47,14 @@ def warm() -> float:
             solver(T, q)
         solve_dls(chain, T, q)
         newton_body(chain, T, q + 1e-3)
-        fk_many(chain, np.tile(q, (_THREADED_FROM, 1)))  # threaded: the metrics of many seeds
-    puma = load("puma560").model
-    chain = Chain.from_model(puma)
-    poses = np.tile(fk(chain, keyframe_qpos(puma)[chain.qpos_adr]), (_PARALLEL_FROM, 1, 1))
-    PumaIK.from_chain(chain).solve_batch(poses)  # threaded: a batch of closed-form solves
+    # the threaded kernels, which only large batches call: the metrics of many seeds (FK), and
+    # batches of closed-form solves
+    model = load("puma560").model
+    chain = Chain.from_model(model)
+    q = keyframe_qpos(model)[chain.qpos_adr]
+    kinematics_many.fk_many(chain, np.tile(q, (kinematics_many.THREADED_FROM, 1)))
+    poses = np.tile(fk(chain, q), (puma.THREADED_FROM, 1, 1))
+    puma.PumaIK.from_chain(chain).solve_batch(poses)
     _warm_env()
     return time.perf_counter() - start
 

@@ -14,7 +14,7 @@ def test_the_threaded_batch_gives_each_pose_the_bits_of_the_serial_one(
     puma_chain: Chain,
 ) -> None:
     rng = np.random.default_rng(3)
-    Q = rng.uniform(-3.0, 3.0, (kinematics_many._THREADED_FROM + 17, puma_chain.n))
+    Q = rng.uniform(-3.0, 3.0, (kinematics_many.THREADED_FROM + 17, puma_chain.n))
     Q[5] = np.nan  # a diverged row stays NaN
     S, M = puma_chain.S_space, puma_chain.M
     serial = kinematics_many.fk_many_kernel(S, M, Q)
