@@ -194,7 +194,7 @@ def _prepared(
     warnings belong to this process).
     """
     files = [p for p in paths if p is not None]
-    wanted = len(files) == len(paths) and serves(True, live["connect"], live["spawn"])
+    wanted = serves(len(files) == len(paths), live["connect"], live["spawn"])
     if wanted and background.prepare(plan, toml, files, ids):
         return background
     background.close()

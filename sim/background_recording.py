@@ -81,12 +81,13 @@ def run_bytes(plan: Plan, nsim: int) -> int:
     """The bytes of the per-tick arrays of ``nsim`` simulations of ``plan`` [B].
 
     What the loop records, per simulation and tick: q, qd, the servo's terms
-    (:class:`~controllers.pid.ServoTerms`) and the gains (kp, ki, kd), n values each, plus the
-    setpoints q_des and qd_des shared by the simulations.
+    (:class:`~controllers.pid.ServoTerms`) and the gains (:class:`~sim.loop.GainTrace`), n
+    values each, plus the setpoints q_des and qd_des shared by the simulations.
     """
     from controllers.pid import ServoTerms
+    from sim.loop import GainTrace  # imported by now: the plan is made
 
-    per_simulation = 2 + len(ServoTerms._fields) + 3
+    per_simulation = 2 + len(ServoTerms._fields) + len(GainTrace._fields)
     values = plan.timeline.t_servo.size * plan.chain.n * (nsim * per_simulation + 2)
     return 8 * values  # float64
 
