@@ -72,7 +72,8 @@ def main() -> None:
             return time.perf_counter() - start, time.process_time() - cpu
         files.append(scratch / f"recording{len(files)}.rrd")  # a new file each time
         opening = time.perf_counter()
-        with recording.Recorder(d, toml, [files[-1]], ["bench"]) as recorder:
+        with recording.Recorder(d.plan, toml, [files[-1]], ["bench"]) as recorder:
+            recorder.open(d)
             opened = time.perf_counter()
             ee = metrics.ee_track(d)
             m = metrics.compute(d, ee)

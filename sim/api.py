@@ -287,7 +287,8 @@ def _measure(
     with clock.phase("recording"):
         from sim import recording  # importing rerun is part of what recording costs
 
-        recorder = recording.Recorder(data, toml, paths, ids, **live)
+        recorder = recording.Recorder(data.plan, toml, paths, ids, **live)
+        recorder.open(data)
     with recorder:
         ee, per_sim, summary = measured or measure(ids)  # Rerun encodes the bulk meanwhile
         with clock.phase("recording"):

@@ -20,15 +20,16 @@ from sim.recording.writer import StreamWriter
 class Recorder:
     """One run's recordings: one stream per simulation to its file, and to a live viewer.
 
-    Opening, right after the loop, sends what the run alone gives (the bulk of the data), so
+    Three phases, as the run's data comes: making the recorder sends what the plan gives (the
+    blueprint, the IK series, the geometry, the texts), which can go before the loop;
+    :meth:`open`, right after the loop, sends what the run gives (the bulk of the data), so
     Rerun encodes it on its own threads while the caller computes the end-effector track and the
-    metrics; :meth:`finish` sends those and flushes. :meth:`ahead` and :meth:`open` split the
-    opening for files: what the plan gives, before the loop, then the run. A live viewer
-    (``connect``, ``spawn``) gets streams of its own, so a file never waits for the network, and
-    one that cannot be reached only warns.
+    metrics; :meth:`finish` sends those and flushes. A live viewer (``connect``, ``spawn``) gets
+    streams of its own, so a file never waits for the network, and one that cannot be reached
+    only warns.
 
     Args:
-        data: the run.
+        plan: the plan of the run.
         scenario_toml: the resolved scenario.
         paths: output file per simulation, or None (stream only).
         recording_ids: explicit recording id per simulation.
@@ -37,10 +38,10 @@ class Recorder:
     """
 
     def __init__(
-        self, data: RunData, scenario_toml: str, paths: list[Path | None],
+        self, plan: Plan, scenario_toml: str, paths: list[Path | None],
         recording_ids: list[str], *, connect: str | None = None, spawn: bool = False,
     ) -> None:  # fmt: skip
-        """Open the streams and send what the run alone gives."""
+        """Open the streams and send what the plan gives."""
         self.files: list[StreamWriter] = []
         self.live: list[StreamWriter] = []
         self.where, self.url = ("a spawned viewer", None) if spawn else (connect, connect)
@@ -55,38 +56,26 @@ class Recorder:
         try:
             for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
                 if path is not None:
-                    self.files.append(self._open(rr.FileSink(str(path)), data.plan, i, rid))
-                    self.files[-1].send(scenario_toml, data)
+                    self.files.append(self._open(rr.FileSink(str(path)), plan, i, rid))
+                    self.files[-1].send_plan(scenario_toml)
                 if self.url is not None:
-                    self._stream_live(data, i, rid, scenario_toml)
+                    self._stream_live(plan, i, rid, scenario_toml)
         except BaseException:
             self.close()
             raise
-
-    @classmethod
-    def ahead(
-        cls, plan: Plan, scenario_toml: str, paths: list[Path], recording_ids: list[str]
-    ) -> Recorder:
-        """Files only, before the loop: one file per simulation, sent what the plan gives.
-
-        :meth:`open` sends the run, then :meth:`finish` the rest.
-        """
-        self = cls.__new__(cls)
-        self.files, self.live, self.where, self.url = [], [], None, None
-        try:
-            for i, (path, rid) in enumerate(zip(paths, recording_ids, strict=True)):
-                self.files.append(self._open(rr.FileSink(str(path)), plan, i, rid))
-                self.files[-1].send_plan(scenario_toml)
-        except BaseException:
-            self.close()
-            raise
-        return self
 
     def open(self, data: RunData) -> None:
-        """Send the run to every file of :meth:`ahead`."""
+        """Send what the run gives to every stream (``data``: the run of the plan)."""
         try:
             for writer in self.files:
                 writer.send_run(data)
+            for writer in self.live:
+                if self.url is None:  # gave up on the viewer
+                    break
+                try:
+                    writer.send_run(data)
+                except Exception as exc:  # rerun raises its own errors for viewers that went away
+                    self._give_up(writer.rec, exc)
         except BaseException:
             self.close()
             raise
@@ -97,10 +86,10 @@ class Recorder:
         rec.set_sinks(sink)
         return StreamWriter(rec, plan, i)
 
-    def _stream_live(self, data: RunData, i: int, rid: str, toml: str) -> None:
-        writer = self._open(rr.GrpcSink(str(self.url)), data.plan, i, rid)
+    def _stream_live(self, plan: Plan, i: int, rid: str, toml: str) -> None:
+        writer = self._open(rr.GrpcSink(str(self.url)), plan, i, rid)
         try:
-            writer.send(toml, data)
+            writer.send_plan(toml)
             self.live.append(writer)
         except Exception as exc:  # rerun raises its own errors for viewers that went away
             self._give_up(writer.rec, exc)
@@ -163,5 +152,8 @@ def write(
     spawn: bool = False,
 ) -> None:
     """Write one recording per simulation to ``paths[i]`` in one call (see :class:`Recorder`)."""
-    with Recorder(data, scenario_toml, paths, recording_ids, connect=connect, spawn=spawn) as rec:
+    with Recorder(
+        data.plan, scenario_toml, paths, recording_ids, connect=connect, spawn=spawn
+    ) as rec:
+        rec.open(data)
         rec.finish(ee, metrics)

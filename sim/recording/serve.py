@@ -83,7 +83,7 @@ def serve(jobs: BinaryIO, out: BinaryIO) -> int:
     recorder: Recorder | None = None
     try:
         plan, toml, paths, ids = prepared
-        recorder = Recorder.ahead(plan, toml, paths, ids)
+        recorder = Recorder(plan, toml, paths, ids)
         opening = _message(jobs, "open")
         if opening is None:  # no run came (the caller failed or was stopped): it drops the files
             return 1

@@ -8,7 +8,7 @@ A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stre
 phases: :meth:`StreamWriter.send_plan` (what the plan gives: the blueprint, the IK series, the
 geometry, the texts), :meth:`StreamWriter.send_run` (what the loop gives), then
 :meth:`StreamWriter.finish` (what the end-effector track and the metrics give). The first can
-go before the loop has run (:mod:`sim.background_recording` sends it then).
+go before the loop has run (``ikservo run``'s recording process sends it then).
 
 Entities:
 - ``meta/scenario``, ``meta/versions``, ``meta/metrics``, ``meta/timeline``, ``meta/gains`` —
@@ -129,17 +129,12 @@ class StreamWriter:
         self.labels: list[tuple[str, list[str]]] = []  # each series' names, by entity path
         self.joints = chain_joints(plan.chain)
         self.units: list[JointUnits] = [joint_units(revolute) for _, revolute in self.joints]
-        self._data: RunData | None = None
-        self.end = plan.timeline.t_servo.size  # ticks that ran: send_run() knows (divergence)
-        self.nulls: Mask | None = None  # True past the end
-        self.ticks = scene.arm_ticks(plan.timeline.rates.servo_dt, self.end)  # the 3D scene's
-
-    @property
-    def data(self) -> RunData:
-        """The run (after :meth:`send_run`)."""
-        if self._data is None:
-            raise RuntimeError("StreamWriter.send_run has not been called")
-        return self._data
+        # from the run, set by send_run(): the run, the ticks that ran (fewer if it diverged),
+        # True past them, and the servo ticks of the 3D scene
+        self.data: RunData
+        self.end: int
+        self.nulls: Mask | None
+        self.ticks: npt.NDArray[np.int64]
 
     def _send(self, batch: Batch) -> None:
         send_batch(self.rec, batch)
@@ -148,11 +143,6 @@ class StreamWriter:
         self.static.names(self.labels)
         self._send(self.static)
         self.static, self.labels = Batch(), []
-
-    def send(self, scenario_toml: str, data: RunData) -> None:
-        """:meth:`send_plan`, then :meth:`send_run`."""
-        self.send_plan(scenario_toml)
-        self.send_run(data)
 
     def send_plan(self, scenario_toml: str) -> None:
         """Send what the plan gives: name, blueprint, IK series, world and geometry, texts."""
@@ -166,11 +156,10 @@ class StreamWriter:
 
     def send_run(self, data: RunData) -> None:
         """Send what the loop gives: the joint series, the piecewise-constant ones, the arm."""
-        self._data = data
+        self.data = data
         diverged = int(data.diverged[self.sim])
         self.end = data.t.size if diverged < 0 else max(diverged, 1)
-        if self.end < data.t.size:
-            self.nulls = np.arange(data.t.size) >= self.end
+        self.nulls = np.arange(data.t.size) >= self.end if self.end < data.t.size else None
         self.ticks = scene.arm_ticks(self.plan.timeline.rates.servo_dt, self.end)
         self._servo()
         self._piecewise_constant()
