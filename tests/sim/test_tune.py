@@ -144,12 +144,12 @@ def test_a_batch_with_several_anti_windup_modes_equals_one_loop_per_mode(circle_
     gains = tuple(np.tile(g, (5, 1)) * np.linspace(0.5, 2, 5)[:, None] for g in
                   (plan.gains.kp, plan.gains.ki, plan.gains.kd))  # fmt: skip
     loop = ClosedLoop(loop_spec(plan), 5)
-    loop.reset(plan.q0, np.zeros(5, np.int64), gains, filter_tau=taus, anti_windup=modes)  # type: ignore[arg-type]
+    loop.reset(plan.q0, np.zeros(5, np.int64), gains, filter_tau=taus, anti_windup=modes)
     together = loop.run(plan.setpoints).servo.tau
     for i, mode in enumerate(modes):
         one = ClosedLoop(loop_spec(plan), 1)
         g = tuple(x[i : i + 1] for x in gains)
-        one.reset(plan.q0, np.zeros(1, np.int64), g, filter_tau=taus[i : i + 1], anti_windup=[mode])  # type: ignore[arg-type]
+        one.reset(plan.q0, np.zeros(1, np.int64), g, filter_tau=taus[i : i + 1], anti_windup=[mode])
         np.testing.assert_array_equal(one.run(plan.setpoints).servo.tau[0], together[i])
     assert together.shape[2] == n
 
