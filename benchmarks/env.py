@@ -122,7 +122,7 @@ def main() -> None:
         runs["bare mj_step (Reacher)"] = _bare_step(base.model, base.init_qpos)  # type: ignore[attr-defined]
         runs["Reacher-v5"] = _env_steps(reacher, frame_skip)
     except Exception as exc:  # gymnasium[mujoco] missing: imageio
-        print(f"Reacher-v5 left out ({exc}); pip install 'gymnasium[mujoco]'")
+        print(f"Reacher-v5 left out ({exc}); it is in the test extra: make test")
     samples: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(REPEATS):
         for name, run in runs.items():

@@ -1,14 +1,15 @@
 """The PUMA closed form against a peer library's on the same geometry, in the same run.
 
-The peer is EAIK (``pip install eaik``: a C++ closed form for arms with known decompositions,
-from Python), built from this project's PUMA 560 chain: its joint axes H and the offsets P between
-points on them, read from the screw axes. Both solve the same random reachable targets (FK of
-uniform joint vectors inside the limits, seed 0) for every solution; each peer solution is checked
-by this project's FK, and each of ours by its own residual (EAIK computes none: the row without
-residuals is the like-for-like one). Rows: one pose per call (``solve_arrays``; EAIK's ``IK``),
-and all targets in one call on one thread (``solve_many_kernel``, the serial batch; EAIK's
-``IK_batched`` with one worker thread), then both libraries' threaded batches (``solve_batch``'s
-kernel on numba's threads; ``IK_batched``'s default of 4 workers) on however many cores there are.
+The peer is EAIK (the bench extra, in ``requirements.lock``: a C++ closed form for arms with known
+decompositions, from Python), built from this project's PUMA 560 chain: its joint axes H and the
+offsets P between points on them, read from the screw axes. Both solve the same random reachable
+targets (FK of uniform joint vectors inside the limits, seed 0) for every solution; each peer
+solution is checked by this project's FK, and each of ours by its own residual (EAIK computes none:
+the row without residuals is the like-for-like one). Rows: one pose per call (``solve_arrays``;
+EAIK's ``IK``), and all targets in one call on one thread (``solve_many_kernel``, the serial batch;
+EAIK's ``IK_batched`` with one worker thread), then both libraries' threaded batches
+(``solve_batch``'s kernel on numba's threads; ``IK_batched``'s default of 4 workers) on however many
+cores there are.
 
 The machine is shared, so the rows are timed in turn within each of 9 repeats (every row sees the
 same load) and each ratio is taken within a repeat: the table gives the median time per pose, the
@@ -151,7 +152,7 @@ def main() -> None:
                 line += f"  {ratio.min():5.2f}-{ratio.max():.2f}"
         print(line)
     if robot is None:
-        print("EAIK is not installed (pip install eaik): no peer rows")
+        print("EAIK is not installed (it is in requirements.lock: make test): no peer rows")
         return
     error = _peer_error(chain, ik_batched(T_peer), T)
     print(f"EAIK's solutions checked by this project's FK: worst position error {error:.1e} m")

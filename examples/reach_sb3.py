@@ -1,9 +1,9 @@
 """Train SAC + HER (stable-baselines3) on ``ikservo/PumaReach-v0``, then measure its success rate.
 
-Needs the ``rl`` extra (stable-baselines3 and torch; not installed by ``make``, not run in CI)::
+Needs the ``rl`` extra (stable-baselines3 and torch; not in ``make test``, not run in CI)::
 
-    pip install -e '.[rl]'          # on this project's machines: pip install torch==2.13.0 first
-    python examples/reach_sb3.py --steps 100000
+    make rl                         # torch 2.13.0, then requirements-rl.lock, into .venv
+    .venv/bin/python examples/reach_sb3.py --steps 100000
 
 SAC on the Dict observation with hindsight experience replay (the ``future`` strategy, four
 relabelled goals per transition, rewards recomputed by the env's vectorized ``compute_reward``);

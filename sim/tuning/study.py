@@ -247,11 +247,15 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
             return samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
         if s.sampler == "cmaes":
             if importlib.util.find_spec("cmaes") is None:
-                raise ConfigError("--sampler cmaes needs the cmaes package (pip install cmaes)")
+                raise ConfigError(
+                    "--sampler cmaes needs the cmaes package (in requirements.lock: make test)"
+                )
             return samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
         if s.sampler == "gp":
             if importlib.util.find_spec("torch") is None:
-                raise ConfigError("--sampler gp needs PyTorch (pip install 'ikservo[gp]')")
+                raise ConfigError(
+                    "--sampler gp needs PyTorch (make rl installs it, from requirements-rl.lock)"
+                )
             return samplers.GPSampler(seed=seed)
         if s.sampler == "nsga2":
             return samplers.NSGAIISampler(seed=seed)
