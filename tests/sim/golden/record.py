@@ -1,7 +1,9 @@
 """Record the metrics of every shipped scenario, alone and in a batch, as the golden files.
 
-Run from the repository root, only when a change of results is intended (say why in the commit):
-``.venv/bin/python -m tests.sim.golden.record``. ``tests/sim/test_golden.py`` compares against them.
+Run from the repository root, only when a change of results is intended, or after a dependency
+bump changed the toolchain that decides the bits (``make lock``; say why in the commit):
+``.venv/bin/python -m tests.sim.golden.record``. Each file records that toolchain
+(:func:`tests.sim.golden.compare.toolchain`); ``tests/sim/test_golden.py`` compares against them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from sim.loop import run
 from sim.metrics import compute, ee_track
 from sim.plan import make_plan
 from sim.scenario import load_scenario, shipped
+from tests.sim.golden.compare import toolchain
 
 FOLDER = Path(__file__).parent
 BATCHES = {"disturbance_pulse": 3, "circle": 2}  # scenarios also recorded as a batch of N
@@ -46,18 +49,6 @@ def metrics_of(name: str, nsim: int) -> list[dict[str, Any]]:
     return out
 
 
-def cpu() -> str:
-    """The CPU's vector extensions: numerical libraries pick their kernels by them."""
-    try:
-        flags = next(
-            line for line in Path("/proc/cpuinfo").read_text().splitlines() if "flags" in line
-        )
-    except (OSError, StopIteration):
-        return "unknown"
-    wanted = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512vl", "avx512_vnni", "amx")
-    return " ".join(f for f in flags.split(":", 1)[1].split() if f in wanted)
-
-
 def cases() -> list[tuple[str, int]]:
     """(scenario, simulations) of every golden file."""
     return [(name, 1) for name in sorted(shipped())] + sorted(BATCHES.items())
@@ -71,7 +62,7 @@ def path_of(name: str, nsim: int) -> Path:
 def main() -> None:
     """Write every golden file."""
     for name, nsim in cases():
-        record = {"cpu": cpu(), "runs": metrics_of(name, nsim)}
+        record = {"toolchain": toolchain(), "runs": metrics_of(name, nsim)}
         path_of(name, nsim).write_text(json.dumps(record, indent=1) + "\n")
         print(f"wrote {path_of(name, nsim)}")
 
