@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 from typing import Any
 
 import pytest
@@ -29,6 +30,9 @@ def test_metrics_equal_the_golden_file(name: str, nsim: int) -> None:
     )
 
 
+@pytest.mark.skipif(
+    os.environ.get("IKSERVO_UNLOCKED") == "1", reason="make test-latest: the ranges, not the lock"
+)
 def test_the_lock_gives_the_recorded_toolchain() -> None:
     """With the locked versions, every golden file is compared bit for bit (no fallback)."""
     recorded = {json.dumps(json.loads(path_of(*c).read_text()).get("toolchain")) for c in cases()}
