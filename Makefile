@@ -35,17 +35,14 @@ install_deps = $(BIN)/python -m pip install --quiet --require-hashes --no-deps -
                $(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 endif
 
-# An editable install does not place ikservo.pth (it lets gymnasium.make take the env's plain id
-# with no import, see sim/env/gym_hook.py), so it is copied into the venv. The numba kernels are
-# compiled into their cache right after installing (sim/warmup.py says so in one line), so the
-# first run does not wait two minutes in silence.
-$(BIN)/.installed: pyproject.toml setup.py sim/env/ikservo.pth $(LOCK)
+# The numba kernels are compiled into their cache right after installing (sim/warmup.py says so
+# in one line), so the first run does not wait two minutes in silence.
+$(BIN)/.installed: pyproject.toml $(LOCK)
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
 	$(install_deps)
 	$(BIN)/python -m pip check
-	cp sim/env/ikservo.pth "$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')"
-	$(BIN)/python -m sim.warmup
+	$(BIN)/python -m ikservo.sim.warmup
 	touch $@
 
 # The default scenario: a circle at 0.25 m/s. Each demo writes a new run folder,
@@ -97,7 +94,8 @@ $(UV):
 # whole suite. It is how a bump that needs work shows before a user meets it. Its numba cache is
 # its own, so the two venvs' kernels never mix.
 test-latest:
-	NUMBA_CACHE_DIR=$(CURDIR)/.venv-latest/numba-cache $(MAKE) test VENV=.venv-latest INSTALL=ranges
+	NUMBA_CACHE_DIR=$(CURDIR)/.venv-latest/numba-cache IKSERVO_UNLOCKED=1 \
+	  $(MAKE) test VENV=.venv-latest INSTALL=ranges
 
 clean:
 	rm -rf $(VENV) .venv-latest .tools build *.egg-info .pytest_cache .mypy_cache .ruff_cache .hypothesis runs

@@ -19,11 +19,11 @@ import numpy as np
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-from controllers.pid import AntiWindup
-from sim.loop import run
-from sim.metrics import compute, ee_track
-from sim.plan import make_plan
-from sim.scenario import load_scenario
+from ikservo.controllers.pid import AntiWindup
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics.compute import compute, ee_track
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 WRENCH = 'disturbance=[{type="wrench", time=1.5, duration=0.3, force=[0.0, 0.0, -250.0]}]'
 PAYLOAD = 'disturbance=[{type="payload", time=1.5, mass_kg=25.0}]'

@@ -27,9 +27,9 @@ import mujoco.batch
 import numpy as np
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])  # the repository, not benchmarks/
-import sim  # noqa: F401  (registers ikservo/PumaReach-v0)
-from models.loader import keyframe_qpos, load
-from sim.env import ENV_ID
+import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.env import ENV_ID
 
 N = 16
 REPEATS = 7

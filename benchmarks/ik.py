@@ -8,11 +8,12 @@ uniform draw inside the limits. Baseline: ``mj_kinematics + mj_comPos + mj_jacSi
 that arm's model, measured in the same run; ratios are × that baseline. Times are per solve,
 measured one solve at a time (closed forms: the median of 7 batches, so median = p95; iterative
 solvers: median and p95 over the targets). Rows:
-- closed form, all solutions (records): :func:`ik.closed_form.closed_form_solver` for the pose;
+- closed form, all solutions (records): :func:`ikservo.ik.closed_form.dispatch.closed_form_solver`
+  for the pose;
 - closed form, nearest to q_prev: the single-solution path (PUMA, Stanford: the pose; 4-DOF: its
   position + approach angle);
-- IK tick, one call per target: :class:`ik.online.TickIK` with the closed form and the setpoint
-  rates (J†V and J†(A − J̇q̇)), one target per call (an online tick of one simulation);
+- IK tick, one call per target: :class:`ikservo.ik.tracking.online.TickIK` with the closed form and
+  the setpoint rates (J†V and J†(A − J̇q̇)), one target per call (an online tick of one simulation);
 - IK tick, all targets in one call: the same, per target (N simulations in one call); and, for
   the arms with a compiled per-tick closed form, the same through the closed form's records (the
   Python path TickIK takes for the other arms and targets), to show what the compiled path saves;
@@ -37,18 +38,18 @@ import numpy as np
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks._timing import per_call_seconds
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.closed_form import ClosedForm, closed_form_family, closed_form_solver
-from ik.dls import solve_dls
-from ik.kinematics import fk
-from ik.newton import newton_body
-from ik.online import TickIK
-from ik.puma import PumaIK
-from ik.result import ClosedFormResult, IKResult
-from ik.stanford import StanfordIK
-from ik.tracking import TrackOptions
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.dispatch import ClosedForm, closed_form_family, closed_form_solver
+from ikservo.ik.closed_form.puma import PumaIK
+from ikservo.ik.closed_form.stanford import StanfordIK
+from ikservo.ik.kinematics import fk
+from ikservo.ik.numerical.dls import solve_dls
+from ikservo.ik.numerical.newton import newton_body
+from ikservo.ik.result import ClosedFormResult, IKResult
+from ikservo.ik.tracking.online import TickIK
+from ikservo.ik.tracking.trajectory import TrackOptions
+from ikservo.models.loader import load
 
 ARMS = ("planar_2r", "puma560", "stanford", "arm4dof")
 Row = tuple[str, float, float, float]  # label, success rate, median [s], p95 [s]

@@ -31,12 +31,12 @@ import numpy as np
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-from ik import _puma_batch
-from ik.axes import point_on_axis
-from ik.chain import Chain
-from ik.kinematics_many import fk_many
-from ik.puma import PumaIK
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _puma_batch
+from ikservo.ik.closed_form.axes import point_on_axis
+from ikservo.ik.closed_form.puma import PumaIK
+from ikservo.ik.kinematics_many import fk_many
+from ikservo.models.loader import load
 
 N = 1000
 REPEAT = 9

@@ -19,9 +19,9 @@ import numpy as np
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks._timing import per_call_seconds
-from ik.chain import Chain
-from ik.kinematics import fk, fk_kernel, jacobian_body, jacobian_space, mujoco_jacobians
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, fk_kernel, jacobian_body, jacobian_space, mujoco_jacobians
+from ikservo.models.loader import load
 
 
 def measure(name: str) -> None:

@@ -37,12 +37,12 @@ import numpy as np
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks._timing import per_call_seconds
-from sim import metrics
-from sim._tick import Setpoints
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec, run
-from sim.plan import Plan, make_plan
-from sim.scenario import load_scenario
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec, run
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.planning.plan import Plan, make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 MEASURED_BIAS = ['servo.feedforward.bias="measured"']
 REPEATS = 5

@@ -33,11 +33,12 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from benchmarks._timing import per_call_seconds
-from sim import metrics, recording
-from sim.loop import run
-from sim.recording import layout
-from sim.scenario import load_scenario, to_tables
-from sim.toml_writer import dump_toml
+from ikservo.sim import recording
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.recording import layout
+from ikservo.sim.scenario.scenario import load_scenario, to_tables
+from ikservo.sim.scenario.toml_writer import dump_toml
 
 PAIRS = 15  # runs with and without the recording, alternated
 TRAIL = "/world/actual_path"
@@ -54,7 +55,7 @@ def _entity_bytes(path: Path) -> dict[str, int]:
 
 def main() -> None:
     """Print the figures."""
-    from sim.plan import make_plan
+    from ikservo.sim.planning.plan import make_plan
 
     pairs = int(sys.argv[1]) if len(sys.argv) > 1 else PAIRS
     scenario = load_scenario("circle")

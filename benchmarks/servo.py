@@ -18,10 +18,10 @@ import numpy as np
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks._timing import per_call_seconds
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import PIDServo, ServoConfig
-from ik.chain import Chain
-from models.loader import keyframe_qpos, load
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import PIDServo, ServoConfig
+from ikservo.ik.chain import Chain
+from ikservo.models.loader import keyframe_qpos, load
 
 
 def main() -> None:

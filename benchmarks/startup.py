@@ -5,7 +5,8 @@ install), 5 times interleaved with the baseline so that both see the same machin
 gives each command's median wall time and its ratio to the baseline's median, with the spread of
 the per-round ratios. Targets (issue 17): ``--help`` <= 1.5x, ``ik`` <= 3x, ``run circle
 --no-record`` <= 5x, ``run circle`` <= 7x. Last, what the recording adds to the whole ``ikservo
-run circle`` (its recording process, :mod:`sim.background_recording`, included): target <= 10%.
+run circle`` (its recording process, :mod:`ikservo.sim.runs.background_recording`, included): target
+<= 10%.
 
 Run: ``.venv/bin/python benchmarks/startup.py``
 """

@@ -29,10 +29,10 @@ import numpy as np
 sys.path[0] = str(Path(__file__).resolve().parents[1])  # benchmarks/ik.py would shadow ik
 import optuna
 
-import sim
-from sim.loop import run
-from sim.plan import Plan, make_plan
-from sim.scenario import load_scenario
+from ikservo import sim
+from ikservo.sim.loop.planned import run
+from ikservo.sim.planning.plan import Plan, make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 SCENARIOS = ["circle", "payload_step", "disturbance_pulse"]  # 7.2 + 4 + 3 s per trial
 TRIALS, BATCH, REPEATS = 48, 16, 3
@@ -51,7 +51,7 @@ def bare_rate(model: mujoco.MjModel, q0: np.ndarray, nsim: int, steps: int) -> f
 
 
 def loop_rate(plans: list[Plan], nsim: int) -> float:
-    """The closed loop alone (sim.loop.run, no sampler or metrics), steps per second."""
+    """The closed loop alone (sim.loop.planned.run, no sampler or metrics), steps per second."""
     steps = seconds = 0.0
     for plan in plans:
         data = run(plan, nsim)
@@ -92,7 +92,7 @@ def main() -> None:
     )
     print(f"{'bare mujoco.batch step (' + str(BATCH) + ' simulations)':<52} {b:>12,.0f} steps/s")
     lr = float(np.median(loop))
-    label = "closed loop alone (sim.loop.run, same batch)"
+    label = "closed loop alone (ikservo.sim.loop.planned.run, same batch)"
     print(f"{label:<52} {lr:>12,.0f} steps/s  ({lr / b:.2f}x bare)")
     print(
         f"{'tuning (sampler, storage, metrics included)':<52} {t:>12,.0f} steps/s"

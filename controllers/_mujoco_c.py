@@ -1,17 +1,17 @@
 """MuJoCo's C functions for compiled loops, and MuJoCo's arrays seen from compiled code by address.
 
-The closed loop's kernel (``sim._tick``) steps the simulations itself instead of returning to
-Python every servo tick. It calls ``mj_step`` and friends by their addresses, passed as arguments
-(so numba can cache the kernel: no address is baked into it; ctypes function objects would cost
-~1 µs each to pass), on the same ``mjModel``/``mjData`` structs the Python bindings own, and reads
-and writes their arrays through views made from addresses (:func:`floats`). The results are
+The closed loop's kernel (``ikservo.sim.loop._tick``) steps the simulations itself instead of
+returning to Python every servo tick. It calls ``mj_step`` and friends by their addresses, passed as
+arguments (so numba can cache the kernel: no address is baked into it; ctypes function objects would
+cost ~1 µs each to pass), on the same ``mjModel``/``mjData`` structs the Python bindings own, and
+reads and writes their arrays through views made from addresses (:func:`floats`). The results are
 bit-identical to calling ``mujoco.mj_step`` from Python (a test keeps it so).
 
 The Python objects must outlive every call that uses their addresses (the closed loop keeps
 them). :func:`inverse_rows` is ``mj_inverse`` over many rows in one compiled call.
 
-Uncompiled (``IKSERVO_JIT=0``, see :mod:`ik._jit`) numba is not imported: the views are numpy
-arrays over ctypes buffers and :func:`call` a ctypes call, so the same kernels run as Python.
+Uncompiled (``IKSERVO_JIT=0``, see :mod:`ikservo.ik._jit`) numba is not imported: the views are
+numpy arrays over ctypes buffers and :func:`call` a ctypes call, so the same kernels run as Python.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import COMPILED, jit
+from ikservo.ik._jit import COMPILED, jit
 
 if COMPILED:
     from llvmlite import ir

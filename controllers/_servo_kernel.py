@@ -1,4 +1,4 @@
-"""The compiled PID update of :mod:`controllers.pid`, on named records of (B, n) arrays.
+"""The compiled PID update of :mod:`ikservo.controllers.pid`, on named records of (B, n) arrays.
 
 This is the one file that knows how the servo is packed for numba: the parameter, state and input
 records below, and the anti-windup codes the kernel branches on. Everything else names them.
@@ -14,11 +14,11 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
+from ikservo.ik._jit import jit
 
 Array = npt.NDArray[np.float64]
 
-# Anti-windup codes, in the order of controllers.pid.AntiWindup (a test keeps them aligned).
+# Anti-windup codes, in the order of ikservo.controllers.pid.AntiWindup (a test keeps them aligned).
 NONE, CLAMP, CONDITIONAL, BACK_CALCULATION = 0, 1, 2, 3
 
 

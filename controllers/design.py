@@ -1,12 +1,11 @@
 """Gain design with python-control: the predicted loops of gains placed on the model's plants.
 
-The per-joint plant (:mod:`controllers.placement`) is sampled with a zero-order hold at the servo
-period, the loop includes the filtered PID, and the prediction gives step_info and margins.
-The servo (see :mod:`controllers.pid`) is u = C_PI(z)(r − y) − C_D(z) ẏ with
-C_PI = kp + ki·dt·z/(z − 1) and C_D = kd·α z/(z − (1 − α)) (derivative on measurement, α the
-filter's); the loop L (broken at the plant input) and the setpoint response T are built in
-state space.
-The gains come from pole placement (:func:`controllers.placement.place_gains`).
+The per-joint plant (:mod:`ikservo.controllers.placement`) is sampled with a zero-order hold at the
+servo period, the loop includes the filtered PID, and the prediction gives step_info and margins.
+The servo (see :mod:`ikservo.controllers.pid`) is u = C_PI(z)(r − y) − C_D(z) ẏ with C_PI = kp +
+ki·dt·z/(z − 1) and C_D = kd·α z/(z − (1 − α)) (derivative on measurement, α the filter's); the loop
+L (broken at the plant input) and the setpoint response T are built in state space. The gains come
+from pole placement (:func:`ikservo.controllers.placement.place_gains`).
 """
 
 from __future__ import annotations
@@ -17,8 +16,8 @@ import control
 import numpy as np
 import numpy.typing as npt
 
-from controllers.gains import PIDGains
-from controllers.placement import JointPlant, place_all
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.placement import JointPlant, place_all
 
 Array = npt.NDArray[np.float64]
 
@@ -64,8 +63,8 @@ def loops(
     """Return (L, T): the loop broken at the plant input, and the setpoint-to-position loop.
 
     Both are built in state space (states: the plant's y, ẏ, then the servo's I and D), exactly as
-    :func:`controllers.pid.servo_kernel` updates them: transfer-function arithmetic would put
-    nearly cancelling poles at z = 1 and lose them to round-off.
+    :func:`ikservo.controllers.pid.servo_kernel` updates them: transfer-function arithmetic would
+    put nearly cancelling poles at z = 1 and lose them to round-off.
     """
     dt = plant.dt
     alpha = dt / (filter_tau + dt)
@@ -129,7 +128,7 @@ def design(
     """Place every joint's gains and predict their loops.
 
     Args:
-        plants: one per joint, from :func:`controllers.placement.joint_plants`.
+        plants: one per joint, from :func:`ikservo.controllers.placement.joint_plants`.
         bandwidth_hz: closed-loop bandwidth per joint (or one for all) [Hz].
         damping: damping ratio ζ per joint (or one for all).
         filter_tau: the servo's derivative filter time constant [s].

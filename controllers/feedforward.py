@@ -32,8 +32,8 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import FUNCTIONS, inverse_rows, scratch
-from models.errors import ConfigError
+from ikservo.controllers._mujoco_c import FUNCTIONS, inverse_rows, scratch
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 BIAS_MODES = ("off", "measured", "desired")

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from models.errors import ConfigError
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 

@@ -26,7 +26,7 @@ integrate implicitly — a servo computed outside the step, like this one or the
 With the Euler integrator a three-line law with the first two differences reproduces it exactly.
 Because I is in torque units, changing ki mid-run leaves the output continuous (bumpless).
 
-The update is compiled in :mod:`controllers._servo_kernel` on named records (ServoParams,
+The update is compiled in :mod:`ikservo.controllers._servo_kernel` on named records (ServoParams,
 ServoState, ServoInput, and ServoTerms for the outputs); :class:`PIDServo` owns them.
 """
 
@@ -40,10 +40,10 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from controllers import _servo_kernel as kernel
-from controllers._servo_kernel import ServoInput, ServoParams, ServoState
-from controllers.gains import PIDGains, gain_vector
-from models.errors import ConfigError
+from ikservo.controllers import _servo_kernel as kernel
+from ikservo.controllers._servo_kernel import ServoInput, ServoParams, ServoState
+from ikservo.controllers.gains import PIDGains, gain_vector
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 

@@ -7,8 +7,8 @@ Pole placement puts the continuous closed loop J s³ + (b + kd) s² + kp s + ki 
 (s² + 2ζω s + ω²)(s + pω), ω = 2π·bandwidth:
 kp = J ω² (1 + 2ζp), ki = J p ω³, kd = J ω (2ζ + p) − b.
 
-:mod:`controllers.design` predicts the resulting loops with python-control; this module does not
-import it (python-control, with scipy and matplotlib, takes ~1.7 s to import), so a run whose
+:mod:`ikservo.controllers.design` predicts the resulting loops with python-control; this module does
+not import it (python-control, with scipy and matplotlib, takes ~1.7 s to import), so a run whose
 gains are placed does not pay for the predictions.
 """
 
@@ -20,9 +20,9 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.gains import PIDGains
-from ik.chain import Chain
-from models.errors import ConfigError
+from ikservo.controllers.gains import PIDGains
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 

@@ -17,12 +17,12 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.feedforward import Feedforward, FeedforwardConfig
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import PIDServo, ServoConfig
-from controllers.placement import joint_plants
-from ik.chain import Chain
-from models.errors import UnknownNameError
+from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import PIDServo, ServoConfig
+from ikservo.controllers.placement import joint_plants
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import UnknownNameError
 
 Array = npt.NDArray[np.float64]
 

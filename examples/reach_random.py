@@ -13,7 +13,7 @@ import argparse
 import gymnasium as gym
 import numpy as np
 
-ENV_ID = "sim:ikservo/PumaReach-v0"
+ENV_ID = "ikservo:ikservo/PumaReach-v0"
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ import gymnasium as gym
 import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 
-ENV_ID = "sim:ikservo/PumaReach-v0"
+ENV_ID = "ikservo:ikservo/PumaReach-v0"
 EVAL_SEED = 10_000
 
 

@@ -17,7 +17,9 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-ENV_ID = "sim:ikservo/PumaReach-v0"  # the module prefix: gymnasium imports sim, which registers
+ENV_ID = (
+    "ikservo:ikservo/PumaReach-v0"  # the module prefix: gymnasium imports ikservo, which registers
+)
 COMMAND = slice(18, 21)  # the commanded tool point [m]: env.unwrapped.observation_layout
 
 

@@ -15,22 +15,26 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:
-    from ik.chain import Chain
-    from ik.kinematics import fk, fk_body, jacobian_body, jacobian_space, mujoco_jacobians
+from ikservo._namespace import check_name
 
+if TYPE_CHECKING:
+    from ikservo.ik.chain import Chain
+    from ikservo.ik.kinematics import fk, fk_body, jacobian_body, jacobian_space, mujoco_jacobians
+
+check_name(__name__, "ikservo.ik")
 _WHERE = {
-    "Chain": "ik.chain",
+    "Chain": "ikservo.ik.chain",
     **dict.fromkeys(
-        ("fk", "fk_body", "jacobian_body", "jacobian_space", "mujoco_jacobians"), "ik.kinematics"
+        ("fk", "fk_body", "jacobian_body", "jacobian_space", "mujoco_jacobians"),
+        "ikservo.ik.kinematics",
     ),
 }
 
 
 def __getattr__(name: str) -> Any:
-    """Import on first use, so that ``import ik.<module>`` loads that module's needs only."""
+    """Import on first use, so that ``import ikservo.ik.<module>`` loads its needs only."""
     if name not in _WHERE:
-        raise AttributeError(f"module 'ik' has no attribute {name!r}")
+        raise AttributeError(f"module 'ikservo.ik' has no attribute {name!r}")
     return getattr(import_module(_WHERE[name]), name)
 
 

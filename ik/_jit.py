@@ -6,25 +6,37 @@ also run uncompiled, to the same results: with ``IKSERVO_JIT=0`` in the environm
 is first imported, :func:`jit` returns the function itself and numba is never imported. That pays
 for a single solve (``ikservo ik``: numba's start-up, ~0.5 s, costs more than the solve in
 Python), for debugging or coverage (as numba's own ``NUMBA_DISABLE_JIT=1``, which still imports
-numba), and for a process that only unpickles and records runs (:mod:`sim.recording.serve`). The
-kernels that call MuJoCo by its function pointers and read its arrays by address
-(``controllers._mujoco_c``: inverse dynamics in the plan, the closed loop) do that through
+numba), and for a process that only unpickles and records runs (:mod:`ikservo.sim.recording.serve`).
+The kernels that call MuJoCo by its function pointers and read its arrays by address
+(``ikservo.controllers._mujoco_c``: inverse dynamics in the plan, the closed loop) do that through
 ctypes when uncompiled: a scenario runs at Python's speed to the same results within rounding.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 COMPILED = os.environ.get("IKSERVO_JIT", "1") != "0"
-ROOT = Path(__file__).resolve().parents[1]  # the folder holding ik/, controllers/, sim/
-# Every module that defines kernels; a kernel calls only kernels of these modules.
-KERNEL_SOURCES = ("ik/*.py", "controllers/*.py", "sim/_tick*.py")
+ROOT = Path(__file__).parents[1]  # the ikservo package: the folder holding ik/, controllers/, sim/
 _STAMP = "ik/__pycache__/kernel-sources.stamp"
+# A kernel source is a module that compiles kernels: it imports this module's decorators.
+_USES_JIT = re.compile(rb"^\s*from ikservo\.ik(\._jit import| import .*\b_jit\b)", re.MULTILINE)
+
+
+def _sources(root: Path) -> dict[str, tuple[int, int]]:
+    """Every module of the package's subpackages, by path, with its size and modification time."""
+    out = {}
+    for package in sorted(p for p in root.iterdir() if (p / "__init__.py").is_file()):
+        for path in package.rglob("*.py"):
+            st = path.stat()
+            out[str(path.relative_to(root))] = (st.st_size, st.st_mtime_ns)
+    return out
 
 
 def drop_stale_caches(root: Path = ROOT) -> bool:
@@ -32,29 +44,42 @@ def drop_stale_caches(root: Path = ROOT) -> bool:
 
     numba checks a cached kernel against its own file only: a kernel whose callee in another
     file changed (an edit, an upgrade over an old install) would run the old compiled callee.
-    Here every kernel source's size and modification time together name the cache; when they
-    change, every cached kernel goes (~0.3 ms of ``stat`` per import). A cache that cannot be
-    written is left to numba (it compiles in memory then).
+    Which modules are kernel sources is derived, not listed: those that import :func:`jit` and
+    its kind (:data:`_USES_JIT`). The stamp keeps every module's size and modification time and
+    whether it is one; a module whose stat changed is read again to tell, and when a kernel source
+    appeared, changed or went, every cached kernel goes. An unchanged tree costs one ``stat`` per
+    module (~0.5 ms per import). A cache that cannot be written is left to numba (it compiles in
+    memory then).
     """
-    files = sorted(p for pattern in KERNEL_SOURCES for p in root.glob(pattern))
-    signature = "\n".join(
-        f"{p.relative_to(root)} {p.stat().st_size} {p.stat().st_mtime_ns}" for p in files
-    )
-    stamp = root / _STAMP
+    now = _sources(root)
     try:
-        if stamp.read_text() == signature:
-            return False
-    except OSError:
-        pass
+        before = {k: tuple(v) for k, v in json.loads((root / _STAMP).read_text()).items()}
+    except (OSError, ValueError, AttributeError):
+        before = {}
+    kernel = {
+        rel: bool(old[2]) if (old := before.get(rel)) and old[:2] == stat else _uses_jit(root / rel)
+        for rel, stat in now.items()
+    }
+    moved = {rel for rel, stat in now.items() if before.get(rel, ())[:2] != stat}
+    moved |= before.keys() - now.keys()
+    if before and not moved:
+        return False
+    stale = not before or any(kernel.get(rel) or before.get(rel, (0, 0, False))[2] for rel in moved)
     try:
-        for folder in {p.parent / "__pycache__" for p in files}:
-            for cached in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
-                cached.unlink(missing_ok=True)
+        if stale:
+            for folder in {(root / rel).parent / "__pycache__" for rel in now}:
+                for cached in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
+                    cached.unlink(missing_ok=True)
+        stamp = root / _STAMP
         stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(signature)
+        stamp.write_text(json.dumps({rel: [*st, kernel[rel]] for rel, st in sorted(now.items())}))
     except OSError:
         return False
-    return True
+    return stale
+
+
+def _uses_jit(path: Path) -> bool:
+    return _USES_JIT.search(path.read_bytes()) is not None
 
 
 if COMPILED:
@@ -76,9 +101,9 @@ def jit(fn: F) -> F:
 def jit_inline(fn: F) -> F:
     """As :func:`jit`, and inlined into each compiled caller (numba's ``inline="always"``).
 
-    For functions that take or build records of many arrays (:mod:`sim._tick_table`): across a
-    call numba counts a reference per array going in and out of a record (two calls into its
-    runtime each), about 300 such calls per servo-loop call, 0.8 µs, a third of a servo tick.
+    For functions that take or build records of many arrays (:mod:`ikservo.sim.loop._tick_table`):
+    across a call numba counts a reference per array going in and out of a record (two calls into
+    its runtime each), about 300 such calls per servo-loop call, 0.8 µs, a third of a servo tick.
     Inlined, the calls fall in one function and numba's reference-count pruning removes them.
     """
     if not COMPILED:

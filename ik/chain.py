@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from ik.lie import adjoint, inv_se3
-from models.errors import ConfigError, UnknownNameError
+from ikservo.ik.lie import adjoint, inv_se3
+from ikservo.models.errors import ConfigError, UnknownNameError
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -40,7 +40,8 @@ class Chain:
         q_upper: upper joint limits [rad or m], shape (n,); +inf where unlimited.
         body_homes: every body's T_world_body at q = 0, shape (nbody, 4, 4).
         body_depth: how many of the chain's first joints move each body, shape (nbody,); −1 for
-            a body moved by a joint off the chain (see :func:`ik.kinematics_many.link_frames`).
+            a body moved by a joint off the chain (see
+            :func:`ikservo.ik.kinematics_many.link_frames`).
     """
 
     site: str

@@ -11,10 +11,10 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
-from ik.chain import Chain
-from ik.lie import exp_coefficients, exp_se3, hat3, log_so3_tuple
-from ik.subproblems import Vec, add, cross, dot, rotate_cs, scale, sub
+from ikservo.ik._jit import jit
+from ikservo.ik.chain import Chain
+from ikservo.ik.lie import exp_coefficients, exp_se3, hat3, log_so3_tuple
+from ikservo.ik.subproblems import Vec, add, cross, dot, rotate_cs, scale, sub
 
 Array = npt.NDArray[np.float64]
 Frame = tuple[Vec, Vec, Vec]  # rotation columns

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit, jit_parallel, prange, use_threads
-from ik.chain import Chain
-from ik.kinematics import _compose, _exp_screw, _pose_into, fk_jacobian_kernel
+from ikservo.ik._jit import jit, jit_parallel, prange, use_threads
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import _compose, _exp_screw, _pose_into, fk_jacobian_kernel
 
 Array = npt.NDArray[np.float64]
 
@@ -51,8 +51,8 @@ def tool_points_kernel(S: Array, M: Array, Q: Array, J: Array) -> Array:
 def tool_points(chain: Chain, Q: Array, QD: Array) -> tuple[Array, Array]:
     """The tool point [m] and its velocity J_v(q)·q̇ [m/s] of every row of Q, QD (m, n); (m, 3) each.
 
-    One compiled pass for the positions and the Jacobians (as :func:`ik.kinematics.point_jacobian`,
-    rows ω then ṗ), then the velocities.
+    One compiled pass for the positions and the Jacobians (as
+    :func:`ikservo.ik.kinematics.point_jacobian`, rows ω then ṗ), then the velocities.
     """
     Q = np.ascontiguousarray(Q, dtype=np.float64)
     J = np.empty((Q.shape[0], 6, chain.n))

@@ -12,18 +12,18 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from ik._closed_form_kernel import is_pose
-from ik._jit import jit
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.lie import rotation_angle
-from models.errors import ConfigError
+from ikservo.ik._jit import jit
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form._closed_form_kernel import is_pose
+from ikservo.ik.kinematics import fk
+from ikservo.ik.lie import rotation_angle
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 TargetKind = Literal["pose", "position"]
 TARGET_KINDS: tuple[TargetKind, ...] = ("pose", "position")
-# what IK along a trajectory tracks of each target (ik.tracking): the 4-DOF arm's position and
-# approach angle besides the pose and the position
+# what IK along a trajectory tracks of each target (ikservo.ik.tracking.trajectory): the 4-DOF arm's
+# position and approach angle besides the pose and the position
 TaskKind = Literal["pose", "position", "position+approach"]
 TASKS: tuple[TaskKind, ...] = ("pose", "position", "position+approach")
 
@@ -191,7 +191,7 @@ def pose_errors_many(T: Array, T_d: Array) -> tuple[Array, Array]:
     """Position [m] and rotation-angle [rad] errors of poses T (..., K, 4, 4) against T_d.
 
     The vectorized form of :func:`pose_errors` (the angle from the trace and the skew part of
-    Rᵀ R_d, exact near zero, as :func:`ik.lie.rotation_angle`). T_d broadcasts against T.
+    Rᵀ R_d, exact near zero, as :func:`ikservo.ik.lie.rotation_angle`). T_d broadcasts against T.
     """
     T = np.asarray(T, dtype=np.float64)
     if T.ndim < 2 or T.shape[-2:] != (4, 4):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
+from ikservo.ik._jit import jit
 
 Vec = tuple[float, float, float]
 Array = npt.NDArray[np.float64]

@@ -1,14 +1,14 @@
 """Inverse velocity kinematics: θ̇ = J†(θ)(V_d + K e) with a singularity-robust damped pseudoinverse.
 
 Twists here are the tool point's world-frame velocity (ω, ṗ), the frame of
-:func:`ik.kinematics.fk_jacobian_kernel`'s Jacobian J. The pseudoinverse is damped by a λ that
-rises smoothly from 0 as the smallest singular value σ_min falls below ``threshold`` ε:
-λ = λ_max (1 − (σ_min/ε)²)², continuous with its slope at ε (the classic λ² = (1 − (σ_min/ε)²)λ_max²
-of Nakamura & Hanafusa 1986 has an infinite slope there), so
-J† = Σ σ_i / (σ_i² + λ²) v_i u_iᵀ keeps joint rates bounded through singularities and equals the
-exact pseudoinverse away from them. The closed-loop term K e (e = (log(R_d Rᵀ), p_d − p)) pulls
-integrated setpoints back onto the path, so they do not drift. Joint rates are scaled down
-together (direction kept) to respect per-joint rate limits.
+:func:`ikservo.ik.kinematics.fk_jacobian_kernel`'s Jacobian J. The pseudoinverse is damped by a λ
+that rises smoothly from 0 as the smallest singular value σ_min falls below ``threshold`` ε: λ =
+λ_max (1 − (σ_min/ε)²)², continuous with its slope at ε (the classic λ² = (1 − (σ_min/ε)²)λ_max² of
+Nakamura & Hanafusa 1986 has an infinite slope there), so J† = Σ σ_i / (σ_i² + λ²) v_i u_iᵀ keeps
+joint rates bounded through singularities and equals the exact pseudoinverse away from them. The
+closed-loop term K e (e = (log(R_d Rᵀ), p_d − p)) pulls integrated setpoints back onto the path, so
+they do not drift. Joint rates are scaled down together (direction kept) to respect per-joint rate
+limits.
 
 :func:`finite_difference_rates` is the other method, differences of successive IK solutions.
 """
@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
-from ik.chain import Chain
-from ik.kinematics import error_twist, fk_jacobian_kernel
-from ik.result import wrap_angle
-from models.errors import ConfigError
+from ikservo.ik._jit import jit
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import error_twist, fk_jacobian_kernel
+from ikservo.ik.result import wrap_angle
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 

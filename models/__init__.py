@@ -11,15 +11,25 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:
-    from models.errors import ConfigError, IkservoError, UnknownNameError
-    from models.loader import LoadedModel, available, compose, keyframe_qpos, load, model_path
+from ikservo._namespace import check_name
 
+if TYPE_CHECKING:
+    from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
+    from ikservo.models.loader import (
+        LoadedModel,
+        available,
+        compose,
+        keyframe_qpos,
+        load,
+        model_path,
+    )
+
+check_name(__name__, "ikservo.models")
 _WHERE = {
-    **dict.fromkeys(("ConfigError", "IkservoError", "UnknownNameError"), "models.errors"),
+    **dict.fromkeys(("ConfigError", "IkservoError", "UnknownNameError"), "ikservo.models.errors"),
     **dict.fromkeys(
         ("LoadedModel", "available", "compose", "keyframe_qpos", "load", "model_path"),
-        "models.loader",
+        "ikservo.models.loader",
     ),
 }
 
@@ -27,7 +37,7 @@ _WHERE = {
 def __getattr__(name: str) -> Any:
     """Import on first use: the errors are needed everywhere, the loader (MuJoCo) is not."""
     if name not in _WHERE:
-        raise AttributeError(f"module 'models' has no attribute {name!r}")
+        raise AttributeError(f"module 'ikservo.models' has no attribute {name!r}")
     return getattr(import_module(_WHERE[name]), name)
 
 

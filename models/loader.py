@@ -20,7 +20,13 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from models.errors import ConfigError, UnknownNameError, checked_path, read_bytes, shown_path
+from ikservo.models.errors import (
+    ConfigError,
+    UnknownNameError,
+    checked_path,
+    read_bytes,
+    shown_path,
+)
 
 # Rendering picks an OpenGL backend when first used; headless machines have EGL, not a display.
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -58,7 +64,7 @@ def _unpickled(name: str, model: mujoco.MjModel, xml: str) -> LoadedModel:
 
 def available() -> tuple[str, ...]:
     """Return the names of the shipped models, sorted."""
-    files = resources.files("models").iterdir()
+    files = resources.files("ikservo.models").iterdir()
     return tuple(sorted(Path(f.name).stem for f in files if f.name.endswith(".xml")))
 
 
@@ -70,7 +76,7 @@ def model_path(name: str) -> Path:
         UnknownNameError: neither a shipped model nor an ``.xml`` path.
     """
     if name in available():
-        return Path(str(resources.files("models").joinpath(f"{name}.xml")))
+        return Path(str(resources.files("ikservo.models").joinpath(f"{name}.xml")))
     if name.endswith(".xml"):
         path = checked_path(name, "model")
         if not path.is_file():

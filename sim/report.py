@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sim.metrics_schema import strict_json
-from sim.recording import LIMITS_SHOWN_FROM, Recorded
-from sim.timeline import Window
+from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.planning.timeline import Window
+from ikservo.sim.recording import LIMITS_SHOWN_FROM, Recorded
 
 Array = npt.NDArray[np.float64]
 _PREFIXES = ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"))

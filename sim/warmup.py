@@ -1,4 +1,4 @@
-"""Compile every numba kernel once, into numba's on-disk cache: ``python -m sim.warmup``.
+"""Compile every numba kernel once, into numba's on-disk cache: ``python -m ikservo.sim.warmup``.
 
 The kernels compile on their first call and are cached beside their sources; without this, the
 first ``ikservo run`` after an install would wait 30-40 s in silence. ``make demo`` and
@@ -21,15 +21,16 @@ def warm() -> float:
     """Compile (or load) every kernel; return the seconds it took."""
     import numpy as np
 
-    from ik import kinematics_many, puma
-    from ik.chain import Chain
-    from ik.closed_form import closed_form_solver
-    from ik.dls import solve_dls
-    from ik.kinematics import fk
-    from ik.newton import newton_body
-    from models.loader import available, keyframe_qpos, load
-    from sim.api import run_scenario
-    from sim.scenario import shipped
+    from ikservo.ik import kinematics_many
+    from ikservo.ik.chain import Chain
+    from ikservo.ik.closed_form import puma
+    from ikservo.ik.closed_form.dispatch import closed_form_solver
+    from ikservo.ik.kinematics import fk
+    from ikservo.ik.numerical.dls import solve_dls
+    from ikservo.ik.numerical.newton import newton_body
+    from ikservo.models.loader import available, keyframe_qpos, load
+    from ikservo.sim.runs.api import run_scenario
+    from ikservo.sim.scenario.scenario import shipped
 
     start = time.perf_counter()
     for name in sorted(shipped()):  # whole runs: a second each once compiled
@@ -63,8 +64,8 @@ def _warm_env() -> None:
     """A step of the reach env in each action and IK mode, one env alone and a vector of them."""
     import gymnasium as gym
 
-    from sim.env import ENV_ID, register
-    from sim.env.config import ACTION_MODES, IK_MODES
+    from ikservo.sim.env import ENV_ID, register
+    from ikservo.sim.env.config import ACTION_MODES, IK_MODES
 
     register()
     envs: list[gym.Env[Any, Any] | gym.vector.VectorEnv[Any, Any, Any]] = [

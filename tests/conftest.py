@@ -10,8 +10,8 @@ import mujoco
 import pytest
 from hypothesis import settings
 
-from ik.chain import Chain
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.models.loader import load
 
 settings.register_profile("ikservo", derandomize=True, deadline=None, max_examples=60)
 settings.load_profile("ikservo")

@@ -1,4 +1,4 @@
-"""The compiled core of the 4-DOF closed form (see :mod:`ik.arm4dof` for the method).
+"""The compiled core of the 4-DOF closed form (see :mod:`ik.closed_form.arm4dof` for the method).
 
 Geometry arrives as one :class:`Arm4DofGeometry` record. Plane coordinates (u, v) are along the
 arm's forward direction f(θ1) = e^[ω1]θ1 x0 and along ω1, from the point c1 on axis 1; a pitch ψ
@@ -13,11 +13,11 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik._closed_form_kernel import nearest_row, vec, wrap_joints
-from ik._jit import jit
-from ik.kinematics import fk_kernel
-from ik.lie import rotation_angle
-from ik.subproblems import Vec, cross, dot, norm, rotate, scale, sp1, sub, wrap_to_pi
+from ikservo.ik._jit import jit
+from ikservo.ik.closed_form._closed_form_kernel import nearest_row, vec, wrap_joints
+from ikservo.ik.kinematics import fk_kernel
+from ikservo.ik.lie import rotation_angle
+from ikservo.ik.subproblems import Vec, cross, dot, norm, rotate, scale, sp1, sub, wrap_to_pi
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -88,7 +88,7 @@ def plane_points(g: Arm4DofGeometry, q: Array) -> Array:
 
 @jit
 def label_code(g: Arm4DofGeometry, q: Array) -> int:
-    """Return the branch code of q (4,): OVER + DOWN bits (see :mod:`ik.arm4dof`)."""
+    """Return the branch code of q (4,): OVER + DOWN bits (see :mod:`ik.closed_form.arm4dof`)."""
     P = plane_points(g, q)
     over = P[3, 0] < 0.0
     side = (P[2, 0] - P[0, 0]) * (P[1, 1] - P[0, 1]) - (P[2, 1] - P[0, 1]) * (P[1, 0] - P[0, 0])

@@ -1,9 +1,10 @@
 """Compiled helpers the Stanford and 4-DOF closed forms share (and the per-tick IK that calls them).
 
 Joint wrapping into the limits, duplicate detection, the nearest solution, a pose check and the PoE
-residual, on caller-owned arrays. The PUMA kernel (:mod:`ik._puma_kernel`) keeps its own versions:
-its limits arrive packed in its geometry rows and it does not snap values within TOL onto a limit,
-so sharing these would change its results by rounding. Everything here is numba-compiled.
+residual, on caller-owned arrays. The PUMA kernel (:mod:`ikservo.ik.closed_form._puma_kernel`) keeps
+its own versions: its limits arrive packed in its geometry rows and it does not snap values within
+TOL onto a limit, so sharing these would change its results by rounding. Everything here is
+numba-compiled.
 """
 
 from __future__ import annotations
@@ -11,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
-from ik.kinematics import fk_kernel
-from ik.lie import rotation_angle
-from ik.subproblems import Vec, cross, dot, wrap_to_pi
+from ikservo.ik._jit import jit
+from ikservo.ik.kinematics import fk_kernel
+from ikservo.ik.lie import rotation_angle
+from ikservo.ik.subproblems import Vec, cross, dot, wrap_to_pi
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

@@ -1,8 +1,9 @@
 """Calls of the PUMA-type closed form's kernel: one pose, the nearest solution, many poses.
 
-The solver itself is :func:`ik._puma_kernel.solve_kernel`; these wrap it for
-:class:`ik.puma.PumaIK` (one pose, a batch on this thread or spread over the cores) and for the
-online tick (the solution nearest the previous setpoint). Everything here is numba-compiled.
+The solver itself is :func:`ikservo.ik.closed_form._puma_kernel.solve_kernel`; these wrap it for
+:class:`ikservo.ik.closed_form.puma.PumaIK` (one pose, a batch on this thread or spread over the
+cores) and for the online tick (the solution nearest the previous setpoint). Everything here is
+numba-compiled.
 """
 
 from __future__ import annotations
@@ -10,9 +11,14 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._closed_form_kernel import nearest_row
-from ik._jit import jit, jit_parallel, prange
-from ik._puma_kernel import MAX_SOLUTIONS, NOT_FINITE, pose_residual, solve_kernel
+from ikservo.ik._jit import jit, jit_parallel, prange
+from ikservo.ik.closed_form._closed_form_kernel import nearest_row
+from ikservo.ik.closed_form._puma_kernel import (
+    MAX_SOLUTIONS,
+    NOT_FINITE,
+    pose_residual,
+    solve_kernel,
+)
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

@@ -1,9 +1,10 @@
-"""The compiled core of the PUMA-type closed form (see :mod:`ik.puma` for the method and labels).
+"""The compiled core of the PUMA-type closed form (method, labels: :mod:`.puma`).
 
 Geometry arrives packed in one (ROWS, 3) array (row indices below); results are written into
 caller-owned arrays so a batch allocates nothing per pose. Everything here is numba-compiled.
 A branch code is 4·(shoulder left) + 2·(elbow down) + (wrist flip), computed by
-:func:`branch_code` from the solution's own angles (the definitions are in :mod:`ik.puma`).
+:func:`branch_code` from the solution's own angles (the definitions are in
+:mod:`ikservo.ik.closed_form.puma`).
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
-from ik.subproblems import (
+from ikservo.ik._jit import jit
+from ikservo.ik.subproblems import (
     IDENTITY,
     Vec,
     add,
@@ -34,7 +35,7 @@ from ik.subproblems import (
     turn,
     wrap_to_pi,
 )
-from ik.tolerances import GEOMETRY
+from ikservo.ik.tolerances import GEOMETRY
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

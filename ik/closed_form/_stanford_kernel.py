@@ -1,8 +1,8 @@
-"""The compiled core of the Stanford-type closed form (see :mod:`ik.stanford` for the method).
+"""The compiled core of the Stanford-type closed form (method: :mod:`.stanford`).
 
 Geometry arrives as one :class:`StanfordGeometry` record; results are written into caller-owned
-arrays; the helpers it shares with the 4-DOF kernel are in :mod:`ik._closed_form_kernel`.
-Everything here is numba-compiled.
+arrays; the helpers it shares with the 4-DOF kernel are in
+:mod:`ikservo.ik.closed_form._closed_form_kernel`. Everything here is numba-compiled.
 """
 
 from __future__ import annotations
@@ -12,10 +12,12 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik._closed_form_kernel import TOL as TOL  # [m] intersections, tangencies and the limits
-from ik._closed_form_kernel import is_duplicate, pose_residual, vec, wrap_joints
-from ik._jit import jit
-from ik.subproblems import add, dot, mat_vec, norm, rotate, row, scale, sp1, sp2, sub
+from ikservo.ik._jit import jit
+from ikservo.ik.closed_form._closed_form_kernel import (
+    TOL as TOL,  # [m] intersections, tangencies and the limits
+)
+from ikservo.ik.closed_form._closed_form_kernel import is_duplicate, pose_residual, vec, wrap_joints
+from ikservo.ik.subproblems import add, dot, mat_vec, norm, rotate, row, scale, sp1, sp2, sub
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -74,7 +76,7 @@ class StanfordGeometry(NamedTuple):
 
 @jit
 def label_code(g: StanfordGeometry, q: Array) -> int:
-    """Return the branch code of q (6,): LEFT + BACK + FLIP bits (see :mod:`ik.stanford`)."""
+    """Return the branch code of q (6,): LEFT + BACK + FLIP bits (see :mod:`.stanford`)."""
     u = add(vec(g.u0), scale(q[2], vec(g.v3)))
     side = dot(rotate(row(g.w, 1), q[1], u), vec(g.n12))
     bend = dot(rotate(row(g.w, 3), q[4], row(g.w, 4)), vec(g.n45))

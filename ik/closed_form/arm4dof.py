@@ -23,7 +23,7 @@ Branch labels (functions of q and the chain only, :meth:`Arm4DofIK.branch_label`
   (W − S) × (E − S) > 0 in (r̂, ω1) coordinates; ``down`` otherwise.
 :meth:`Arm4DofIK.solve_pose` takes a full pose T_sd instead, extracts p and φ, and fails with a
 reason when a 4-DOF arm cannot take the orientation (its pitch axis must stay normal to axis 1).
-The arithmetic is compiled (:mod:`ik._arm4dof_kernel`).
+The arithmetic is compiled (:mod:`ikservo.ik.closed_form._arm4dof_kernel`).
 """
 
 from __future__ import annotations
@@ -33,13 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ik import _arm4dof_kernel as kernel
-from ik._closed_form_kernel import vec
-from ik.axes import point_on_axis
-from ik.chain import Chain
-from ik.result import ClosedFormResult, Solution, check_pose, check_q
-from ik.subproblems import rotate, sp1
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _arm4dof_kernel as kernel
+from ikservo.ik.closed_form._closed_form_kernel import vec
+from ikservo.ik.closed_form.axes import point_on_axis
+from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
+from ikservo.ik.subproblems import rotate, sp1
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 TOL = kernel.TOL

@@ -2,8 +2,8 @@
 
 A revolute screw axis S = (ω, v) with ‖ω‖ = 1 passes through r = ω × v (its point nearest the
 origin); several axes meet where the least-squares point nearest to all of them is at distance
-zero from each. :mod:`ik.puma`, :mod:`ik.stanford` and :mod:`ik.arm4dof` check their families'
-intersections and parallels with these.
+zero from each. :mod:`ikservo.ik.closed_form.puma`, :mod:`ikservo.ik.closed_form.stanford` and
+:mod:`ikservo.ik.closed_form.arm4dof` check their families' intersections and parallels with these.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Pick the closed-form solver a chain admits, for a target kind.
 
-The families (:func:`closed_form_family`): PUMA-type 6R (:mod:`ik.puma`), Stanford-type RRP +
-spherical wrist (:mod:`ik.stanford`), 4-DOF yaw + three pitch joints (:mod:`ik.arm4dof`), the
-planar 2R arm (:mod:`ik.planar2r`), or none. A target is the whole pose T_sd unless the caller asks
-for its position only (``target``):
+The families (:func:`closed_form_family`): PUMA-type 6R (:mod:`ikservo.ik.closed_form.puma`),
+Stanford-type RRP + spherical wrist (:mod:`ikservo.ik.closed_form.stanford`), 4-DOF yaw + three
+pitch joints (:mod:`ikservo.ik.closed_form.arm4dof`), the planar 2R arm
+(:mod:`ikservo.ik.closed_form.planar2r`), or none. A target is the whole pose T_sd unless the caller
+asks for its position only (``target``):
 - ``"pose"``: a solution must reach both the position and the orientation of T_sd within the
   tolerances. An arm with fewer than six joints takes only some orientations at a position (the
   planar 2R arm only rotations about its axis, by θ1 + θ2; the 4-DOF arm those whose pitch axis
@@ -14,7 +15,8 @@ for its position only (``target``):
   approach angle it has at ``q_prev`` where that angle reaches the point (else the middle of the
   nearest reachable range), and the reason lists the reachable approach angles.
 Both still fail a position the arm cannot reach (off its plane, beyond its reach). The 4-DOF
-arm's position + approach-angle target is :meth:`ik.arm4dof.Arm4DofIK.solve` itself.
+arm's position + approach-angle target is :meth:`ikservo.ik.closed_form.arm4dof.Arm4DofIK.solve`
+itself.
 """
 
 from __future__ import annotations
@@ -25,13 +27,14 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from ik import _puma_kernel
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.planar2r import Planar2R
-from ik.puma import PumaIK
-from ik.result import (
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _puma_kernel
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.planar2r import Planar2R
+from ikservo.ik.closed_form.puma import PumaIK
+from ikservo.ik.closed_form.stanford import StanfordIK
+from ikservo.ik.kinematics import fk
+from ikservo.ik.result import (
     ClosedFormResult,
     Solution,
     TargetKind,
@@ -40,9 +43,8 @@ from ik.result import (
     require_finite,
     require_target_kind,
 )
-from ik.stanford import StanfordIK
-from ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY
-from models.errors import ConfigError
+from ikservo.ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 ClosedForm = Callable[[Array, Array], ClosedFormResult]
@@ -146,8 +148,9 @@ def _arm4dof_solver(
     """The 4-DOF closed form: a pose fixes θ1 and φ; a position leaves φ free.
 
     A pose the arm cannot take exactly is solved at its position and approach angle
-    (:meth:`ik.arm4dof.Arm4DofIK.direction_approach`): those solutions are kept when every error
-    is within the tolerances (a rounded matrix), else the reason says how far the closest is.
+    (:meth:`ikservo.ik.closed_form.arm4dof.Arm4DofIK.direction_approach`): those solutions are kept
+    when every error is within the tolerances (a rounded matrix), else the reason says how far the
+    closest is.
     """
 
     def solve(T_sd: Array, q_prev: Array) -> ClosedFormResult:
@@ -174,8 +177,9 @@ def _near_pose(
 ) -> ClosedFormResult:  # fmt: skip
     """The solutions at T's position and approach angle within the tolerances of its pose.
 
-    ``exact`` is :meth:`ik.arm4dof.Arm4DofIK.solve_pose`'s empty result; without such solutions
-    it is returned, its reason saying how far the closest solution at T's position is.
+    ``exact`` is :meth:`ikservo.ik.closed_form.arm4dof.Arm4DofIK.solve_pose`'s empty result; without
+    such solutions it is returned, its reason saying how far the closest solution at T's position
+    is.
     """
     phi = arm.direction_approach(T[:3, 2], T[:3, 3], prev)
     result = arm.solve(T[:3, 3], phi, prev)

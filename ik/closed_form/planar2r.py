@@ -14,8 +14,8 @@ the three are in line (cos φ = ±1 to rounding, on the workspace boundary, one 
 ``stretched`` (cos φ = 1) or ``folded`` (cos φ = −1). The two solutions inside the workspace are
 righty and lefty.
 
-Only the tool point is a target here: :func:`ik.closed_form.closed_form_solver` decides what a
-pose's orientation requires.
+Only the tool point is a target here: :func:`ikservo.ik.closed_form.dispatch.closed_form_solver`
+decides what a pose's orientation requires.
 """
 
 from __future__ import annotations
@@ -26,11 +26,17 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.result import ClosedFormResult, Solution, pose_errors, require_finite, wrap_into_limits
-from ik.subproblems import COS_ROUNDING
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.ik.result import (
+    ClosedFormResult,
+    Solution,
+    pose_errors,
+    require_finite,
+    wrap_into_limits,
+)
+from ikservo.ik.subproblems import COS_ROUNDING
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 TOLERANCE = 1e-12  # [m] default distance from the reachable set that still counts as on it

@@ -27,9 +27,10 @@ computed from each solution's own angles, with ω_i the joint axes and every poi
 So the distinct solutions of one pose carry distinct labels, and a solution equal to q carries
 ``label(q)``.
 
-The arithmetic is compiled (:mod:`ik._puma_kernel`); :meth:`PumaIK.solve_batch` solves many poses
-in one call, and :meth:`PumaIK.nearest` is the tracking path (no records built). Non-finite inputs
-(NaN or ±inf in the pose or the previous q) are refused with a :class:`ConfigError`.
+The arithmetic is compiled (:mod:`ikservo.ik.closed_form._puma_kernel`); :meth:`PumaIK.solve_batch`
+solves many poses in one call, and :meth:`PumaIK.nearest` is the tracking path (no records built).
+Non-finite inputs (NaN or ±inf in the pose or the previous q) are refused with a
+:class:`ConfigError`.
 """
 
 from __future__ import annotations
@@ -40,13 +41,13 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik import _puma_batch as batch
-from ik import _puma_kernel as kernel
-from ik._jit import use_threads
-from ik.axes import nearest_point, point_on_axis
-from ik.chain import Chain
-from ik.result import ClosedFormResult, Solution
-from models.errors import ConfigError
+from ikservo.ik._jit import use_threads
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _puma_batch as batch
+from ikservo.ik.closed_form import _puma_kernel as kernel
+from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
+from ikservo.ik.result import ClosedFormResult, Solution
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -102,7 +103,7 @@ class PumaBatch:
         rotation_error: rotation angle error per solution [rad], shape (N, 8).
         dropped_outside_limits: solutions with no representative inside the ranges, shape (N,).
         status: 0 reachable, 1 wrist centre out of reach, 2 no shoulder solution, shape (N,).
-        flags: singularity bits (``ik._puma_kernel.STRETCHED`` …), shape (N,).
+        flags: singularity bits (``ikservo.ik.closed_form._puma_kernel.STRETCHED`` …), shape (N,).
     """
 
     q: Array
@@ -176,7 +177,7 @@ class PumaIK:
     Attributes:
         chain: the kinematic chain.
         geometry: axes, points and tool data packed for the kernel, shape (ROWS, 3) (rows in
-            :mod:`ik._puma_kernel`).
+            :mod:`ikservo.ik.closed_form._puma_kernel`).
     """
 
     chain: Chain

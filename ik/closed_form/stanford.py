@@ -24,7 +24,8 @@ solutions carry distinct labels:
 
 Singularities: wrist centre on axis 1 (θ1 kept from q_prev), axes 4 and 6 aligned (θ5 = 0 for the
 Stanford arm: θ4 kept from q_prev), the two shoulder or boom branches coinciding; d3 at a limit of
-its range is reported in the reason too. The arithmetic is compiled (:mod:`ik._stanford_kernel`).
+its range is reported in the reason too. The arithmetic is compiled
+(:mod:`ikservo.ik.closed_form._stanford_kernel`).
 """
 
 from __future__ import annotations
@@ -35,12 +36,12 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik import _stanford_kernel as kernel
-from ik._closed_form_kernel import nearest_row
-from ik.axes import nearest_point, point_on_axis
-from ik.chain import Chain
-from ik.result import ClosedFormResult, Solution, check_pose, check_q
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _stanford_kernel as kernel
+from ikservo.ik.closed_form._closed_form_kernel import nearest_row
+from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
+from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 TOL = kernel.TOL

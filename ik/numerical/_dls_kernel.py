@@ -1,4 +1,4 @@
-"""The compiled damped-least-squares attempts of :func:`ik.dls.solve_dls` (see its docstring).
+"""The compiled damped-least-squares attempts of :func:`.dls.solve_dls` (see its docstring).
 
 Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e with an adaptive λ (Levenberg-Marquardt), projects q
 into the joint limits after every step, and stops converged, exhausted (iterations) or stalled (the
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import jit
-from ik.kinematics import error_twist, fk_jacobian_kernel
+from ikservo.ik._jit import jit
+from ikservo.ik.kinematics import error_twist, fk_jacobian_kernel
 
 Array = npt.NDArray[np.float64]
 

@@ -23,13 +23,13 @@ from typing import NoReturn
 import numpy as np
 import numpy.typing as npt
 
-from ik._dls_kernel import BAD_INPUT, CONVERGED, EXHAUSTED, attempts_kernel
-from ik.chain import Chain
-from ik.kinematics import fk_kernel
-from ik.lie import inv_se3, log_se3
-from ik.result import IKResult, Iterate, TargetKind, closest, require_target_kind
-from ik.tolerances import STRICT
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk_kernel
+from ikservo.ik.lie import inv_se3, log_se3
+from ikservo.ik.numerical._dls_kernel import BAD_INPUT, CONVERGED, EXHAUSTED, attempts_kernel
+from ikservo.ik.result import IKResult, Iterate, TargetKind, closest, require_target_kind
+from ikservo.ik.tolerances import STRICT
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 

@@ -7,7 +7,7 @@ Three forms:
   :func:`newton_position` for a position-only target.
 Each stops when ‖ω_b‖ < ε_ω and ‖v_b‖ < ε_v (or ‖x_d − f(θ)‖ < ε), or after ``max_iterations``.
 Being undamped, they reproduce the book's worked examples iterate by iterate; for real use,
-:mod:`ik.dls` is robust.
+:mod:`ikservo.ik.numerical.dls` is robust.
 
 A target the arm cannot reach exactly (a pose off a planar arm's reach, or rounded numbers) ends
 at a least-squares point, where the Newton step vanishes: the solve stops there and says how far
@@ -22,11 +22,11 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from ik.chain import Chain
-from ik.kinematics import fk, jacobian_body, jacobian_space, point_jacobian
-from ik.lie import adjoint, inv_se3, log_se3
-from ik.result import IKResult, Iterate, closest, pose_errors, require_finite
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, jacobian_body, jacobian_space, point_jacobian
+from ikservo.ik.lie import adjoint, inv_se3, log_se3
+from ikservo.ik.result import IKResult, Iterate, closest, pose_errors, require_finite
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 STALL_STEP = 1e-12  # [rad or m] a Newton step this small (max-norm) moves nothing: stalled

@@ -1,12 +1,13 @@
 """The position + approach-angle task of 4-DOF arms, compiled: its rows, error, rates and solver.
 
 The task is y(q) = (p(q), φ(q)) (4-D): the tool point and the approach angle φ of the tool's z
-axis a(q), measured as :func:`ik._arm4dof_kernel.direction_approach` does (the angle of a below the
-plane normal to axis 1, from the side of the tool point). Its Jacobian is 4 × n: the ṗ rows of the
-world-frame Jacobian and the approach row nᵀJ_ω, n = up × r̂ (± the pitch axis): φ̇ = n·ω. The
-desired φ is :attr:`Task.phi` when it is held, else the target pose's own (its tool z axis at its
-tool point), with φ̇_d = n_d·ω_d and φ̈_d = n_d·ω̇_d + ṅ_d·ω_d (ṅ_d by a directional difference
-along (ω_d, ṗ_d), as J̇q̇ is). Pose and position tasks use the twist rows (:mod:`ik._tick_ik`).
+axis a(q), measured as :func:`ikservo.ik.closed_form._arm4dof_kernel.direction_approach` does (the
+angle of a below the plane normal to axis 1, from the side of the tool point). Its Jacobian is 4 ×
+n: the ṗ rows of the world-frame Jacobian and the approach row nᵀJ_ω, n = up × r̂ (± the pitch
+axis): φ̇ = n·ω. The desired φ is :attr:`Task.phi` when it is held, else the target pose's own (its
+tool z axis at its tool point), with φ̇_d = n_d·ω_d and φ̈_d = n_d·ω̇_d + ṅ_d·ω_d (ṅ_d by a
+directional difference along (ω_d, ṗ_d), as J̇q̇ is). Pose and position tasks use the twist rows
+(:mod:`ikservo.ik.tracking._tick_ik`).
 """
 
 from __future__ import annotations
@@ -16,16 +17,16 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ik._arm4dof_kernel import direction_approach
-from ik._closed_form_kernel import vec
-from ik._jit import jit
-from ik.kinematics import fk_jacobian_kernel
-from ik.subproblems import Vec, add, cross, dot, rotate, scale, sub, wrap_to_pi
-from ik.velocity import damped_apply, damped_solve, damping_for
+from ikservo.ik._jit import jit
+from ikservo.ik.closed_form._arm4dof_kernel import direction_approach
+from ikservo.ik.closed_form._closed_form_kernel import vec
+from ikservo.ik.kinematics import fk_jacobian_kernel
+from ikservo.ik.subproblems import Vec, add, cross, dot, rotate, scale, sub, wrap_to_pi
+from ikservo.ik.velocity import damped_apply, damped_solve, damping_for
 
 Array = npt.NDArray[np.float64]
 ROWS = 4  # p (3) and φ
-_H = 1e-7  # [s] step of the directional differences (as ik._tick_ik's)
+_H = 1e-7  # [s] step of the directional differences (as ikservo.ik.tracking._tick_ik's)
 
 
 class Task(NamedTuple):
@@ -116,8 +117,8 @@ def rates(
 ) -> tuple[float, float, float, float]:  # fmt: skip
     """Write q̇ = Jt†(ẏ_d + K e) and q̈ = Jt†(ÿ_d − J̇t q̇); return (λ, manipulability, errors).
 
-    settings as :func:`ik._tick_ik.rates` (K, ε, λ_max, ...); the errors are ‖p_d − p‖ [m] and
-    |φ_d − φ| [rad].
+    settings as :func:`ikservo.ik.tracking._tick_ik.rates` (K, ε, λ_max, ...); the errors are ‖p_d −
+    p‖ [m] and |φ_d − φ| [rad].
     """
     n = q.shape[0]
     J, Jt, J2, Jt2 = np.empty((6, n)), np.empty((ROWS, n)), np.empty((6, n)), np.empty((ROWS, n))

@@ -1,12 +1,12 @@
-"""The compiled per-tick IK of :mod:`ik.tracking` and :mod:`ik.online`.
+"""The compiled per-tick IK of :mod:`ik.tracking.trajectory` and :mod:`ik.tracking.online`.
 
 Each kernel fills R rows: either R sequential ticks of one target sequence (each warm-started from
 the row before: a planned run), or R independent targets (each from its own start: one per
 simulation). This file packs the rows: ``out`` (3, R, n) = (q, q̇, q̈) and ``info`` (R, 5) with the
 columns below; settings (6,) = (K [1/s], ε, λ_max, position tolerance [m], rotation tolerance
 [rad], first task row: 0 for the whole twist, 3 for the linear rows only). The task record
-(:class:`ik._task_kernel.Task`) switches to the position + approach-angle rows; there the rotation
-column and tolerance are the approach angle's.
+(:class:`ikservo.ik.tracking._task_kernel.Task`) switches to the position + approach-angle rows;
+there the rotation column and tolerance are the approach angle's.
 """
 
 from __future__ import annotations
@@ -14,15 +14,16 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik import _arm4dof_kernel, _task_kernel
-from ik._arm4dof_kernel import Arm4DofGeometry
-from ik._closed_form_kernel import nearest_row
-from ik._jit import jit
-from ik._puma_batch import nearest_kernel
-from ik._stanford_kernel import MAX_SOLUTIONS, StanfordGeometry, solve_kernel
-from ik._task_kernel import Task
-from ik.kinematics import fk_jacobian_kernel
-from ik.velocity import commanded_twist, damped_apply, damping_for
+from ikservo.ik._jit import jit
+from ikservo.ik.closed_form import _arm4dof_kernel
+from ikservo.ik.closed_form._arm4dof_kernel import Arm4DofGeometry
+from ikservo.ik.closed_form._closed_form_kernel import nearest_row
+from ikservo.ik.closed_form._puma_batch import nearest_kernel
+from ikservo.ik.closed_form._stanford_kernel import MAX_SOLUTIONS, StanfordGeometry, solve_kernel
+from ikservo.ik.kinematics import fk_jacobian_kernel
+from ikservo.ik.tracking import _task_kernel
+from ikservo.ik.tracking._task_kernel import Task
+from ikservo.ik.velocity import commanded_twist, damped_apply, damping_for
 
 Array = npt.NDArray[np.float64]
 
@@ -39,7 +40,7 @@ def rates(
     """Write q̇ = J†(V + K e) and q̈ = J†(A − J̇q̇); return (λ, manipulability, pos, rot errors).
 
     One SVD of J (its task rows) serves both solves. The position + approach task has its own
-    rows (:func:`ik._task_kernel.rates`).
+    rows (:func:`ikservo.ik.tracking._task_kernel.rates`).
     """
     if task.approach:
         return _task_kernel.rates(S, M, q, T, V, A, settings, task, qd, qdd)

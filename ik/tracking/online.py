@@ -1,4 +1,4 @@
-"""IK for N targets at once, one call per control tick: the online half of :mod:`ik.tracking`.
+"""IK for N targets at once, one call per control tick: the online half of :mod:`.trajectory`.
 
 :class:`OnlineIK` keeps each simulation's previous setpoint (the warm start, and the branch the
 closed form stays nearest to; in the velocity mode, the integrator's state) and solves all N
@@ -12,18 +12,18 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik import _task_kernel
-from ik import _tick_ik as kernel
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.closed_form import ClosedForm, closed_form_family, closed_form_solver
-from ik.dls import solve_dls
-from ik.newton import newton_body, newton_position
-from ik.puma import PumaIK
-from ik.result import TargetKind, pose_errors, wrap_into_limits
-from ik.stanford import StanfordIK
-from ik.tracking import MODES, TaskKind, Tracking, TrackOptions, check_mode
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.dispatch import ClosedForm, closed_form_family, closed_form_solver
+from ikservo.ik.closed_form.puma import PumaIK
+from ikservo.ik.closed_form.stanford import StanfordIK
+from ikservo.ik.numerical.dls import solve_dls
+from ikservo.ik.numerical.newton import newton_body, newton_position
+from ikservo.ik.result import TargetKind, pose_errors, wrap_into_limits
+from ikservo.ik.tracking import _task_kernel
+from ikservo.ik.tracking import _tick_ik as kernel
+from ikservo.ik.tracking.trajectory import MODES, TaskKind, Tracking, TrackOptions, check_mode
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 
@@ -33,13 +33,13 @@ class TickIK:
 
     Args:
         chain: the kinematic chain.
-        mode: one of :data:`ik.tracking.MODES`.
+        mode: one of :data:`ikservo.ik.tracking.trajectory.MODES`.
         options: gains, tolerances and solver settings.
         dt: time between ticks [s] (the velocity mode integrates over it).
 
     Raises:
         ConfigError: an unknown mode, ``analytic`` for a chain with no closed form, or a task the
-            arm cannot track (:meth:`ik.tracking.TrackOptions.task_of`).
+            arm cannot track (:meth:`ikservo.ik.tracking.trajectory.TrackOptions.task_of`).
     """
 
     def __init__(self, chain: Chain, mode: str, options: TrackOptions, dt: float) -> None:
@@ -178,7 +178,7 @@ class OnlineIK:
 
     Args:
         chain: the kinematic chain.
-        mode: one of :data:`ik.tracking.MODES`.
+        mode: one of :data:`ikservo.ik.tracking.trajectory.MODES`.
         nsim: number of simulations N.
         dt: the control period [s].
         options: gains, tolerances and solver settings.

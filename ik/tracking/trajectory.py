@@ -5,30 +5,30 @@ At each tick the desired pose T_k goes to the chosen IK, warm-started from the p
 kinematics, q̇ = J†(q)·V_k, and the accelerations from q̈ = J†(A_k − J̇q̇), J̇q̇ taken as a
 directional difference of J along q̇. In ``velocity`` mode the setpoints are integrated instead:
 q_(k+1) = q_k + dt·J†(V_k + K e_k), the pose error e_k keeping them on the path. Twists are the
-tool point's world-frame (ω, ṗ), as in :mod:`ik.velocity`.
+tool point's world-frame (ω, ṗ), as in :mod:`ikservo.ik.velocity`.
 
 The task (:data:`TASKS`, :attr:`TrackOptions.task`) is what of each target pose is tracked:
 - ``"pose"``: position and orientation (the 6-D twist; the default for six joints or more);
 - ``"position"``: the tool point only (the ṗ rows; the default for the planar arm and any arm
   with no better task);
 - ``"position+approach"``: the tool point and the approach angle φ of the tool's z axis, the
-  4-DOF arm's task (:mod:`ik.arm4dof`; its default): the ṗ rows and the approach row nᵀω
-  (:mod:`ik._task_kernel`). φ is held at :attr:`TrackOptions.approach` when that is given, else
-  it is each target pose's own (the angle of its tool z axis below the plane normal to axis 1,
-  seen from the tool point's side of it), so a trajectory's orientation sets it. The closed form
-  is :meth:`ik.arm4dof.Arm4DofIK.nearest` at (p, φ); ``nr`` and ``dls`` iterate Jt†e on the
-  4-D task error from the previous setpoint (Newton-Raphson; damped near singularities and kept
-  inside the joint limits for dls, with none of the DLS solver's restarts); rotation errors and
-  tolerances are then the approach angle's [rad].
+  4-DOF arm's task (:mod:`ikservo.ik.closed_form.arm4dof`; its default): the ṗ rows and the approach
+  row nᵀω (:mod:`ikservo.ik.tracking._task_kernel`). φ is held at :attr:`TrackOptions.approach` when
+  that is   given, else it is each target pose's own (the angle of its tool z axis below the plane
+  normal to   axis 1, seen from the tool point's side of it), so a trajectory's orientation sets it.
+  The closed   form is :meth:`ikservo.ik.closed_form.arm4dof.Arm4DofIK.nearest` at (p, φ); ``nr``
+  and ``dls``   iterate   Jt†e on the 4-D task error from the previous setpoint (Newton-Raphson;
+  damped near   singularities   and kept inside the joint limits for dls, with none of the DLS
+  solver's restarts);   rotation errors   and tolerances are then the approach angle's [rad].
 
 One rule for every mode: a tick whose setpoint misses the target by more than the tolerance
 (:class:`TrackOptions`; only the task's part of the pose) is an IK failure, with its reason;
 a failed tick holds the previous setpoint (never NaN).
 
 :func:`track` follows one target sequence (K ticks, each warm-started from the tick before: a
-planned run); :class:`ik.online.OnlineIK` solves N independent targets per call (one per
-simulation, each from its own previous setpoint: the reach env). Both run the same per-tick code
-(:mod:`ik._tick_ik`), so the same poses give the same setpoints.
+planned run); :class:`ikservo.ik.tracking.online.OnlineIK` solves N independent targets per call
+(one per simulation, each from its own previous setpoint: the reach env). Both run the same per-tick
+code (:mod:`ikservo.ik.tracking._tick_ik`), so the same poses give the same setpoints.
 """
 
 from __future__ import annotations
@@ -39,15 +39,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from ik import _tick_ik as kernel
-from ik._task_kernel import Task
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.dls import DLSOptions
-from ik.result import TASKS as TASKS
-from ik.result import TaskKind as TaskKind
-from ik.velocity import VelocityIKOptions
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.numerical.dls import DLSOptions
+from ikservo.ik.result import TASKS as TASKS
+from ikservo.ik.result import TaskKind as TaskKind
+from ikservo.ik.tracking import _tick_ik as kernel
+from ikservo.ik.tracking._task_kernel import Task
+from ikservo.ik.velocity import VelocityIKOptions
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 MODES = ("analytic", "nr", "dls", "velocity")
@@ -137,7 +137,7 @@ class TrackOptions:
         return self.task_of(chain) == "position"
 
     def settings(self, chain: Chain, closed_loop: bool) -> Array:
-        """The kernels' settings (see :mod:`ik._tick_ik`), for the open or the closed loop."""
+        """The kernels' settings (see :mod:`._tick_ik`), for the open or the closed loop."""
         v, task = self.velocity, self.task_of(chain)
         return np.array(
             [
@@ -151,7 +151,7 @@ class TrackOptions:
         )
 
     def task_record(self, chain: Chain) -> Task:
-        """The kernels' task record (:class:`ik._task_kernel.Task`)."""
+        """The kernels' task record (:class:`ikservo.ik.tracking._task_kernel.Task`)."""
         if self.task_of(chain) != "position+approach":
             zero = np.zeros(3)
             return Task(False, zero, zero, zero, np.nan)
@@ -164,7 +164,7 @@ def default_task(chain: Chain) -> TaskKind:
     """The task an arm tracks unless told.
 
     The pose with six joints or more; position and approach angle for a 4-DOF yaw + pitch arm
-    (:mod:`ik.arm4dof`); else the tool point.
+    (:mod:`ikservo.ik.closed_form.arm4dof`); else the tool point.
     """
     if chain.n >= 6:
         return "pose"
@@ -250,7 +250,9 @@ def track(
         ConfigError: an unknown mode, ``analytic`` for a chain with no closed form, or non-finite
             targets.
     """
-    from ik.online import TickIK  # the per-tick solvers; imported here to keep one module each
+    from ikservo.ik.tracking.online import (
+        TickIK,  # the per-tick solvers; imported here to keep one module each
+    )
 
     solver = TickIK(chain, mode, options or TrackOptions(), dt)
     return solver.solve(T, V, A, np.asarray(q0, dtype=np.float64)[None], sequential=True)

@@ -20,7 +20,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from models.errors import ConfigError, checked_path, shown_path
+from ikservo.models.errors import ConfigError, checked_path, shown_path
 
 EXIT_USAGE = 2
 
@@ -50,8 +50,8 @@ class Parser(argparse.ArgumentParser):
 def collect_from_now() -> None:
     """Turn the cyclic garbage collector back on, past the objects that exist now.
 
-    For a command that runs for long, once its imports are done: ``sim.cli`` runs commands with
-    the collector off, and the imported objects are frozen (never walked again).
+    For a command that runs for long, once its imports are done: ``ikservo.sim.cli.main`` runs
+    commands with the collector off, and the imported objects are frozen (never walked again).
     """
     gc.freeze()
     gc.enable()

@@ -4,7 +4,7 @@
 file accepts; ``step`` runs one joint's step in MuJoCo and prints predicted against simulated
 metrics, with a PNG plot. Hinge positions are typed in deg; a slide's (the Stanford arm's boom) in
 m, and its inertia and gains are in kg, N/m, N/(m·s) and N·s/m. This module declares the options
-only (``ikservo --help`` reads it); :mod:`sim.gains_commands` does the work.
+only (``ikservo --help`` reads it); :mod:`ikservo.sim.cli.gains_commands` does the work.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
-from sim.cli_args import finite_float
+from ikservo.sim.cli.args import finite_float
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -23,13 +23,13 @@ STEP_DEG, STEP_M = 0.5, 0.005  # default step sizes: a hinge's [deg], a slide's 
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from sim.gains_commands import design
+    from ikservo.sim.cli.gains_commands import design
 
     return design(args)
 
 
 def _cmd_step(args: argparse.Namespace) -> int:
-    from sim.gains_commands import step
+    from ikservo.sim.cli.gains_commands import step
 
     return step(args)
 

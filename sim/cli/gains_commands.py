@@ -1,4 +1,4 @@
-"""What ``ikservo gains design`` and ``gains step`` do (:mod:`sim.cli_gains` declares options).
+"""What ``ikservo gains design`` and ``gains step`` do (:mod:`sim.cli.gains` declares options).
 
 ``design`` prints a table per joint and writes a TOML snippet (``[servo.gains]``) that a scenario
 file accepts; ``step`` runs one joint's step in MuJoCo and prints predicted against simulated
@@ -16,13 +16,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from controllers.gains import PIDGains
-from controllers.placement import joint_plants
-from ik.chain import Chain
-from models.errors import ConfigError, UnknownNameError, shown_path
-from models.loader import keyframe_qpos, load
-from sim.cli_args import output_file, require, write_text_atomic
-from sim.cli_gains import STEP_DEG, STEP_M
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.placement import joint_plants
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.cli.args import output_file, require, write_text_atomic
+from ikservo.sim.cli.gains import STEP_DEG, STEP_M
 
 if TYPE_CHECKING:
     import mujoco
@@ -79,7 +79,7 @@ def design(args: argparse.Namespace) -> int:
         for value in values:
             require(name, value, gt=0.0)
     require("--filter-tau", args.filter_tau, ge=0.0)
-    from controllers.design import design  # python-control: ~1.7 s, only for these commands
+    from ikservo.controllers.design import design  # python-control: ~1.7 s, only for these commands
 
     loaded = load(args.model)
     chain = Chain.from_model(loaded.model)
@@ -125,12 +125,12 @@ def design(args: argparse.Namespace) -> int:
 
 
 def read_gains(path: str, n: int) -> PIDGains:
-    """Read a gains file (see :func:`sim.scenario.read_gains_table`) for a chain of n joints.
+    """Read a gains file (see :func:`~.scenario.read_gains_table`) for a chain of n joints.
 
     Raises:
         ConfigError: the file is unreadable, or its gains are not n numbers ≥ 0 each.
     """
-    from sim.scenario import read_gains_table
+    from ikservo.sim.scenario.scenario import read_gains_table
 
     return PIDGains.from_mapping(
         read_gains_table(path), n, where=f"{shown_path(path)}: servo.gains"
@@ -143,8 +143,8 @@ def step(args: argparse.Namespace) -> int:
     require("--duration", args.duration, gt=0.0)
     if args.size == 0:
         raise ConfigError("--size: must be a non-zero step [deg, or m for a slide], got 0")
-    from controllers.design import predict
-    from controllers.step_test import simulate_joint_step
+    from ikservo.controllers.design import predict
+    from ikservo.controllers.step_test import simulate_joint_step
 
     loaded = load(args.model)
     model = loaded.model
@@ -197,7 +197,7 @@ def draw_step(
     """
     import control
 
-    from controllers.design import loops
+    from ikservo.controllers.design import loops
 
     _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
     response = control.step_response(T, timepts=t)

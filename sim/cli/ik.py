@@ -3,11 +3,11 @@
 The target is a pose (``--pose`` or ``--matrix``) or, asked for explicitly, a position only
 (``--position``); a pose the arm cannot take is a failure with the reason, whatever the method.
 A 4-DOF yaw + pitch arm also takes the approach angle of its tool with the position
-(``--approach``, :mod:`ik.arm4dof`); for its position targets the JSON reports the reachable
-approach angles (``approach_range``) and the one solved at (``approach``), in rad as ``q``.
-Hinges are in deg (rad with ``--rad``), slides in m. Exit 0 when a solution was found, 1 when none
-exists, 2 for bad input. This module declares the options only (``ikservo --help`` reads it);
-:mod:`sim.ik_query` solves.
+(``--approach``, :mod:`ikservo.ik.closed_form.arm4dof`); for its position targets the JSON reports
+the reachable approach angles (``approach_range``) and the one solved at (``approach``), in rad as
+``q``. Hinges are in deg (rad with ``--rad``), slides in m. Exit 0 when a solution was found, 1 when
+none exists, 2 for bad input. This module declares the options only (``ikservo --help`` reads it);
+:mod:`ikservo.sim.cli.ik_query` solves.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any
 
-from ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY, STRICT
-from sim.cli_args import finite_float
+from ikservo.ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY, STRICT
+from ikservo.sim.cli.args import finite_float
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -27,9 +27,9 @@ else:
 
 
 def _cmd_ik(args: argparse.Namespace) -> int:
-    if "ik._jit" not in sys.modules:  # nothing compiled in this process yet: one solve is
-        os.environ["IKSERVO_JIT"] = "0"  # quicker in Python than numba's start-up (ik._jit)
-    from sim.ik_query import run
+    if "ikservo.ik._jit" not in sys.modules:  # nothing compiled in this process yet: one solve is
+        os.environ["IKSERVO_JIT"] = "0"  # quicker in Python than numba's start-up (ikservo.ik._jit)
+    from ikservo.sim.cli.ik_query import run
 
     return run(args)
 

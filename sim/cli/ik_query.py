@@ -1,6 +1,7 @@
 """What ``ikservo ik`` does: one IK solve from the shell.
 
-:mod:`sim.cli_ik` declares the options and says what they mean: the targets, units, exit codes.
+:mod:`ikservo.sim.cli.ik` declares the options and says what they mean: the targets, units, exit
+codes.
 """
 
 from __future__ import annotations
@@ -14,22 +15,22 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.closed_form import (
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.dispatch import (
     POSITION_TOLERANCE,
     ROTATION_TOLERANCE,
     closed_form_family,
     closed_form_solver,
 )
-from ik.dls import DLSOptions, solve_dls
-from ik.kinematics import fk
-from ik.newton import newton_body, newton_position
-from ik.result import IKResult, Iterate, Solution, TargetKind, enforce_limits
-from ik.tolerances import STRICT
-from models.errors import ConfigError, UnknownNameError
-from models.loader import keyframe_qpos, load
-from sim.trajectory import rpy_pose
+from ikservo.ik.kinematics import fk
+from ikservo.ik.numerical.dls import DLSOptions, solve_dls
+from ikservo.ik.numerical.newton import newton_body, newton_position
+from ikservo.ik.result import IKResult, Iterate, Solution, TargetKind, enforce_limits
+from ikservo.ik.tolerances import STRICT
+from ikservo.models.errors import ConfigError, UnknownNameError
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.planning.trajectory import rpy_pose
 
 Array = npt.NDArray[np.float64]
 EXIT_OK, EXIT_NONE = 0, 1

@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError, checked_path, shown_path
-from sim.cli_args import output_folder
-from sim.metrics_schema import strict_json
+from ikservo.models.errors import ConfigError, checked_path, shown_path
+from ikservo.sim.cli.args import output_folder
+from ikservo.sim.metrics.schema import strict_json
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -18,7 +18,7 @@ else:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from sim import recording, report
+    from ikservo.sim import recording, report
 
     s = report.summary(recording.read(checked_path(args.recording)))
     print(json.dumps(strict_json(s)) if args.json else report.format_summary(s))
@@ -37,7 +37,8 @@ def report_folder(rrd: Path) -> Path:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from sim import manifest, recording, report
+    from ikservo.sim import recording, report
+    from ikservo.sim.runs import manifest
 
     run_dir = checked_path(args.run_dir)
     rrd = run_dir / "recording.rrd" if run_dir.is_dir() else run_dir

@@ -1,11 +1,11 @@
 """The ``ikservo`` command line.
 
-User mistakes (any :class:`models.errors.IkservoError`, and the OS refusing a file) print one line
-on stderr and exit 2; no traceback. Ctrl-C (SIGINT) ends any command within a second with one
-line and exit 130: the main thread gets a KeyboardInterrupt as soon as it runs Python again, and
+User mistakes (any :class:`ikservo.models.errors.IkservoError`, and the OS refusing a file) print
+one line on stderr and exit 2; no traceback. Ctrl-C (SIGINT) ends any command within a second with
+one line and exit 130: the main thread gets a KeyboardInterrupt as soon as it runs Python again, and
 a watchdog thread ends the process if compiled code (which releases the GIL) keeps it away longer.
-This module imports only the standard library, so that the heavy imports happen inside
-:func:`main`, where an interrupt is handled too. Subcommands are listed in :data:`COMMANDS`.
+This module imports only the standard library, so that the heavy imports happen inside :func:`main`,
+where an interrupt is handled too. Subcommands are listed in :data:`COMMANDS`.
 """
 
 from __future__ import annotations
@@ -28,11 +28,11 @@ GRACE_SECONDS = 0.5  # how long the main thread has to act on an interrupt befor
 
 # "module:function" that registers a subcommand on the subparsers; imported by build_parser().
 COMMANDS: list[str] = [
-    "sim.cli_run:add_run",
-    "sim.cli_inspect:add_inspect",
-    "sim.cli_ik:add_ik",
-    "sim.cli_gains:add_gains",
-    "sim.cli_tune:add_tune",
+    "ikservo.sim.cli.run:add_run",
+    "ikservo.sim.cli.inspect:add_inspect",
+    "ikservo.sim.cli.ik:add_ik",
+    "ikservo.sim.cli.gains:add_gains",
+    "ikservo.sim.cli.tune:add_tune",
 ]
 
 
@@ -47,7 +47,7 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every subcommand."""
-    from sim.cli_args import Parser, version_action
+    from ikservo.sim.cli.args import Parser, version_action
 
     parser = Parser(
         prog="ikservo",
@@ -121,7 +121,7 @@ def _collector_off() -> Iterator[None]:
     A command imports about a million objects (numpy, MuJoCo, numba, Rerun), and the collector,
     run as they come, walks all of them again and again: 0.1-0.2 s of ``ikservo run circle``'s
     1 s. A command's own objects hold few cycles; one that runs for long (``tune``) turns the
-    collector back on once its imports are done (:func:`sim.cli_args.collect_from_now`).
+    collector back on once its imports are done (:func:`ikservo.sim.cli.args.collect_from_now`).
 
     On the way out every object goes to the oldest generation (``freeze`` then ``unfreeze``), as
     if it had survived collections. Left in the youngest, the first allocation after
@@ -180,8 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv is None and "numpy" not in sys.modules:
         # No command multiplies matrices larger than 6 x 6, where BLAS threads never start work.
         # Started, numpy's and scipy's OpenBLAS each spin a thread for 0.1 s of CPU at import,
-        # on the core the recording process needs (sim.background_recording). A user's own
-        # setting stands.
+        # on the core the recording process needs (ikservo.sim.runs.background_recording). A user's
+        # own setting stands.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code: int | None = None
     try:
@@ -209,7 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: Sequence[str] | None) -> int:
-    from models.errors import IkservoError, shown_path
+    from ikservo.models.errors import IkservoError, shown_path
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -1,10 +1,10 @@
 """``ikservo run`` and ``ikservo list``: headless scenario runs from the shell.
 
-``run`` is argument parsing, :func:`sim.api.run_scenario` and printing. By default each run gets
-a new folder, ``runs/<name>/<UTC time>-<short id>/``, and ``runs/<name>/latest`` points at it;
-``--out DIR`` writes DIR, replacing it only when it holds an earlier run (:mod:`sim.output`).
-Everything is checked before the first step is simulated. Exit 0 on success, 1 when a simulation
-diverged, 2 for bad input (one line, nothing written).
+``run`` is argument parsing, :func:`ikservo.sim.runs.api.run_scenario` and printing. By default each
+run gets a new folder, ``runs/<name>/<UTC time>-<short id>/``, and ``runs/<name>/latest`` points at
+it; ``--out DIR`` writes DIR, replacing it only when it holds an earlier run
+(:mod:`ikservo.sim.runs.output`). Everything is checked before the first step is simulated. Exit 0
+on success, 1 when a simulation diverged, 2 for bad input (one line, nothing written).
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError
+from ikservo.models.errors import ConfigError
 
 if TYPE_CHECKING:
-    from sim.api import RunResult
+    from ikservo.sim.runs.api import RunResult
 
     _SubParsers = argparse._SubParsersAction[Any]
 else:
@@ -35,14 +35,17 @@ _IMPORTED = time.perf_counter()
 def _command_start() -> float:
     """When this command started, on the ``time.perf_counter()`` clock.
 
-    In an ``ikservo`` process (the console script, ``python -m sim.cli``) that is the process's
-    start, read from ``/proc`` (10 ms ticks), so that the total covers the interpreter's start-up
-    and the imports; without ``/proc``, this module's import. When ``main()`` is called from
-    Python (a test, a script), the command starts now.
+    In an ``ikservo`` process (the console script, ``python -m ikservo.sim.cli.main``) that is the
+    process's start, read from ``/proc`` (10 ms ticks), so that the total covers the interpreter's
+    start-up and the imports; without ``/proc``, this module's import. When ``main()`` is called
+    from Python (a test, a script), the command starts now.
     """
     now = time.perf_counter()
     spec = getattr(sys.modules.get("__main__"), "__spec__", None)
-    if Path(sys.argv[0]).name != "ikservo" and getattr(spec, "name", None) != "sim.cli":
+    if (
+        Path(sys.argv[0]).name != "ikservo"
+        and getattr(spec, "name", None) != "ikservo.sim.cli.main"
+    ):
         return now
     try:
         fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
@@ -74,12 +77,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     started = _command_start()
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
-    from sim.background_recording import BackgroundRecorder, serves
+    from ikservo.sim.runs.background_recording import BackgroundRecorder, serves
 
     wanted = serves(not args.no_record, args.connect, args.spawn)
     background = BackgroundRecorder.start() if wanted else None  # imports Rerun meanwhile
     with background or contextlib.nullcontext():
-        from sim.api import run_scenario
+        from ikservo.sim.runs.api import run_scenario
 
         result = run_scenario(
             args.scenario,
@@ -189,7 +192,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
         models = _models()
         print(json.dumps(models) if args.json else _model_table(models))
         return EXIT_OK
-    from sim.scenario import load_scenario, shipped
+    from ikservo.sim.scenario.scenario import load_scenario, shipped
 
     rows = []
     for name, path in sorted(shipped().items()):
@@ -207,10 +210,10 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 def _models() -> list[dict[str, Any]]:
     """The shipped models: joints, their kinds, the closed-form family and the default IK task."""
-    from ik.chain import Chain
-    from ik.closed_form import FAMILY_NAMES, closed_form_family
-    from ik.tracking import default_task
-    from models.loader import available, load
+    from ikservo.ik.chain import Chain
+    from ikservo.ik.closed_form.dispatch import FAMILY_NAMES, closed_form_family
+    from ikservo.ik.tracking.trajectory import default_task
+    from ikservo.models.loader import available, load
 
     rows = []
     for name in available():

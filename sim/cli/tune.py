@@ -1,6 +1,6 @@
 """``ikservo tune``: PID gain-tuning studies (Optuna) over batched scenario runs.
 
-Argument parsing, :func:`sim.tuning.tune` and the exit code: 0 when done, 130 after a Ctrl-C
+Argument parsing, :func:`ikservo.sim.tuning.tune` and the exit code: 0 when done, 130 after a Ctrl-C
 (which stops after the current batch, outputs written), 2 for bad input (one line). Optuna is
 imported only when the command runs, so that ``ikservo --help`` stays fast.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
-from sim.cli_args import finite_float
+from ikservo.sim.cli.args import finite_float
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -18,7 +18,13 @@ else:
     _SubParsers = argparse._SubParsersAction
 
 EXIT_OK, EXIT_INTERRUPTED = 0, 130
-SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")  # as sim.tuning.study.SAMPLERS (no import)
+SAMPLERS = (
+    "tpe",
+    "cmaes",
+    "gp",
+    "nsga2",
+    "grid",
+)  # as ikservo.sim.tuning.study.SAMPLERS (no import)
 
 
 def _count(text: str) -> int:
@@ -32,8 +38,8 @@ def _count(text: str) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     import logging
 
-    from sim.cli_args import collect_from_now
-    from sim.tuning import tune
+    from ikservo.sim.cli.args import collect_from_now
+    from ikservo.sim.tuning import tune
 
     collect_from_now()  # a study runs for long: its own garbage is collected as it comes
     logging.getLogger("optuna").setLevel(logging.WARNING)

@@ -1,10 +1,10 @@
 """The gymnasium reach env on the project's closed loop: ``ikservo/PumaReach-v0``.
 
-:func:`register` makes the env known to gymnasium. It runs right after ``import gymnasium`` in an
-installed ikservo (:mod:`sim.env.gym_hook`, through ``ikservo.pth``), on ``import sim`` (or, if
-gymnasium is not imported yet, right after its import, by the same hook), and on
-``gymnasium.make("sim:ikservo/PumaReach-v0")`` (gymnasium imports ``sim`` itself). The entry
-points are strings, so registering imports gymnasium alone, not the env.
+:func:`register` makes the env known to gymnasium; ``import ikservo`` calls it, so after that
+import ``gymnasium.make("ikservo/PumaReach-v0")`` finds the env, and
+``gymnasium.make("ikservo:ikservo/PumaReach-v0")`` works with no import of ours (gymnasium imports
+``ikservo`` itself). The entry points are strings, so registering imports gymnasium alone, not the
+env.
 
 Modules: ``config`` (the keyword arguments), ``core`` (N simulations on one closed loop),
 ``goals`` (reachable goals), ``task`` (reward and info), ``reach`` (the env), ``vector`` (the
@@ -25,8 +25,8 @@ def register() -> None:
         return
     gymnasium.register(
         id=ENV_ID,
-        entry_point="sim.env.reach:PumaReachEnv",
-        vector_entry_point="sim.env.vector:PumaReachVectorEnv",
+        entry_point="ikservo.sim.env.reach:PumaReachEnv",
+        vector_entry_point="ikservo.sim.env.vector:PumaReachVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
 

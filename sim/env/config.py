@@ -1,10 +1,11 @@
 """The reach env's keyword arguments: one declaration each (default, unit, range), checked once.
 
-:class:`ReachConfig` is a :class:`sim.schema.Record`, so each keyword argument is declared once
-with its default, unit and bounds, and checked generically; :func:`read_config` turns the keyword
-arguments of ``gymnasium.make`` into one, refusing unknown names with a did-you-mean. Every
-mistake is a ``ValueError`` (:class:`models.errors.ConfigError`) naming the argument and what it
-allows, e.g. ``ikservo/PumaReach-v0: action_mode: 'jnt' is not allowed; allowed: ee_delta, ...``.
+:class:`ReachConfig` is a :class:`ikservo.sim.scenario.schema.Record`, so each keyword argument is
+declared once with its default, unit and bounds, and checked generically; :func:`read_config` turns
+the keyword arguments of ``gymnasium.make`` into one, refusing unknown names with a did-you-mean.
+Every mistake is a ``ValueError`` (:class:`ikservo.models.errors.ConfigError`) naming the argument
+and what it allows, e.g. ``ikservo/PumaReach-v0: action_mode: 'jnt' is not allowed; allowed:
+ee_delta, ...``.
 """
 
 from __future__ import annotations
@@ -13,9 +14,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from models.errors import ConfigError
-from sim.env import ENV_ID
-from sim.schema import FieldError, Record, key, read_record
+from ikservo.models.errors import ConfigError
+from ikservo.sim.env import ENV_ID
+from ikservo.sim.scenario.schema import FieldError, Record, key, read_record
 
 ACTION_MODES = ("ee_delta", "joint_delta", "torque")
 REWARD_TYPES = ("sparse", "dense")

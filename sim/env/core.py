@@ -29,24 +29,24 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from controllers.feedforward import Feedforward, FeedforwardConfig
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import ServoConfig
-from controllers.placement import joint_plants, place_all
-from ik.chain import Chain
-from ik.kinematics_many import fk_many, tool_points
-from ik.lie import exp_so3
-from ik.online import OnlineIK
-from models.errors import ConfigError
-from models.loader import keyframe_qpos, load
-from sim._tick import Setpoints
-from sim.closed_loop import ClosedLoop
-from sim.env import ENV_ID
-from sim.env.config import ReachConfig
-from sim.env.goals import GoalSampler
-from sim.loop_records import LoopSpec
-from sim.schema import ScenarioError
-from sim.timeline import nest_rates
+from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import ServoConfig
+from ikservo.controllers.placement import joint_plants, place_all
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics_many import fk_many, tool_points
+from ikservo.ik.lie import exp_so3
+from ikservo.ik.tracking.online import OnlineIK
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.config import ReachConfig
+from ikservo.sim.env.goals import GoalSampler
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.records import LoopSpec
+from ikservo.sim.planning.timeline import nest_rates
+from ikservo.sim.scenario.schema import ScenarioError
 
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]

@@ -3,7 +3,8 @@
 Each step appends its servo ticks (the setpoint ramp, the measured joints, the torque and its
 P, I, D and feedforward terms) and its step-rate values (tool point, reward, distance, success);
 at the next reset, or at ``close()``, the episode goes to ``<record_dir>/episode_<k>.rrd`` in one
-call of :func:`sim.recording.episode.write_episode` (which alone imports rerun, on first use).
+call of :func:`ikservo.sim.recording.episode.write_episode` (which alone imports rerun, on first
+use).
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from models.errors import ConfigError
-from sim.env.core import ReachCore
+from ikservo.models.errors import ConfigError
+from ikservo.sim.env.core import ReachCore
 
 Array = npt.NDArray[np.float64]
 
@@ -67,7 +68,7 @@ class EpisodeLog:
         """Write the buffered episode, if it has a step."""
         if not self.steps.get("reward"):
             return
-        from sim.recording.episode import Episode, write_episode
+        from ikservo.sim.recording.episode import Episode, write_episode
 
         c = self.core
         ticks = {k: np.concatenate(v) for k, v in self.ticks.items()}

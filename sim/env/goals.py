@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.puma import PumaIK
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.puma import PumaIK
+from ikservo.ik.kinematics import fk
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 CANDIDATES = 8  # drawn per try

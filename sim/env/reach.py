@@ -3,18 +3,19 @@
 A goal-conditioned env (gymnasium-robotics' convention: a Dict observation with
 ``observation``, ``achieved_goal`` and ``desired_goal``, and a vectorized
 :meth:`PumaReachEnv.compute_reward` for hindsight relabelling). A step of ``control_dt`` runs the
-same closed loop as a scenario run (:mod:`sim.env.core`); the keyword arguments are those of
-:class:`sim.env.config.ReachConfig`; the info keys are listed in :mod:`sim.env.task`.
+same closed loop as a scenario run (:mod:`ikservo.sim.env.core`); the keyword arguments are those of
+:class:`ikservo.sim.env.config.ReachConfig`; the info keys are listed in
+:mod:`ikservo.sim.env.task`.
 
     >>> import gymnasium
-    >>> env = gymnasium.make("sim:ikservo/PumaReach-v0", reward_type="dense")
+    >>> env = gymnasium.make("ikservo:ikservo/PumaReach-v0", reward_type="dense")
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 An episode ends (``terminated``) only when its simulation diverges; the registration's
 ``max_episode_steps`` truncates it. The spaces: the action is a Box [−1, 1] of 3 (``ee_delta``),
 6 (``ee_delta`` with ``orientation``) or n = 6 (``joint_delta``, ``torque``) numbers, float32;
-the observation's parts are float64 (see :meth:`sim.env.core.ReachCore.observe`).
+the observation's parts are float64 (see :meth:`ikservo.sim.env.core.ReachCore.observe`).
 """
 
 from __future__ import annotations
@@ -27,10 +28,10 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from sim.env.config import RENDER_MODES, check_render_mode, read_config
-from sim.env.core import Outcome, ReachCore
-from sim.env.rendering import SceneRenderer, check_display
-from sim.env.task import Info, compute_reward, info_arrays, info_row
+from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
+from ikservo.sim.env.core import Outcome, ReachCore
+from ikservo.sim.env.rendering import SceneRenderer, check_display
+from ikservo.sim.env.task import Info, compute_reward, info_arrays, info_row
 
 Array = npt.NDArray[np.float64]
 Obs = dict[str, Array]
@@ -55,7 +56,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
 
     Args:
         render_mode: None, ``"rgb_array"``, ``"depth_array"`` or ``"human"``.
-        **kwargs: the keyword arguments of :class:`sim.env.config.ReachConfig`.
+        **kwargs: the keyword arguments of :class:`ikservo.sim.env.config.ReachConfig`.
 
     Raises:
         ConfigError: (a ValueError) a bad or unknown keyword argument, naming it and what it
@@ -79,7 +80,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
         self._renderer: SceneRenderer | None = None
         self._log: Any = None
         if self.config.record_dir:
-            from sim.env.episode import EpisodeLog
+            from ikservo.sim.env.episode import EpisodeLog
 
             self._log = EpisodeLog(Path(self.config.record_dir), self.core)
 

@@ -16,12 +16,12 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from ik.chain import Chain
-from models.errors import ConfigError
-from models.loader import load
-from sim.env import ENV_ID
-from sim.env.config import ReachConfig
-from sim.env.core import MODEL, PAYLOAD_PLACEHOLDER
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load
+from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.config import ReachConfig
+from ikservo.sim.env.core import MODEL, PAYLOAD_PLACEHOLDER
 
 Array = npt.NDArray[np.float64]
 CAMERA = {"lookat": (0.35, -0.15, 0.55), "distance": 2.0, "azimuth": -120.0, "elevation": -15.0}

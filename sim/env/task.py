@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sim.env.config import ReachConfig
-from sim.env.core import Outcome, ReachCore
+from ikservo.sim.env.config import ReachConfig
+from ikservo.sim.env.core import Outcome, ReachCore
 
 Array = npt.NDArray[np.float64]
 Info = Mapping[str, Any]

@@ -2,8 +2,8 @@
 
 ``gymnasium.make_vec("ikservo/PumaReach-v0", num_envs=N)`` returns a :class:`PumaReachVectorEnv`
 (the registration's ``vector_entry_point``). Sub-env i behaves exactly as a single env seeded
-with ``seed + i``: its own generator, the same per-simulation code (:mod:`sim.env.core`), and a
-compiled loop that gives each simulation the same bits alone or in a batch; a test checks the
+with ``seed + i``: its own generator, the same per-simulation code (:mod:`ikservo.sim.env.core`),
+and a compiled loop that gives each simulation the same bits alone or in a batch; a test checks the
 whole step output against gymnasium's ``SyncVectorEnv`` of N single envs.
 
 Autoreset follows gymnasium 1.x (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (the default:
@@ -23,12 +23,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from sim.env import ENV_ID
-from sim.env.config import RENDER_MODES, check_render_mode, read_config
-from sim.env.core import ReachCore
-from sim.env.reach import spaces_of
-from sim.env.rendering import SceneRenderer
-from sim.env.task import compute_reward, info_arrays, info_row
+from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
+from ikservo.sim.env.core import ReachCore
+from ikservo.sim.env.reach import spaces_of
+from ikservo.sim.env.rendering import SceneRenderer
+from ikservo.sim.env.task import compute_reward, info_arrays, info_row
 
 Array = npt.NDArray[np.float64]
 Obs = dict[str, Array]
@@ -42,7 +42,7 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         max_episode_steps: steps after which an episode is truncated (None: never).
         render_mode: as the single env; ``render()`` returns a tuple of N images.
         autoreset_mode: a ``gymnasium.vector.AutoresetMode`` (or its value).
-        **kwargs: the single env's keyword arguments (:class:`sim.env.config.ReachConfig`).
+        **kwargs: the single env's keyword arguments (:class:`ikservo.sim.env.config.ReachConfig`).
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's class attribute)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import COMPILED
+from ikservo.ik._jit import COMPILED
 
 if COMPILED:
     from llvmlite import ir

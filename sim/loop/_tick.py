@@ -10,7 +10,8 @@ cannot take the MuJoCo function pointers), and a simulation gives the same bits 
 batch.
 
 This is the one file that knows how the loop is packed for numba: the records below, the event
-kinds and the divergence codes. :class:`sim.closed_loop.ClosedLoop` fills and reads them.
+kinds and the divergence codes. :class:`ikservo.sim.loop.closed_loop.ClosedLoop` fills and reads
+them.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from controllers import _servo_kernel as servo
-from controllers._mujoco_c import WARNINGS, MjFunctions, call, floats, ints
-from controllers._servo_kernel import ServoParams, ServoState
-from controllers.pid import ServoTerms
-from ik._jit import jit, jit_inline
+from ikservo.controllers import _servo_kernel as servo
+from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, floats, ints
+from ikservo.controllers._servo_kernel import ServoParams, ServoState
+from ikservo.controllers.pid import ServoTerms
+from ikservo.ik._jit import jit, jit_inline
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]

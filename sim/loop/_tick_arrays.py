@@ -1,9 +1,9 @@
 """A tuple of numpy arrays seen from compiled code by its object's address (``id(...)``).
 
-:meth:`sim.closed_loop.ClosedLoop.step` takes a tuple of three setpoint arrays per call, on a
-servo tick of 2.5 µs of one simulation. Passed as three arrays, checked in Python (the kind of
-each, its dtype, its shape) or by numba's dispatch, they cost 0.3-0.6 µs a call; here only the
-tuple's address goes to the kernel, which checks and reads the objects themselves:
+:meth:`ikservo.sim.loop.closed_loop.ClosedLoop.step` takes a tuple of three setpoint arrays per
+call, on a servo tick of 2.5 µs of one simulation. Passed as three arrays, checked in Python (the
+kind of each, its dtype, its shape) or by numba's dispatch, they cost 0.3-0.6 µs a call; here only
+the tuple's address goes to the kernel, which checks and reads the objects themselves:
 
 - any object: CPython's head, ``ob_refcnt`` and ``ob_type`` (8-byte words 0 and 1);
 - a tuple (``PyTupleObject``): ``ob_size`` (word 2), then the items' addresses;
@@ -23,8 +23,8 @@ import functools
 
 import numpy as np
 
-from controllers._mujoco_c import longs
-from ik._jit import jit_inline
+from ikservo.controllers._mujoco_c import longs
+from ikservo.ik._jit import jit_inline
 
 TYPE, SIZE, ITEMS = 1, 2, 3  # words of any object, and of a tuple
 DATA, NDIM, SHAPE, STRIDES, DESCR = 2, 3, 4, 5, 7  # words of an array

@@ -1,10 +1,11 @@
 """A step's kernel call: the setpoints taken by their tuple's address into the table's.
 
-:func:`step_table` is :func:`sim._tick_table.run_table` for
-:meth:`~sim.closed_loop.ClosedLoop.step` in one thread: it takes the step's setpoints by their
-tuple's address (see :mod:`sim._tick_arrays`) and copies them into the table's, so a one-tick
-step of one simulation costs 1.3-1.4× the fast path per tick. :func:`step_job` and
-:func:`take_setpoints` serve the threaded step too (:func:`sim._tick_workers.step_threads`).
+:func:`step_table` is :func:`ikservo.sim.loop._tick_table.run_table` for
+:meth:`~ikservo.sim.loop.closed_loop.ClosedLoop.step` in one thread: it takes the step's setpoints
+by their tuple's address (see :mod:`ikservo.sim.loop._tick_arrays`) and copies them into the
+table's, so a one-tick step of one simulation costs 1.3-1.4× the fast path per tick.
+:func:`step_job` and :func:`take_setpoints` serve the threaded step too
+(:func:`ikservo.sim.loop._tick_workers.step_threads`).
 """
 
 from __future__ import annotations
@@ -15,12 +16,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import floats, longs
-from ik._jit import jit, jit_inline
-from sim import _tick as tick
-from sim._tick import Setpoints
-from sim._tick_arrays import IDENTITIES, c_matrix, identities, layout_holds, triple
-from sim._tick_table import CLOCK, COUNT, JOB_SIZE, Table, compiled_entry, unpack
+from ikservo.controllers._mujoco_c import floats, longs
+from ikservo.ik._jit import jit, jit_inline
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.loop._tick_arrays import IDENTITIES, c_matrix, identities, layout_holds, triple
+from ikservo.sim.loop._tick_table import CLOCK, COUNT, JOB_SIZE, Table, compiled_entry, unpack
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -32,14 +33,14 @@ def step_table(args: int, k0: int, setpoints: int) -> bool:
 
     Args:
         args: the address of an int64 vector: a ``Table.job`` vector, then
-            :func:`sim._tick_arrays.identities` of :class:`Setpoints`.
+            :func:`ikservo.sim.loop._tick_arrays.identities` of :class:`Setpoints`.
         k0: the first tick, written to the clock.
         setpoints: ``id()`` of the setpoints (q, q̇, τ_ff).
 
     Returns:
         False, having run nothing (but written the clock), unless the setpoints are a tuple or
         a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of the table's shape
-        (checked on their objects: see :mod:`sim._tick_arrays`).
+        (checked on their objects: see :mod:`ikservo.sim.loop._tick_arrays`).
     """
     T, S, R, ids = step_job(args, k0)
     loop, span, sp, noise, trace, terms, now = unpack(T, S, R)
@@ -66,8 +67,8 @@ def take_setpoints(sp: Setpoints, setpoints: int, ids: Index) -> bool:
     """Copy the step's setpoints (by ``id()``) into ``sp``, if they are what a kernel takes.
 
     That is a tuple or a :class:`Setpoints` of three C-ordered float64 ``numpy.ndarray`` of
-    ``sp``'s shape, checked on their objects (see :mod:`sim._tick_arrays`); otherwise nothing
-    is copied.
+    ``sp``'s shape, checked on their objects (see :mod:`ikservo.sim.loop._tick_arrays`); otherwise
+    nothing is copied.
     """
     rows, cols = sp.q.shape
     q, qd, tau_ff = triple(setpoints, ids)
@@ -91,6 +92,6 @@ def step_entry() -> Any:
     """The compiled entry of :func:`step_table` (three integers), resolved once.
 
     None where the objects' layout it reads is not this process's
-    (:func:`sim._tick_arrays.layout_holds`).
+    (:func:`ikservo.sim.loop._tick_arrays.layout_holds`).
     """
     return compiled_entry(step_table, (0, 0, 0)) if layout_holds() else None

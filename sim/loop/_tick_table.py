@@ -2,16 +2,18 @@
 
 numba unboxes every array of a record it is called with, ~0.1 µs each; the tick reads 57 of them,
 which cost more than a servo tick of one simulation (2.5 µs) and made a one-tick
-:meth:`sim.closed_loop.ClosedLoop.step` 4.6× the planned fast path per tick. Here a
+:meth:`ikservo.sim.loop.closed_loop.ClosedLoop.step` 4.6× the planned fast path per tick. Here a
 :class:`Table` holds, for each array, its address and shape (one int64 row), and the kernel
 rebuilds the records as views of them (:func:`run_table`). The rebuilding and the tick
-(:func:`sim._tick.run_block`, :func:`sim._tick.run_one`) are inlined into :func:`run_table`
-(``ik._jit.jit_inline``): passed between compiled functions, every array of a record costs two
-reference-count calls, about 300 per call (0.8 µs); in one function numba prunes them, and a
-call that runs no tick costs 0.36 µs, about what numba's call of any kernel with three arrays does.
+(:func:`ikservo.sim.loop._tick.run_block`, :func:`ikservo.sim.loop._tick.run_one`) are inlined into
+:func:`run_table` (``ikservo.ik._jit.jit_inline``): passed between compiled functions, every array
+of a record costs two reference-count calls, about 300 per call (0.8 µs); in one function numba
+prunes them, and a call that runs no tick costs 0.36 µs, about what numba's call of any kernel with
+three arrays does.
 
-:mod:`sim._tick_step` makes the same call for :meth:`~sim.closed_loop.ClosedLoop.step`,
-taking the step's setpoints by their tuple's address.
+:mod:`ikservo.sim.loop._tick_step` makes the same call for
+:meth:`~ikservo.sim.loop.closed_loop.ClosedLoop.step`, taking the step's setpoints by their tuple's
+address.
 
 This file is the one place that knows the table's layout: :data:`LAYOUT` names each row's record,
 dtype and rank; :func:`pack` writes the rows in that order and checks each array against it, and
@@ -26,13 +28,13 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import MjFunctions, floats, longs, octets
-from controllers._servo_kernel import ServoParams, ServoState
-from controllers.pid import ServoTerms
-from ik._jit import COMPILED, jit, jit_inline
-from sim import _tick as tick
-from sim._atomics import fetch_add
-from sim._tick import Loop, Noise, Setpoints, Span, Trace
+from ikservo.controllers._mujoco_c import MjFunctions, floats, longs, octets
+from ikservo.controllers._servo_kernel import ServoParams, ServoState
+from ikservo.controllers.pid import ServoTerms
+from ikservo.ik._jit import COMPILED, jit, jit_inline
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop._atomics import fetch_add
+from ikservo.sim.loop._tick import Loop, Noise, Setpoints, Span, Trace
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -79,7 +81,7 @@ class Table(NamedTuple):
             :func:`open_claims` sets them before each call.
         keep: the arrays the rows point into.
         job: the call by address, as a worker thread takes it: the address and length of
-            ``rows``, of ``ints`` and of ``reals`` (see :mod:`sim._tick_workers`).
+            ``rows``, of ``ints`` and of ``reals`` (see :mod:`ikservo.sim.loop._tick_workers`).
     """
 
     rows: Index
@@ -97,7 +99,8 @@ def pack(
     """The table of a call (the span's k0, k1 and offset come from the clock).
 
     Args:
-        loop: the simulations (see :func:`sim._tick.run_one` for this and the next five).
+        loop: the simulations (see :func:`ikservo.sim.loop._tick.run_one` for this and the next
+            five).
         sp: the setpoints.
         noise: the sensor noise.
         trace: the measured state, written.
@@ -189,7 +192,7 @@ def unpack_setpoints(T: Index) -> Setpoints:
 def unpack(
     T: Index, S: Index, R: Array
 ) -> tuple[Loop, Span, Setpoints, Noise, Trace, ServoTerms, Trace]:
-    """The records of :func:`sim._tick.run_one`, as views of the table's arrays (see LAYOUT)."""
+    """The records of :func:`._tick.run_one`, as views of the table's arrays (see LAYOUT)."""
     plant = tick.Plant(
         _i1(T, 0), _i1(T, 1), _i1(T, 2), _i1(T, 3), _i1(T, 4), _i1(T, 5), _i1(T, 6), _i1(T, 7),
         _i1(T, 8), _i1(T, 9), _i1(T, 10), _i1(T, 11), _i1(T, 12), _i1(T, 13), _i1(T, 14),
@@ -220,7 +223,7 @@ def unpack(
 
 @jit
 def run_table(T: Index, S: Index, R: Array, home: int) -> None:
-    """:func:`sim._tick.run_block` from a :class:`Table`, over blocks claimed in turn.
+    """:func:`ikservo.sim.loop._tick.run_block` from a :class:`Table`, over blocks claimed in turn.
 
     The simulations are split into one block per thread. Each thread that runs this call
     claims S[CHUNK] simulations of its ``home`` block at a time until none is left, then what

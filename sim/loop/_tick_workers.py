@@ -1,17 +1,18 @@
 """Handing kernel calls to other threads without waking them: compiled spin-waits.
 
 A thread that sleeps on a lock takes 50–100 µs to run again once woken on these machines (the
-idle core has to be woken too): a one-tick :meth:`sim.closed_loop.ClosedLoop.step` of 64
-simulations, 80 µs of work per thread, cost 2.5× the fast path per tick. Here a worker thread
+idle core has to be woken too): a one-tick :meth:`ikservo.sim.loop.closed_loop.ClosedLoop.step` of
+64 simulations, 80 µs of work per thread, cost 2.5× the fast path per tick. Here a worker thread
 waits in compiled code, without the GIL, polling its :data:`CONTROL` vector for the next job and
-running it at once (:func:`serve`); the caller waits for it the same way (:func:`await_done`).
-After :data:`SPINS` polls with nothing to do the worker returns to Python to sleep (see
-:mod:`sim.threads`), so an idle process does not hold a core for more than about a
+running it at once (:func:`serve`); the caller waits for it the same way (:func:`await_done`). After
+:data:`SPINS` polls with nothing to do the worker returns to Python to sleep (see
+:mod:`ikservo.sim.loop.threads`), so an idle process does not hold a core for more than about a
 millisecond.
 
-A job is one :func:`sim._tick_table.run_table` call, passed by the addresses of its three arrays.
-The job's fields are written first and published by a release store of its sequence number; a
-worker's acquire load of that number sees them (and the caller's of ``DONE`` sees the results).
+A job is one :func:`ikservo.sim.loop._tick_table.run_table` call, passed by the addresses of its
+three arrays. The job's fields are written first and published by a release store of its sequence
+number; a worker's acquire load of that number sees them (and the caller's of ``DONE`` sees the
+results).
 """
 
 from __future__ import annotations
@@ -19,12 +20,12 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import floats, longs
-from ik._jit import jit
-from sim._atomics import load_acquire, load_seq, pause, store_release, store_seq
-from sim._tick_arrays import IDENTITIES
-from sim._tick_step import step_job, take_setpoints
-from sim._tick_table import JOB_SIZE, open_claims, run_table, unpack_setpoints
+from ikservo.controllers._mujoco_c import floats, longs
+from ikservo.ik._jit import jit
+from ikservo.sim.loop._atomics import load_acquire, load_seq, pause, store_release, store_seq
+from ikservo.sim.loop._tick_arrays import IDENTITIES
+from ikservo.sim.loop._tick_step import step_job, take_setpoints
+from ikservo.sim.loop._tick_table import JOB_SIZE, open_claims, run_table, unpack_setpoints
 
 Index = npt.NDArray[np.int64]
 
@@ -106,7 +107,7 @@ NOT_TAKEN, ALL_DONE, TO_WAKE, TO_JOIN = range(4)
 
 @jit
 def step_threads(args: int, k0: int, setpoints: int) -> int:
-    """:func:`sim._tick_step.step_table` of a table run by this thread and workers.
+    """:func:`ikservo.sim.loop._tick_step.step_table` of a table run by this thread and workers.
 
     Args:
         args: the address of :func:`threads_args` of the table and the workers.

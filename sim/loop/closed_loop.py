@@ -11,8 +11,8 @@ disturbance events and the sensor noise. It serves all three uses of the project
 - a gain sweep is *one plan → N gain sets in one batch* (``reset(..., gains=...)``; a tuning
   batch also gives each simulation its derivative filter and anti-windup mode).
 
-Both paths run the same compiled tick (:mod:`sim._tick`), so a simulation gives the same bits
-alone or in a batch, and a planned tick equals an online one with the same setpoint.
+Both paths run the same compiled tick (:mod:`ikservo.sim.loop._tick`), so a simulation gives the
+same bits alone or in a batch, and a planned tick equals an online one with the same setpoint.
 Simulation i draws its sensor noise from its own generator, seeded by ``seeds[i]``; the fast path
 draws a whole run at once and a step draws its ticks, so with noise the two differ in their draws
 (not in their statistics).
@@ -28,17 +28,17 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import FUNCTIONS
-from controllers.gains import PIDGains
-from controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
-from models.errors import ConfigError
-from sim import _tick as tick
-from sim import simulations as sims
-from sim import threads
-from sim._tick import Noise, Setpoints, Span, Trace
-from sim._tick_step import step_args, step_entry
-from sim._tick_table import Table, entry, open_claims, pack
-from sim.loop_records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
+from ikservo.controllers._mujoco_c import FUNCTIONS
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
+from ikservo.models.errors import ConfigError
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop import simulations as sims
+from ikservo.sim.loop import threads
+from ikservo.sim.loop._tick import Noise, Setpoints, Span, Trace
+from ikservo.sim.loop._tick_step import step_args, step_entry
+from ikservo.sim.loop._tick_table import Table, entry, open_claims, pack
+from ikservo.sim.loop.records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
 
@@ -131,7 +131,8 @@ class ClosedLoop:
             seeds: the noise generators' seeds, shape (R,); default their indices.
             gains: per-simulation (kp, ki, kd), each (N, n), or one PIDGains; default the spec's.
             payload_kg: the plant's ``payload`` mass [kg] per simulation, (R,) (a solid sphere,
-                :func:`models.loader.payload_inertia`); needs ``own_models`` and a payload body.
+                :func:`ikservo.models.loader.payload_inertia`); needs ``own_models`` and a payload
+                body.
             filter_tau: the derivative filter's time constant [s] per simulation, shape (N,) or
                 a scalar; default the servo configuration's.
             anti_windup: the anti-windup mode per simulation, N names; default the servo
@@ -265,8 +266,8 @@ class ClosedLoop:
                 q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs` (which a caller
                 may also fill in place and pass). Fastest as a tuple or :class:`Setpoints` of
                 C-ordered float64 arrays (N, n): the compiled call checks and copies those
-                itself (see :mod:`sim._tick_arrays`), in one thread or several; other forms
-                are copied first, as ``np.copyto`` takes them.
+                itself (see :mod:`ikservo.sim.loop._tick_arrays`), in one thread or several; other
+                forms are copied first, as ``np.copyto`` takes them.
             ticks: servo ticks to run (each followed by its physics substeps).
 
         Returns:
@@ -315,7 +316,7 @@ class ClosedLoop:
 
     @property
     def status(self) -> tick.Status:
-        """Each simulation's divergence tick, reason code and detail (see :mod:`sim._tick`)."""
+        """Each simulation's divergence tick, reason code and detail (see :mod:`sim.loop._tick`)."""
         return self.loop.status
 
     def reason(self, i: int) -> str:

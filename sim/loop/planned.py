@@ -2,7 +2,7 @@
 
 The plan holds a setpoint per servo tick (IK at the IK rate, held to first order in between) and
 the desired-state feedforward; :func:`run` replays them through a
-:class:`sim.closed_loop.ClosedLoop` in its fast path and returns what it measured as
+:class:`ikservo.sim.loop.closed_loop.ClosedLoop` in its fast path and returns what it measured as
 :class:`RunData`. Disturbances happen at their times (:func:`events_of`). A simulation that
 diverges (NaN, a MuJoCo reset, a joint faster than the scenario's bound) stops with its reason
 while the others go on. Simulation i uses seed ``scenario.seed + i``, so a batch gives each
@@ -20,13 +20,13 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.pid import ServoTerms
-from models.errors import ConfigError
-from models.loader import payload_inertia
-from sim import _tick as tick
-from sim.closed_loop import ClosedLoop
-from sim.loop_records import LoopSpec
-from sim.plan import Plan
+from ikservo.controllers.pid import ServoTerms
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import payload_inertia
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.records import LoopSpec
+from ikservo.sim.planning.plan import Plan
 
 Array = npt.NDArray[np.float64]
 Progress = Callable[[float], None]
@@ -138,7 +138,7 @@ def run(
     """Run the plan for ``nsim`` simulations (seeds ``seed`` … ``seed + nsim − 1``).
 
     Args:
-        plan: from :func:`sim.plan.make_plan`.
+        plan: from :func:`ikservo.sim.planning.plan.make_plan`.
         nsim: simulations in the batch.
         progress: called with the fraction done, about every 0.3 s of work.
         gains: per-simulation (kp, ki, kd), each (nsim, n), for a gain sweep; default the plan's.

@@ -1,4 +1,4 @@
-"""What a :class:`sim.closed_loop.ClosedLoop` is made of, and what it returns.
+"""What a :class:`ikservo.sim.loop.closed_loop.ClosedLoop` is made of, and what it returns.
 
 :class:`LoopSpec` is everything but the state (models, servo, disturbances, bounds);
 :class:`LoopState` is what a step returns and :class:`PlannedRun` what the fast path returns;
@@ -15,13 +15,13 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.gains import PIDGains
-from controllers.pid import ServoConfig, ServoTerms
-from ik.chain import Chain
-from models.errors import ConfigError
-from sim import _tick as tick
-from sim._tick import Events, Noise, Setpoints, Trace
-from sim._tick_table import Table
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.pid import ServoConfig, ServoTerms
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop._tick import Events, Noise, Setpoints, Trace
+from ikservo.sim.loop._tick_table import Table
 
 Array = npt.NDArray[np.float64]
 NO_EVENTS = Events(
@@ -92,11 +92,12 @@ class PreparedStep(NamedTuple):
 
     Attributes:
         table: the kernel's table (its arrays kept alive with it).
-        call: the compiled step, which takes ``args``: :func:`sim._tick_step.step_entry`
-            for one thread, :func:`sim.threads.step_entry` for several (None: none in this
+        call: the compiled step, which takes ``args``:
+            :func:`ikservo.sim.loop._tick_step.step_entry` for one thread,
+            :func:`ikservo.sim.loop.threads.step_entry` for several (None: none in             this
             process).
-        args: the address of the call's vector (:func:`sim._tick_step.step_args`, and for
-            several threads :func:`sim.threads.step_args`).
+        args: the address of the call's vector (:func:`ikservo.sim.loop._tick_step.step_args`, and
+            for several threads :func:`ikservo.sim.loop.threads.step_args`).
         noise: the buffers of the step's sensor noise (None: no noise).
         state: the :class:`LoopState`'s fields but the tick (this step's buffers).
         workers: for several threads, the worker threads ``args`` names (empty: one thread).
@@ -121,7 +122,7 @@ def copy_setpoints(into: Setpoints, given: Setpoints) -> None:
     """Copy a step's setpoints into the loop's own (each (N, n); given: (N, n) or (n,) each).
 
     ``np.copyto`` refuses what cannot be cast to real numbers safely. (One simulation's kernel
-    copies exact float64 arrays itself: see :mod:`sim._tick_arrays`.)
+    copies exact float64 arrays itself: see :mod:`ikservo.sim.loop._tick_arrays`.)
 
     Raises:
         ConfigError: not three arrays, or one of another shape or not real.

@@ -1,9 +1,9 @@
 """The closed loop's simulations seen from the compiled tick: addresses, buffers, noise.
 
-Helpers of :class:`sim.closed_loop.ClosedLoop` that know MuJoCo's structs and the kernel's records
-(:mod:`sim._tick`): the address table of N simulations, the per-step output buffers,
-per-simulation payload masses, and sensor noise draws. The threads that run blocks of
-simulations are :mod:`sim.threads`.
+Helpers of :class:`ikservo.sim.loop.closed_loop.ClosedLoop` that know MuJoCo's structs and the
+kernel's records (:mod:`ikservo.sim.loop._tick`): the address table of N simulations, the per-step
+output buffers, per-simulation payload masses, and sensor noise draws. The threads that run blocks
+of simulations are :mod:`ikservo.sim.loop.threads`.
 """
 
 from __future__ import annotations
@@ -15,12 +15,12 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers._mujoco_c import address, warning_address
-from controllers.pid import ServoTerms
-from models.errors import ConfigError
-from models.loader import payload_inertia
-from sim import _tick as tick
-from sim._tick import Noise, Trace
+from ikservo.controllers._mujoco_c import address, warning_address
+from ikservo.controllers.pid import ServoTerms
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import payload_inertia
+from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop._tick import Noise, Trace
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]

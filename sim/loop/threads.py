@@ -2,16 +2,16 @@
 
 :func:`run_threads` runs a kernel call in the calling thread and in worker threads, started on
 first use and kept; they claim the simulations a few at a time (see
-:func:`sim._tick_table.run_table`). A worker waits for its next job in compiled code, polling
-(:mod:`sim._tick_workers`): a thread woken from a lock starts 50–100 µs late on these machines,
-more than a one-tick step of 32 simulations takes. After about a millisecond with no job it
-sleeps on a condition, so an idle process holds no core; the next job wakes it (and then pays
+:func:`ikservo.sim.loop._tick_table.run_table`). A worker waits for its next job in compiled code,
+polling (:mod:`ikservo.sim.loop._tick_workers`): a thread woken from a lock starts 50–100 µs late on
+these machines, more than a one-tick step of 32 simulations takes. After about a millisecond with no
+job it sleeps on a condition, so an idle process holds no core; the next job wakes it (and then pays
 that latency once).
 
-:func:`step` is :meth:`sim.closed_loop.ClosedLoop.step` over several threads: one compiled call
-takes the setpoints, posts the job to the workers, runs its own share and waits for theirs
-(:func:`sim._tick_workers.step_threads`). Done in Python, those took 8–13 µs of a 64-simulation
-step of ~85 µs.
+:func:`step` is :meth:`ikservo.sim.loop.closed_loop.ClosedLoop.step` over several threads: one
+compiled call takes the setpoints, posts the job to the workers, runs its own share and waits for
+theirs (:func:`ikservo.sim.loop._tick_workers.step_threads`). Done in Python, those took 8–13 µs of
+a 64-simulation step of ~85 µs.
 """
 
 from __future__ import annotations
@@ -27,14 +27,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from ik._jit import COMPILED
-from sim import _tick_step, _tick_table
-from sim import _tick_workers as kernels
-from sim._tick_arrays import layout_holds
-from sim._tick_table import Table
+from ikservo.ik._jit import COMPILED
+from ikservo.sim.loop import _tick_step, _tick_table
+from ikservo.sim.loop import _tick_workers as kernels
+from ikservo.sim.loop._tick_arrays import layout_holds
+from ikservo.sim.loop._tick_table import Table
 
 if TYPE_CHECKING:
-    from sim.loop_records import PreparedStep
+    from ikservo.sim.loop.records import PreparedStep
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -54,7 +54,7 @@ def chunk(nsim: int) -> int:
 
 
 class _Worker:
-    """A thread that runs the :func:`sim._tick_table.run_table` calls posted to it, in turn."""
+    """A thread that runs the :func:`sim.loop._tick_table.run_table` calls posted to it, in turn."""
 
     def __init__(self, home: int) -> None:
         """Start worker ``home`` (1, 2, …: its home block in a call; the caller's is 0)."""
@@ -86,7 +86,7 @@ class _Worker:
         return bool(self.control[kernels.ASLEEP])
 
     def wake(self) -> None:
-        """Wake the worker for a job posted to it asleep (:func:`sim._tick_workers.post_job`)."""
+        """Wake the worker for a job posted to it asleep (:func:`._tick_workers.post_job`)."""
         with self._wake:
             self._wake.notify()
 
@@ -184,10 +184,10 @@ def _run_and_join(table: Table, workers: Sequence[_Worker], run: bool = True) ->
 
 @functools.cache
 def step_entry() -> Any:
-    """The compiled entry of :func:`sim._tick_workers.step_threads`, resolved once.
+    """The compiled entry of :func:`ikservo.sim.loop._tick_workers.step_threads`, resolved once.
 
     None uncompiled (``IKSERVO_JIT=0``: :func:`run_threads` serves) or where the objects'
-    layout it reads is not this process's (:func:`sim._tick_arrays.layout_holds`).
+    layout it reads is not this process's (:func:`ikservo.sim.loop._tick_arrays.layout_holds`).
     """
     if not COMPILED or not layout_holds():
         return None
@@ -203,7 +203,7 @@ def step_args(table: Table, threads: int) -> tuple[Index, tuple[_Worker, ...]]:
 
 
 def step(prepared: PreparedStep, k0: int, setpoints: int) -> bool:
-    """A step over several threads in one compiled call (:func:`sim._tick_workers.step_threads`).
+    """A step over several threads in one compiled call (:func:`._tick_workers.step_threads`).
 
     Args:
         prepared: the step (its call, args, table and workers).

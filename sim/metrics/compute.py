@@ -11,13 +11,14 @@ disturbance takes python-control's ``step_info`` names with their units: ``peak_
 
 Per-joint figures are lists in the order of ``joints``. Orientation figures are ``null`` where the
 task has no orientation (:func:`has_orientation`); so is every undefined or non-finite value.
-``warnings`` lists the trouble the figures would hide (:mod:`sim.run_warnings`).
+``warnings`` lists the trouble the figures would hide (:mod:`ikservo.sim.metrics.run_warnings`).
 
 Seeds: :func:`compute` gives one record per simulation; :func:`aggregate` makes the top level of
 ``metrics.json``. With one seed it is that record. With several, each figure is its mean over the
 seeds that ran to the end (over all of them if none did), the seeds' own records are in ``runs``
 and every figure's mean, std, min, max and 95 % confidence interval of the mean in
-``across_seeds`` (:mod:`sim.seed_stats`); the key ``aggregate`` says which, in the JSON itself.
+``across_seeds`` (:mod:`ikservo.sim.metrics.seed_stats`); the key ``aggregate`` says which, in the
+JSON itself.
 
 Required keys (users' scripts read them): ``ee_position_rms_m``, ``ee_position_max_m``,
 ``ee_orientation_rms_rad``, ``joint_rms_rad``, ``saturation_fraction``, ``ik_failures``,
@@ -34,15 +35,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ik.kinematics_many import fk_many
-from ik.result import pose_errors_many
-from sim.loop import RunData
-from sim.metrics_schema import strict_json
-from sim.plan import Plan
-from sim.run_warnings import across_seed_warnings, plan_warnings, seed_warnings
-from sim.seed_stats import across_seeds
-from sim.timeline import Window
-from sim.trajectory import Samples
+from ikservo.ik.kinematics_many import fk_many
+from ikservo.ik.result import pose_errors_many
+from ikservo.sim.loop.planned import RunData
+from ikservo.sim.metrics.run_warnings import across_seed_warnings, plan_warnings, seed_warnings
+from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.metrics.seed_stats import across_seeds
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.planning.timeline import Window
+from ikservo.sim.planning.trajectory import Samples
 
 Array = npt.NDArray[np.float64]
 

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ik.velocity import VelocityIKOptions
-from sim.plan import Plan
+from ikservo.ik.velocity import VelocityIKOptions
+from ikservo.sim.planning.plan import Plan
 
 SATURATION_LIMIT = 0.10  # fraction of servo ticks
 DAMPING_AT_CAP = 0.99  # fraction of the velocity IK's λ_max
@@ -54,7 +54,7 @@ def seed_warnings(plan: Plan, metrics: dict[str, Any]) -> list[str]:
 
     Args:
         plan: the plan that was run (the joint ranges).
-        metrics: the simulation's metrics (:func:`sim.metrics.compute`).
+        metrics: the simulation's metrics (:func:`ikservo.sim.metrics.compute.compute`).
     """
     chain, dt, seed = plan.chain, plan.timeline.rates.servo_dt, metrics["seed"]
     out = []

@@ -3,8 +3,9 @@
 Keys are paths: ``a.b`` is key ``b`` of the record ``a``; ``a[].b`` is key ``b`` of every entry of
 the list ``a``. Units: ``m``, ``rad``, ``s``, ``m/s``; ``1`` a fraction of ticks in [0, 1];
 ``ticks`` and ``iterations`` counts. Per-joint values are lists in the order of ``joints``.
-Windows are the plan's timeline windows (:class:`sim.timeline.Timeline`): ``tracking`` is the
-path and the hold (t ≥ approach time), ``whole_run`` every tick, approach included.
+Windows are the plan's timeline windows (:class:`ikservo.sim.planning.timeline.Timeline`):
+``tracking`` is the path and the hold (t ≥ approach time), ``whole_run`` every tick, approach
+included.
 
 How a key combines across seeds (``kind``):
 
@@ -21,7 +22,7 @@ A ``null`` value means "not defined here": orientation figures of a position-onl
 settling time that never came, a statistic of a single value, a figure of a run cut short by
 non-finite values.
 
-``python -m sim.metrics_schema`` prints this table.
+``python -m ikservo.sim.metrics.schema`` prints this table.
 """
 
 from __future__ import annotations

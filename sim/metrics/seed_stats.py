@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.metrics_schema import FACTS, FIGURES, STATISTICS
+from ikservo.sim.metrics.schema import FACTS, FIGURES, STATISTICS
 
 CONFIDENCE = 0.95  # of the interval of the mean
 

@@ -1,10 +1,11 @@
 """From a scenario to a plan: models, rates, path, setpoints, feedforward and gains.
 
 :func:`make_plan` is a few named steps: the models (plant and the controller's nominal model),
-the rates and the timeline (:mod:`sim.timeline`), the initial configuration, the path and the IK
-setpoints along it (:mod:`sim.setpoints`), the servo and its gains, the desired-state
-feedforward (inverse dynamics of the nominal model: it depends on the setpoints only) and the
-feasibility check. Everything a scenario can get wrong is found here, before anything is written.
+the rates and the timeline (:mod:`ikservo.sim.planning.timeline`), the initial configuration, the
+path and the IK setpoints along it (:mod:`ikservo.sim.planning.setpoints`), the servo and its gains,
+the desired-state feedforward (inverse dynamics of the nominal model: it depends on the setpoints
+only) and the feasibility check. Everything a scenario can get wrong is found here, before anything
+is written.
 """
 
 from __future__ import annotations
@@ -16,21 +17,27 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from controllers.feedforward import Feedforward, FeedforwardConfig, combine
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import ServoConfig
-from controllers.placement import joint_plants, place_all
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.tracking import TaskKind, Tracking, TrackOptions
-from models.errors import ConfigError, IkservoError
-from models.loader import LoadedModel, keyframe_qpos, load
-from sim._tick import Setpoints
-from sim.scenario import Scenario
-from sim.schema import ScenarioError
-from sim.setpoints import check_feasible, desired_path, follow_path, path_of, servo_setpoints
-from sim.timeline import Rates, Timeline, build_timeline, nest_rates
-from sim.trajectory import Path
+from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig, combine
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import ServoConfig
+from ikservo.controllers.placement import joint_plants, place_all
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.ik.tracking.trajectory import TaskKind, Tracking, TrackOptions
+from ikservo.models.errors import ConfigError, IkservoError
+from ikservo.models.loader import LoadedModel, keyframe_qpos, load
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.planning.setpoints import (
+    check_feasible,
+    desired_path,
+    follow_path,
+    path_of,
+    servo_setpoints,
+)
+from ikservo.sim.planning.timeline import Rates, Timeline, build_timeline, nest_rates
+from ikservo.sim.planning.trajectory import Path
+from ikservo.sim.scenario.scenario import Scenario
+from ikservo.sim.scenario.schema import ScenarioError
 
 Array = npt.NDArray[np.float64]
 
@@ -56,7 +63,7 @@ class Plan:
         servo: the servo configuration.
         actuators: actuator id of each chain joint.
         task: what the IK tracks of each target pose: ``pose``, ``position`` or
-            ``position+approach`` (:data:`ik.tracking.TASKS`).
+            ``position+approach`` (:data:`ikservo.ik.tracking.trajectory.TASKS`).
     """
 
     scenario: Scenario

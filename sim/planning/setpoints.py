@@ -1,11 +1,12 @@
 """From the scenario's trajectory to the servo's setpoints: the path, the IK along it, the approach.
 
-The run has three phases (:mod:`sim.timeline`): an approach (a quintic joint-space move from the
-initial configuration to the IK of the path's start pose), the path, and a hold at its end pose.
-IK runs at the IK rate through :func:`ik.tracking.track`, one rule for every mode: a tick whose
-setpoint misses the pose by more than the tolerance is a failure, and a path with a failed tick,
-or one that asks for joint speeds or torques the arm cannot give, is refused with where, when and
-why (:class:`PathError`, exit 1). Between IK ticks the servo's setpoints are held to first order.
+The run has three phases (:mod:`ikservo.sim.planning.timeline`): an approach (a quintic joint-space
+move from the initial configuration to the IK of the path's start pose), the path, and a hold at its
+end pose. IK runs at the IK rate through :func:`ikservo.ik.tracking.trajectory.track`, one rule for
+every mode: a tick whose setpoint misses the pose by more than the tolerance is a failure, and a
+path with a failed tick, or one that asks for joint speeds or torques the arm cannot give, is
+refused with where, when and why (:class:`PathError`, exit 1). Between IK ticks the servo's
+setpoints are held to first order.
 """
 
 from __future__ import annotations
@@ -13,14 +14,14 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ik.chain import Chain
-from ik.tracking import Tracking, TrackOptions, track
-from models.errors import ConfigError, IkservoError
-from sim._tick import Setpoints
-from sim.scenario import Scenario
-from sim.schema import ScenarioError
-from sim.timeline import Timeline
-from sim.trajectory import Path, Samples, plane_axes, rpy_pose, time_scaling
+from ikservo.ik.chain import Chain
+from ikservo.ik.tracking.trajectory import Tracking, TrackOptions, track
+from ikservo.models.errors import ConfigError, IkservoError
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.planning.timeline import Timeline
+from ikservo.sim.planning.trajectory import Path, Samples, plane_axes, rpy_pose, time_scaling
+from ikservo.sim.scenario.scenario import Scenario
+from ikservo.sim.scenario.schema import ScenarioError
 
 Array = npt.NDArray[np.float64]
 TORQUE_MARGIN = 2.0  # a path needing more than this many times a joint's torque limit is refused

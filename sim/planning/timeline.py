@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sim.schema import ScenarioError
+from ikservo.sim.scenario.schema import ScenarioError
 
 Array = npt.NDArray[np.float64]
 

@@ -7,7 +7,7 @@ over an array of times, so inverse velocity kinematics needs no numerical differ
     ṗ = p'(s) ṡ,  p̈ = p''(s) ṡ² + p'(s) s̈;  ω = w ṡ,  ω̇ = w s̈,
 
 where the orientation moves on SO(3) as R(s) = exp([w] s) R_0 (w fixed, world frame), or stays
-constant. Twists are the tool point's world-frame velocity (ω, ṗ), as in :mod:`ik.velocity`.
+constant. Twists are the tool point's world-frame velocity (ω, ṗ), as in :mod:`ikservo.ik.velocity`.
 Paths: straight line, circle, figure-eight (Gerono's lemniscate), and waypoints (piecewise
 segments, each with its own time scaling, orientation interpolated between waypoints).
 """
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from ik.lie import exp_so3, log_so3
-from models.errors import ConfigError
+from ikservo.ik.lie import exp_so3, log_so3
+from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 TIMINGS = ("cubic", "quintic", "trapezoidal")

@@ -1,4 +1,4 @@
-"""Writing one reach-env episode as a Rerun recording (see :mod:`sim.env.episode`).
+"""Writing one reach-env episode as a Rerun recording (see :mod:`ikservo.sim.env.episode`).
 
 The same entities as a scenario run where they mean the same: ``world/arm/<body>`` (link poses,
 with the model's geometry), ``joints/<j>/position`` (setpoint, position) [rad] and
@@ -19,12 +19,12 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from ik.chain import Chain
-from ik.kinematics_many import link_frames
-from sim.output import new_recording_id
-from sim.recording.columns import Batch, matrix_to_xyzw
-from sim.recording.geometry import add_geometry, body_paths
-from sim.recording.layout import APPLICATION_ID
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics_many import link_frames
+from ikservo.sim.recording.columns import Batch, matrix_to_xyzw
+from ikservo.sim.recording.geometry import add_geometry, body_paths
+from ikservo.sim.recording.layout import APPLICATION_ID
+from ikservo.sim.runs.output import new_recording_id
 
 Array = npt.NDArray[np.float64]
 

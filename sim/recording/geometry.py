@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from sim.recording.columns import Batch, fixed_size_lists, numbers, rgba_u32, xyzw, z_axis
+from ikservo.sim.recording.columns import Batch, fixed_size_lists, numbers, rgba_u32, xyzw, z_axis
 
 Array = npt.NDArray[np.float64]
 _GEOMS = {

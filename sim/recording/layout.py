@@ -30,7 +30,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 if TYPE_CHECKING:
-    from ik.chain import Chain
+    from ikservo.ik.chain import Chain
 
 APPLICATION_ID = "ikservo"
 TRAIL = "/world/actual_path"  # the actual tool path, one strip per 3D-arm tick

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import rerun as rr
 
-from models.errors import IkservoError
-from sim.recording.layout import APPLICATION_ID
+from ikservo.models.errors import IkservoError
+from ikservo.sim.recording.layout import APPLICATION_ID
 
 LIVE_TIMEOUT = 5.0  # [s] to wait for a live viewer before going on without it
 DEFAULT_GRPC_PORT = 9876  # Rerun's

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from models.errors import ConfigError, checked_path, shown_path
+from ikservo.models.errors import ConfigError, checked_path, shown_path
 
 Array = npt.NDArray[np.float64]
 

@@ -9,12 +9,12 @@ from typing import Any
 
 import rerun as rr
 
-from sim.loop import RunData
-from sim.metrics import EETrack
-from sim.plan import Plan
-from sim.recording.layout import APPLICATION_ID
-from sim.recording.live import LIVE_TIMEOUT, NoViewerError, spawn_viewer, unreachable
-from sim.recording.writer import StreamWriter
+from ikservo.sim.loop.planned import RunData
+from ikservo.sim.metrics.compute import EETrack
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.recording.layout import APPLICATION_ID
+from ikservo.sim.recording.live import LIVE_TIMEOUT, NoViewerError, spawn_viewer, unreachable
+from ikservo.sim.recording.writer import StreamWriter
 
 
 class Recorder:
@@ -104,7 +104,7 @@ class Recorder:
         """Send the end-effector track and the metrics, and flush: the files are complete on return.
 
         Args:
-            ee: the end-effector track (from :func:`sim.metrics.ee_track`).
+            ee: the end-effector track (from :func:`ikservo.sim.metrics.compute.ee_track`).
             metrics: per-simulation metrics (stored in the recording).
         """
         for writer in self.files:

@@ -17,10 +17,10 @@ import numpy.typing as npt
 import pyarrow as pa
 import rerun as rr
 
-from sim.loop import RunData
-from sim.recording.columns import Batch, fixed_size_lists, matrix_to_xyzw, numbers
-from sim.recording.geometry import add_geometry, body_paths
-from sim.recording.layout import TRAIL
+from ikservo.sim.loop.planned import RunData
+from ikservo.sim.recording.columns import Batch, fixed_size_lists, matrix_to_xyzw, numbers
+from ikservo.sim.recording.geometry import add_geometry, body_paths
+from ikservo.sim.recording.layout import TRAIL
 
 Array = npt.NDArray[np.float64]
 ARM_RATE_HZ = 25.0  # the 3D arm, the tool frames and the actual path grow at this rate

@@ -1,16 +1,16 @@
-"""The recording process that :mod:`sim.background_recording` starts (also ``python -m`` this).
+"""The recording process that :mod:`sim.runs.background_recording` starts (also ``python -m`` this).
 
 It imports Rerun (about 0.25 s) and makes a throwaway recording (the first one in a process costs
 about 40 ms more: the blueprint's and the Arrow conversions' first calls) while the command that
 started it imports and plans on the other core. Then it takes one run's recordings in three
-messages, as :class:`sim.recording.recorder.Recorder` takes them in three phases (files only: a
-live viewer is served in-process):
+messages, as :class:`ikservo.sim.recording.recorder.Recorder` takes them in three phases (files
+only: a live viewer is served in-process):
 
 1. ``("prepare", plan, scenario_toml, paths, recording_ids)``, right after planning: it opens
    the files and sends what the plan gives (the blueprint, the IK series, the geometry, the
    texts) while the caller runs the loop;
-2. ``("open", run)``, right after the loop (``run``: the :class:`~sim.loop.RunData` fields but
-   the plan): it sends the run while the caller computes the metrics;
+2. ``("open", run)``, right after the loop (``run``: the :class:`~ikservo.sim.loop.planned.RunData`
+   fields but the plan): it sends the run while the caller computes the metrics;
 3. ``("finish", ee, metrics)``: it sends the rest, flushes, and answers; then it ends.
 
 Each message is one pickle on stdin; the answer is one pickle, ``("done", None)`` or
@@ -30,11 +30,11 @@ from typing import Any, BinaryIO, NoReturn
 import numpy as np
 import rerun as rr
 
-from sim.loop import RunData
-from sim.recording.columns import Batch
-from sim.recording.layout import APPLICATION_ID, send_blueprint
-from sim.recording.recorder import Recorder
-from sim.recording.writer import send_batch
+from ikservo.sim.loop.planned import RunData
+from ikservo.sim.recording.columns import Batch
+from ikservo.sim.recording.layout import APPLICATION_ID, send_blueprint
+from ikservo.sim.recording.recorder import Recorder
+from ikservo.sim.recording.writer import send_batch
 
 
 def _warm_up() -> None:

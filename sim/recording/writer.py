@@ -1,10 +1,10 @@
-"""Writing Rerun recordings of runs (see :mod:`sim.recording`).
+"""Writing Rerun recordings of runs (see :mod:`ikservo.sim.recording`).
 
 One recording per simulation, application id ``ikservo``, an explicit recording id, timelines
 ``sim_time`` (duration) and ``step`` (sequence). Everything is buffered by the loop and sent in
 columns as Arrow record batches: one ``rr.log`` per step would cost more than the physics step.
 
-A :class:`~sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in three
+A :class:`~ikservo.sim.recording.recorder.Recorder` drives one ``StreamWriter`` per stream in three
 phases: :meth:`StreamWriter.send_plan` (what the plan gives: the blueprint, the IK series, the
 geometry, the texts), :meth:`StreamWriter.send_run` (what the loop gives), then
 :meth:`StreamWriter.finish` (what the end-effector track and the metrics give). The first can
@@ -43,14 +43,14 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from sim.loop import GainTrace, RunData
-from sim.metrics import EETrack
-from sim.metrics_schema import strict_json
-from sim.plan import Plan
-from sim.recording import scene
-from sim.recording.columns import Batch, Mask
-from sim.recording.layout import JointUnits, chain_joints, joint_units, send_blueprint
-from sim.timeline import Timeline
+from ikservo.sim.loop.planned import GainTrace, RunData
+from ikservo.sim.metrics.compute import EETrack
+from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.planning.timeline import Timeline
+from ikservo.sim.recording import scene
+from ikservo.sim.recording.columns import Batch, Mask
+from ikservo.sim.recording.layout import JointUnits, chain_joints, joint_units, send_blueprint
 
 Array = npt.NDArray[np.float64]
 LIMITS_SHOWN_FROM = 0.5  # torque limits are drawn where |torque| reaches this fraction of them

@@ -5,14 +5,14 @@
 simulation per row — where twice the designed gains track a little better::
 
     >>> import numpy as np
-    >>> import sim
+    >>> import ikservo
     >>> short = ["duration=1.5"]
-    >>> result = sim.run_scenario("circle", short)
+    >>> result = ikservo.run_scenario("circle", short)
     >>> result.metrics["ik_failures"], result.folder, result.data.q.shape
     (0, None, (1, 1501, 6))
     >>> kp, ki, kd = (g[0, 0] for g in result.data.gains)  # the gains the servo used, (n,) each
     >>> scale = np.array([[0.5], [1.0], [2.0]])
-    >>> sweep = sim.run_scenario("circle", short, gains=(scale * kp, scale * ki, scale * kd))
+    >>> sweep = ikservo.run_scenario("circle", short, gains=(scale * kp, scale * ki, scale * kd))
     >>> [float(m["gains"]["kp"][0] / kp[0]) for m in sweep.runs]
     [0.5, 1.0, 2.0]
     >>> rms = [m["ee_position_rms_m"] for m in sweep.runs]  # [m]
@@ -35,15 +35,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError
-from sim import gain_source, manifest, output
-from sim.background_recording import BackgroundRecorder
-from sim.gain_source import GainSource
-from sim.measure import Clock, measure, prepare_background, timed
+from ikservo.models.errors import ConfigError
+from ikservo.sim.scenario import gain_source
+from ikservo.sim.runs import manifest, output
+from ikservo.sim.runs.background_recording import BackgroundRecorder
+from ikservo.sim.scenario.gain_source import GainSource
+from ikservo.sim.runs.measure import Clock, measure, prepare_background, timed
 
 if TYPE_CHECKING:
-    from sim.loop import RunData
-    from sim.scenario import Scenario
+    from ikservo.sim.loop.planned import RunData
+    from ikservo.sim.scenario.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def run_scenario(
         unset: keys or tables to remove, as ``--unset`` takes them.
         gains: a gains TOML file (as ``--gains``), one set for every simulation (a
             ``PIDGains``, or (kp, ki, kd) of shape (n,) each), or a sweep ((kp, ki, kd) of
-            shape (B, n) each: B simulations); see :mod:`sim.gain_source`.
+            shape (B, n) each: B simulations); see :mod:`ikservo.sim.scenario.gain_source`.
         seeds: simulations in one batch, seeds ``seed`` … ``seed + seeds − 1`` (a sweep of B
             sets runs B simulations: give 1 or B).
         out: write the run into this folder, replacing it only if it holds an earlier run
@@ -120,7 +121,7 @@ def run_scenario(
             this call. ``ikservo run`` passes the process's start, imports included.
         background: a recording process started before this call, to write the recording
             files when no live viewer is asked for (``ikservo run`` passes one: see
-            :mod:`sim.background_recording`); default: they are written in this process.
+            :mod:`ikservo.sim.runs.background_recording`); default: they are written in this process.
 
     Returns:
         the metrics, the data, the scenario, and what was written where.
@@ -134,7 +135,7 @@ def run_scenario(
         raise ConfigError(f"seeds: must be an integer >= 1, got {seeds!r}")
     live = {"connect": connect, "spawn": spawn}
     if connect is not None:
-        from sim.recording import url_error
+        from ikservo.sim.recording import url_error
 
         if why := url_error(connect):
             raise ConfigError(f"--connect {connect}: {why}")
@@ -148,8 +149,8 @@ def run_scenario(
     for note in output.prepare(dest) if dest is not None else []:
         say(note)
 
-    from sim.loop import run
-    from sim.plan import make_plan
+    from ikservo.sim.loop.planned import run
+    from ikservo.sim.planning.plan import make_plan
 
     with clock.phase("plan"):
         plan = make_plan(scenario)
@@ -189,8 +190,8 @@ def _load(
     name: str, overrides: Sequence[str], unset: Sequence[str], gains_file: str | None, nsim: int
 ) -> Scenario:
     """Load the scenario (overrides, removals, a gains file) and check its memory budget."""
-    from sim.budget import check_budget
-    from sim.scenario import load_scenario
+    from ikservo.sim.scenario.budget import check_budget
+    from ikservo.sim.scenario.scenario import load_scenario
 
     scenario = load_scenario(name, tuple(overrides), unset=tuple(unset), gains_file=gains_file)
     check_budget(scenario, nsim)
@@ -198,8 +199,8 @@ def _load(
 
 
 def _resolved_toml(s: Scenario, swept: bool) -> str:
-    from sim.scenario import to_tables
-    from sim.toml_writer import dump_toml
+    from ikservo.sim.scenario.scenario import to_tables
+    from ikservo.sim.scenario.toml_writer import dump_toml
 
     note = (
         "# The gains were swept, one set per simulation: see runs[i].gains in metrics.json.\n"

@@ -2,7 +2,7 @@
 
 Importing Rerun and making a process's first recording cost a command about 0.3 s, more than
 planning, running and measuring the shipped circle together. ``ikservo run`` therefore starts
-:mod:`sim.recording.serve` first (:meth:`BackgroundRecorder.start`): it imports Rerun on the
+:mod:`ikservo.sim.recording.serve` first (:meth:`BackgroundRecorder.start`): it imports Rerun on the
 other core, at the lowest priority, while this process imports and plans. The run then goes to
 it in three messages, each pickled here and written to its pipe by a thread while this process
 goes on (:meth:`BackgroundRecorder._post`):
@@ -43,14 +43,14 @@ from types import TracebackType
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # not imported: this module is imported before anything heavy
-    from sim.loop import RunData
-    from sim.metrics import EETrack
-    from sim.plan import Plan
+    from ikservo.sim.loop.planned import RunData
+    from ikservo.sim.metrics.compute import EETrack
+    from ikservo.sim.planning.plan import Plan
 
 MAX_BYTES = 256 * 2**20  # a larger run is recorded in-process: no second copy of it in memory
 PIPE_BYTES = 2**20  # Linux's pipe-max-size for unprivileged processes, by default
 # -P: the working folder is not put on sys.path (a "rerun.py" there would shadow rerun). The
-# collector is off while the process imports (see sim.cli._collector_off), and then frozen. It
+# collector is off while the process imports (see ikservo.sim.cli.main._collector_off), and then frozen. It
 # runs at the lowest priority (nice 19): it needs 0.5 s of CPU before the loop ends, and on a
 # loaded machine it would take it from this process (the recording added 21% to the median
 # circle at nice 0, 14% at nice 19, 30 alternated rounds). An import that fails ends it quietly:
@@ -62,7 +62,7 @@ _COMMAND = (
     "gc.disable()\n"
     "os.nice(19)\n"
     "try:\n"
-    "    from sim.recording.serve import main\n"
+    "    from ikservo.sim.recording.serve import main\n"
     "except BaseException:\n"
     "    raise SystemExit(3) from None\n"
     "raise SystemExit(main())\n",
@@ -81,11 +81,11 @@ def run_bytes(plan: Plan, nsim: int) -> int:
     """The bytes of the per-tick arrays of ``nsim`` simulations of ``plan`` [B].
 
     What the loop records, per simulation and tick: q, qd, the servo's terms
-    (:class:`~controllers.pid.ServoTerms`) and the gains (:class:`~sim.loop.GainTrace`), n
+    (:class:`~ikservo.controllers.pid.ServoTerms`) and the gains (:class:`~ikservo.sim.loop.planned.GainTrace`), n
     values each, plus the setpoints q_des and qd_des shared by the simulations.
     """
-    from controllers.pid import ServoTerms
-    from sim.loop import GainTrace  # imported by now: the plan is made
+    from ikservo.controllers.pid import ServoTerms
+    from ikservo.sim.loop.planned import GainTrace  # imported by now: the plan is made
 
     per_simulation = 2 + len(ServoTerms._fields) + len(GainTrace._fields)
     values = plan.timeline.t_servo.size * plan.chain.n * (nsim * per_simulation + 2)
@@ -116,7 +116,7 @@ class BackgroundRecorder:
     """The recording process of one run (see the module docstring)."""
 
     def __init__(self, process: subprocess.Popen[bytes]) -> None:
-        """Take a started :mod:`sim.recording.serve` process."""
+        """Take a started :mod:`ikservo.sim.recording.serve` process."""
         self.process = process
         self._posting: threading.Thread | None = None  # the thread writing the last message
         self._posted = True  # whether every message so far was written whole

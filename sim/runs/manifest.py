@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from models.errors import ConfigError
+from ikservo.models.errors import ConfigError
 
 MANIFEST = "ikservo-run.json"
 FORMAT, VERSION = "ikservo-run", 1

@@ -1,9 +1,9 @@
 """Measuring a run and recording it, and the command's time per phase.
 
 The metrics are computed in this process, the recordings here or in the recording process
-(:mod:`sim.background_recording`).
+(:mod:`ikservo.sim.runs.background_recording`).
 
-:func:`sim.api.run_scenario` calls these around the loop: :func:`prepare_background` before it,
+:func:`ikservo.sim.runs.api.run_scenario` calls these around the loop: :func:`prepare_background` before it,
 :func:`measure` after it, :func:`timed` last.
 """
 
@@ -15,12 +15,12 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sim.background_recording import BackgroundRecorder, serves
-from sim.metrics_schema import strict_json
+from ikservo.sim.runs.background_recording import BackgroundRecorder, serves
+from ikservo.sim.metrics.schema import strict_json
 
 if TYPE_CHECKING:
-    from sim.loop import RunData
-    from sim.plan import Plan
+    from ikservo.sim.loop.planned import RunData
+    from ikservo.sim.planning.plan import Plan
 
 PHASES = ("plan", "loop", "metrics", "recording")
 
@@ -74,7 +74,7 @@ def measure(
     (:meth:`BackgroundRecorder.prepare`), else they are made here; either way the run is sent
     before the metrics are computed, and the rest after.
     """
-    from sim import metrics as metrics_mod
+    from ikservo.sim.metrics import compute as metrics_mod
 
     def measure(ids: Sequence[str | None]) -> tuple[Any, list[dict[str, Any]], dict[str, Any]]:
         with clock.phase("metrics"):
@@ -96,7 +96,7 @@ def measure(
                     return summary
         # it is gone: the recordings are made here
     with clock.phase("recording"):
-        from sim import recording  # importing rerun is part of what recording costs
+        from ikservo.sim import recording  # importing rerun is part of what recording costs
 
         recorder = recording.Recorder(data.plan, toml, paths, ids, **live)
         recorder.open(data)
@@ -117,7 +117,7 @@ def _summary(
 
     Timings are the command's, not a simulation's: they are set at the top by :func:`timed`.
     """
-    from sim import metrics as metrics_mod
+    from ikservo.sim.metrics import compute as metrics_mod
 
     for i, (m, rid, path) in enumerate(zip(per_sim, ids, paths, strict=True)):
         m["recording_id"], m["recording"] = rid, None if path is None else path.name

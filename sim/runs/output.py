@@ -6,7 +6,7 @@ Two policies (:func:`destination`):
   (``runs/circle/20261214T153012Z-1a2b3c4d/``), and ``RUNS/<name>/latest``, a relative symbolic
   link to the newest run written there;
 - an explicit folder (``--out DIR``): DIR itself, replacing it only when it is an earlier run as
-  :mod:`sim.manifest` recognizes one; a folder holding anything else is refused.
+  :mod:`ikservo.sim.runs.manifest` recognizes one; a folder holding anything else is refused.
 
 :func:`prepare` checks a destination before anything is simulated (not a symbolic link, not under
 a file, in a folder that can be written, replaceable) and settles the temporaries beside it. A
@@ -16,7 +16,7 @@ files and then the manifest; :meth:`Staging.commit` renames an earlier run aside
 kill at any point leaves the old run or the new one complete under DIR's name (between the two
 renames, both complete under their temporary names), plus temporaries.
 
-:func:`sim.recovery.recover` settles what a kill strands there, and keeps live runs apart.
+:func:`ikservo.sim.runs.recovery.recover` settles what a kill strands there, and keeps live runs apart.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 
-from models.errors import ConfigError
-from sim import manifest
-from sim.recovery import flock, locked, recover, temporary
+from ikservo.models.errors import ConfigError
+from ikservo.sim.runs import manifest
+from ikservo.sim.runs.recovery import flock, locked, recover, temporary
 
 LATEST = "latest"
 _FOLDER_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._-]*$")

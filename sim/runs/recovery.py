@@ -2,7 +2,7 @@
 
 A run is written into ``.<dest>.ikservo-new-<run id>`` beside its destination, and an earlier
 run it replaces is renamed to ``.<dest>.ikservo-old-<run id>`` for an instant (see
-:mod:`sim.output`); a kill can strand either, and they can be 120 MB each. :func:`recover`
+:mod:`ikservo.sim.runs.output`); a kill can strand either, and they can be 120 MB each. :func:`recover`
 settles them: a complete new run whose destination is missing is renamed into place, an earlier
 run set aside is put back when nothing replaced it, and the rest (unfinished runs, replaced
 runs, half-made links) is deleted; it returns a line for each, with the size freed.
@@ -22,8 +22,8 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-from models.errors import ConfigError
-from sim import manifest
+from ikservo.models.errors import ConfigError
+from ikservo.sim.runs import manifest
 
 TEMPORARY = re.compile(r"^\.(?P<target>.+)\.ikservo-(?P<kind>new|old)-(?P<id>[0-9a-f]{32})$")
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from models.errors import ConfigError
-from models.loader import bare_model
-from sim.scenario import Scenario
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import bare_model
+from ikservo.sim.scenario.scenario import Scenario
 
 MEMORY_FRACTION = 0.5  # of the machine's physical memory
 MAX_PHYSICS_STEPS = 10**9  # over every simulation: hours of computing

@@ -20,9 +20,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from models.errors import read_text, shown_path
-from sim.schema import Record, ScenarioError, declared, join
-from sim.schema_paths import declaration, keys_of
+from ikservo.models.errors import read_text, shown_path
+from ikservo.sim.scenario.schema import Record, ScenarioError, declared, join
+from ikservo.sim.scenario.schema_paths import declaration, keys_of
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?")
 

@@ -4,7 +4,8 @@ Four forms: a gains TOML file (``[servo.gains]``, as ``ikservo gains design`` wr
 the scenario's gain source, like ``--gains``); a ``PIDGains``, or (kp, ki, kd) of shape (n,)
 each, one set for every simulation, which the run's ``scenario.toml`` records; or (kp, ki, kd)
 of shape (B, n) each, a sweep: B simulations in one batch, row b for simulation b, which
-:func:`sim.loop.run` takes as ``gains``. Units: kp [N·m/rad], ki [N·m/(rad·s)], kd [N·m·s/rad].
+:func:`ikservo.sim.loop.planned.run` takes as ``gains``. Units: kp [N·m/rad], ki [N·m/(rad·s)], kd
+[N·m·s/rad].
 """
 
 from __future__ import annotations
@@ -16,11 +17,11 @@ from typing import TYPE_CHECKING, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
-from models.errors import ConfigError
+from ikservo.models.errors import ConfigError
 
 if TYPE_CHECKING:
-    from controllers.gains import PIDGains
-    from sim.scenario import Scenario
+    from ikservo.controllers.gains import PIDGains
+    from ikservo.sim.scenario.scenario import Scenario
 
 Array = npt.NDArray[np.float64]
 Sweep = tuple[Array, Array, Array]
@@ -31,7 +32,7 @@ GainSource: TypeAlias = (
 
 def split(gains: GainSource | None) -> tuple[str | None, PIDGains | None, Sweep | None]:
     """Split ``gains`` into (a gains file, one set for every simulation, a sweep)."""
-    from controllers.gains import PIDGains
+    from ikservo.controllers.gains import PIDGains
 
     if gains is None:
         return None, None, None
@@ -63,7 +64,7 @@ def simulations(seeds: int, sweep: Sweep | None) -> int:
 
 def checked(sweep: Sweep, n: int) -> Sweep:
     """Each row of a sweep as n finite gains >= 0 (the model's joint count is known now)."""
-    from controllers.gains import gain_vector
+    from ikservo.controllers.gains import gain_vector
 
     kp, ki, kd = (
         np.stack([gain_vector(f"gains: {k}[{b}]", row, n) for b, row in enumerate(g)])

@@ -15,9 +15,10 @@ and range, and :func:`load_scenario` reads, checks and (:func:`to_tables`) write
   except for waypoints; circle and figure_eight: ``center``, ``radius``, ``normal``, ``laps``;
   line: ``start``, ``end``; waypoints: ``points`` ([x, y, z, roll, pitch, yaw] rows);
 - ``[ik]``: ``mode``, ``gain`` (the velocity mode's closed loop), ``task`` (``pose``,
-  ``position`` or ``position+approach``; default: the arm's, :func:`ik.tracking.default_task`),
-  ``approach`` (the approach angle held by the ``position+approach`` task [deg]; default: the
-  trajectory orientation's, i.e. its tool z axis below the horizontal);
+  ``position`` or ``position+approach``; default: the arm's,
+  :func:`ikservo.ik.tracking.trajectory.default_task`), ``approach`` (the approach angle held by the
+  ``position+approach`` task [deg]; default: the trajectory orientation's, i.e. its tool z axis
+  below the horizontal);
 - ``[rates]``: ``physics_dt``, ``servo_dt``, ``ik_dt``, each a whole multiple of the one before;
 - ``[servo]``: ``anti_windup``, ``derivative``, ``filter_tau``, ``slew_rate``, ``integral_limit``,
   ``velocity_reference``; ``[servo.gains]`` kp/ki/kd (what ``ikservo gains design`` writes) or
@@ -39,14 +40,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
-from controllers.feedforward import BIAS_MODES
-from controllers.pid import AntiWindup, Derivative
-from ik.result import TASKS
-from models.errors import ConfigError, UnknownNameError, checked_path, path_problem, shown_path
-from models.loader import available, check_mjcf
-from sim.edits import Edits, read_toml
-from sim.schema import FieldError, Record, ScenarioError, key, read_record, to_tables
-from sim.trajectory import TIMINGS
+from ikservo.controllers.feedforward import BIAS_MODES
+from ikservo.controllers.pid import AntiWindup, Derivative
+from ikservo.ik.result import TASKS
+from ikservo.models.errors import (
+    ConfigError,
+    UnknownNameError,
+    checked_path,
+    path_problem,
+    shown_path,
+)
+from ikservo.models.loader import available, check_mjcf
+from ikservo.sim.planning.trajectory import TIMINGS
+from ikservo.sim.scenario.edits import Edits, read_toml
+from ikservo.sim.scenario.schema import (
+    FieldError,
+    Record,
+    ScenarioError,
+    key,
+    read_record,
+    to_tables,
+)
 
 __all__ = ["Scenario", "load_scenario", "read_gains_table", "shipped", "to_tables"]
 
@@ -243,7 +257,7 @@ class Scenario(Record):
 
 def shipped() -> dict[str, Path]:
     """Return the shipped scenarios by name (the ``scenarios`` package's TOML files)."""
-    spec = importlib.util.find_spec("scenarios")
+    spec = importlib.util.find_spec("ikservo.scenarios")
     folders = (
         [Path(p) for p in (spec.submodule_search_locations or []) if Path(p).is_dir()]
         if spec

@@ -21,8 +21,8 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass
 from typing import Any, TypeVar, Union
 
-from models.errors import ConfigError
-from sim.values import Key, problem, shown
+from ikservo.models.errors import ConfigError
+from ikservo.sim.scenario.values import Key, problem, shown
 
 
 class ScenarioError(ConfigError):
@@ -48,7 +48,8 @@ def key(default: Any = MISSING, **spec: Any) -> Any:
     Args:
         default: the default (lists and dicts are copied per instance, a record class is
             called); none: the key is required.
-        **spec: the :class:`sim.values.Key` fields (unit, bounds, choices, TOML path, ...).
+        **spec: the :class:`ikservo.sim.scenario.values.Key` fields (unit, bounds, choices, TOML
+            path, ...).
     """
     meta = {"key": Key(**spec)}
     if isinstance(default, type):  # a record class: each instance gets its own default record

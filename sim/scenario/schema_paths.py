@@ -6,7 +6,7 @@ import re
 import typing
 from collections.abc import Iterator
 
-from sim.schema import Declared, Record, declared, join, strip_none
+from ikservo.sim.scenario.schema import Declared, Record, declared, join, strip_none
 
 
 def keys_of(cls: type[Record], where: str = "") -> Iterator[tuple[str, Declared, type[Record]]]:

@@ -1,7 +1,8 @@
 """What a declared value allows: :class:`Key`, and the one-line message for a value that breaks it.
 
-:mod:`sim.schema` attaches a Key to each field of a record; the functions here check one scalar,
-string or list value against its type and Key and say what is wrong, with the unit and the range.
+:mod:`ikservo.sim.scenario.schema` attaches a Key to each field of a record; the functions here
+check one scalar, string or list value against its type and Key and say what is wrong, with the unit
+and the range.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 @dataclass(frozen=True)
 class Key:
-    """What a field allows, besides its type and default (made by :func:`sim.schema.key`).
+    """What a field allows, besides its type and default (made by :func:`sim.scenario.schema.key`).
 
     Attributes:
         unit: the SI unit (or ``deg``), shown in messages.

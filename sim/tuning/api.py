@@ -3,8 +3,8 @@
 Example — twelve trials of the default space and objective on a short circle, written to a
 folder, then the summary's three candidates on the tuning scenario::
 
-    import sim
-    result = sim.tune(["circle"], trials=12, batch=4, overrides=["duration=2"],
+    import ikservo
+    result = ikservo.tune(["circle"], trials=12, batch=4, overrides=["duration=2"],
                       out="runs/tune/demo")
     for name, row in result.summary["candidates"].items():
         print(name, row["objective"], row["holdout"])
@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from models.errors import ConfigError
-from sim.tuning.study import Context, Settings, open_context, plan_scenarios
-from sim.tuning.worker import Progress, work
+from ikservo.models.errors import ConfigError
+from ikservo.sim.tuning.study import Context, Settings, open_context, plan_scenarios
+from ikservo.sim.tuning.worker import Progress, work
 
 _SPAWN = multiprocessing.get_context("spawn")
 
@@ -86,8 +86,9 @@ def tune(
         storage: ``sqlite:///FILE`` or ``postgresql+psycopg://…`` (default: the journal file
             ``study.journal`` in ``out``).
         sampler: ``tpe``, ``cmaes``, ``gp``, ``nsga2`` or ``grid``.
-        space: a search-space TOML file (:mod:`sim.tuning.space`); default the defaults.
-        objective: one expression or several (multi-objective), see :mod:`sim.tuning.objective`.
+        space: a search-space TOML file (:mod:`ikservo.sim.tuning.space`); default the defaults.
+        objective: one expression or several (multi-objective), see
+            :mod:`ikservo.sim.tuning.objective`.
         batch: trials per batched simulation.
         workers: worker processes on this machine.
         timeout: start no batch after this many seconds [s].
@@ -102,8 +103,8 @@ def tune(
     Raises:
         IkservoError: bad input, or a study made with another space, objective or scenarios.
     """
-    from sim.cli_args import output_folder
-    from sim.tuning import outputs
+    from ikservo.sim.cli.args import output_folder
+    from ikservo.sim.tuning import outputs
 
     texts = (objective,) if isinstance(objective, str) else tuple(objective or ())
     settings = Settings(
@@ -230,7 +231,7 @@ class _Workers:
 
 def _worker_main(s: Settings, folder: Path, trials: int, index: int, event: Any) -> None:
     """A worker process: open the study and run its trials (SIGINT: the parent's flag decides)."""
-    from sim.tuning import outputs
+    from ikservo.sim.tuning import outputs
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:

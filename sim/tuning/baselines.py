@@ -1,10 +1,11 @@
 """The two baselines a tuned servo is compared with, on the same objective and scenarios.
 
-- ``pole_placement``: :func:`controllers.placement.place_all` at the scenario schema's default
-  design (``[servo.design]``'s bandwidth and damping), on the first tuning scenario's plants;
-- ``manual``: the textbook procedure :func:`controllers.step_test.manual_tuning` run on each joint
-  in turn (raise kp until the step reaches the target, then kd until it is still, then ki until
-  the steady-state error is gone), the other joints held by the pole-placement gains, from the
+- ``pole_placement``: :func:`ikservo.controllers.placement.place_all` at the scenario schema's
+  default design (``[servo.design]``'s bandwidth and damping), on the first tuning scenario's
+  plants;
+- ``manual``: the textbook procedure :func:`ikservo.controllers.step_test.manual_tuning` run on each
+  joint in turn (raise kp until the step reaches the target, then kd until it is still, then ki
+  until the steady-state error is gone), the other joints held by the pole-placement gains, from the
   first scenario's initial configuration. A joint keeps the gains of its last trial that met a
   stage's goal (a stage that never meets it adds nothing: ki = 0 when the integral only made it
   worse).
@@ -21,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from controllers.gains import PIDGains
-from controllers.placement import JointPlant, place_all
-from controllers.step_test import TuningTrial, manual_tuning
-from sim.plan import Plan
-from sim.scenario import DesignSpec
-from sim.tuning.space import Candidate
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.placement import JointPlant, place_all
+from ikservo.controllers.step_test import TuningTrial, manual_tuning
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.scenario.scenario import DesignSpec
+from ikservo.sim.tuning.space import Candidate
 
 
 @dataclass(frozen=True)

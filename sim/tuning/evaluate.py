@@ -1,14 +1,14 @@
 """Batched evaluation: many candidate servos on the tuning scenarios, one simulation batch each.
 
-Each scenario is planned once (:func:`sim.plan.make_plan`) and its plan reused by every batch.
-The whole batch is one batched simulation per scenario: gains, derivative filter and anti-windup
-mode are set per simulation (``ClosedLoop.reset``; the compiled tick takes one anti-windup mode
-per call, so the candidates are ordered by mode and each thread runs its block in runs of one
-mode). The loops are kept between batches (one per scenario and batch size). Every simulation of a
-scenario uses the scenario's seed, so all candidates meet the same sensor noise.
+Each scenario is planned once (:func:`ikservo.sim.planning.plan.make_plan`) and its plan reused by
+every batch. The whole batch is one batched simulation per scenario: gains, derivative filter and
+anti-windup mode are set per simulation (``ClosedLoop.reset``; the compiled tick takes one
+anti-windup mode per call, so the candidates are ordered by mode and each thread runs its block in
+runs of one mode). The loops are kept between batches (one per scenario and batch size). Every
+simulation of a scenario uses the scenario's seed, so all candidates meet the same sensor noise.
 
 A candidate fails, with its reason, when the linear prediction of a joint's loop (the discrete
-model of :func:`controllers.design.loops` at the first scenario's initial configuration) is
+model of :func:`ikservo.controllers.design.loops` at the first scenario's initial configuration) is
 unstable — it is then not simulated — or when a simulation diverges, or when an objective is
 undefined.
 """
@@ -22,15 +22,15 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from controllers.placement import JointPlant
-from sim.closed_loop import ClosedLoop
-from sim.loop import RunData, loop_spec, run
-from sim.plan import Plan
-from sim.tuning.objective import Objective, feedback_torque_rate_rms
-from sim.tuning.space import Candidate
+from ikservo.controllers.placement import JointPlant
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import RunData, loop_spec, run
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.tuning.objective import Objective, feedback_torque_rate_rms
+from ikservo.sim.tuning.space import Candidate
 
 if TYPE_CHECKING:
-    from sim.metrics import EETrack
+    from ikservo.sim.metrics.compute import EETrack
 
 Array = npt.NDArray[np.float64]
 
@@ -100,7 +100,7 @@ class Evaluator:
 
     def evaluate(self, candidates: Sequence[Candidate], keep: bool = False) -> Batch:
         """Score every candidate on every scenario (see the module docstring)."""
-        from sim import metrics
+        from ikservo.sim.metrics import compute as metrics
 
         failures = [self.unstable(c) for c in candidates]
         values: list[dict[str, list[float]]] = [{} for _ in candidates]
@@ -173,7 +173,7 @@ class Evaluator:
 
 def _sampled(plant: JointPlant) -> tuple[str, Array, Array, float]:
     """The plant's zero-order-hold model (Ad, Bd) at its period, as controllers.design builds it."""
-    from controllers.design import loops
+    from ikservo.controllers.design import loops
 
     L, _ = loops(plant, 0.0, 0.0, 0.0)
     A_L, B_L = np.asarray(L.A), np.asarray(L.B)

@@ -4,10 +4,9 @@ An objective is written as terms joined by ``+``, each ``[WEIGHT*]KEY``::
 
     1000*whole_run.ee_position_rms_m + 10*saturation_fraction + 0.01*feedback_torque_rate_rms
 
-KEY is a figure of ``metrics.json`` (``python -m sim.metrics_schema`` lists them; a per-joint
-list counts as its mean over the joints, ``KEY[j2]`` or ``KEY[1]`` picks one joint, and
-``disturbances[0].peak_m`` the first disturbance's figure), or one figure computed here for
-tuning:
+KEY is a figure of ``metrics.json`` (``python -m ikservo.sim.metrics.schema`` lists them; a
+per-joint list counts as its mean over the joints, ``KEY[j2]`` or ``KEY[1]`` picks one joint, and
+``disturbances[0].peak_m`` the first disturbance's figure), or one figure computed here for tuning:
 
 - ``feedback_torque_rate_rms`` [1/s]: the RMS over the whole run and the joints of the rate of
   change of the feedback torque τ − τ_ff, each joint's as a fraction of its torque limit. It is
@@ -31,8 +30,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from models.errors import ConfigError, UnknownNameError
-from sim.metrics_schema import FIELDS
+from ikservo.models.errors import ConfigError, UnknownNameError
+from ikservo.sim.metrics.schema import FIELDS
 
 Array = npt.NDArray[np.float64]
 EFFORT = "feedback_torque_rate_rms"
@@ -76,7 +75,7 @@ class Objective:
         """The objective for one simulation: (value, "") or (nan, why it is undefined).
 
         Args:
-            metrics: the simulation's record from :func:`sim.metrics.compute`.
+            metrics: the simulation's record from :func:`ikservo.sim.metrics.compute.compute`.
             effort: its :func:`feedback_torque_rate_rms` [1/s].
         """
         total = 0.0

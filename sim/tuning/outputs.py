@@ -8,9 +8,9 @@
 - ``top_trials.csv``: the complete trials, best first (multi-objective: the Pareto front first),
   with their values, parameters and values per scenario; ``failed_trials.csv``: each failed trial
   and its reason; ``manual_tuning.csv``: every step test of the manual procedure;
-- ``summary.json``: what :func:`sim.tuning.summary.compare` gives, the trial counts and this run's
-  physics steps per second;
-- PNGs (:mod:`sim.tuning.plots`); ``recordings/trial_NNNNN_SCENARIO.rrd`` with ``--record``.
+- ``summary.json``: what :func:`ikservo.sim.tuning.summary.compare` gives, the trial counts and this
+  run's physics steps per second;
+- PNGs (:mod:`ikservo.sim.tuning.plots`); ``recordings/trial_NNNNN_SCENARIO.rrd`` with ``--record``.
 """
 
 from __future__ import annotations
@@ -24,17 +24,17 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from controllers.gains import PIDGains
-from sim.cli_args import write_text_atomic
-from sim.metrics_schema import strict_json
-from sim.plan import Plan
-from sim.tuning import plots
-from sim.tuning.evaluate import Batch, Evaluator, KeptRun
-from sim.tuning.space import Candidate
-from sim.tuning.storage import dashboard_command, stored_trials
-from sim.tuning.study import FAIL_REASON, Context, Say
-from sim.tuning.summary import best_trial, compare, holdout_plan
-from sim.tuning.worker import Progress
+from ikservo.controllers.gains import PIDGains
+from ikservo.sim.cli.args import write_text_atomic
+from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.tuning import plots
+from ikservo.sim.tuning.evaluate import Batch, Evaluator, KeptRun
+from ikservo.sim.tuning.space import Candidate
+from ikservo.sim.tuning.storage import dashboard_command, stored_trials
+from ikservo.sim.tuning.study import FAIL_REASON, Context, Say
+from ikservo.sim.tuning.summary import best_trial, compare, holdout_plan
+from ikservo.sim.tuning.worker import Progress
 
 __all__ = ["TrialRecorder", "dashboard", "holdout_plan", "write_all"]
 
@@ -195,9 +195,9 @@ def _recording_name(number: int, plan: Plan) -> str:
 
 def _write_recordings(folder: Path, plan: Plan, kept: KeptRun, numbers: list[int]) -> list[str]:
     """One recording per simulation of a kept run, named by trial number; the file names."""
-    from sim import recording
-    from sim.scenario import to_tables
-    from sim.toml_writer import dump_toml
+    from ikservo.sim import recording
+    from ikservo.sim.scenario.scenario import to_tables
+    from ikservo.sim.scenario.toml_writer import dump_toml
 
     names = [_recording_name(n, plan) for n in numbers]
     paths: list[Path | None] = [folder / n for n in names]

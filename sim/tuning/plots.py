@@ -5,9 +5,10 @@
 - ``importances.png``: ``plot_param_importances`` (fANOVA), once two trials are complete;
 - ``pareto_front.png``: ``plot_pareto_front``, for a multi-objective study;
 - ``step_response.png``: a 0.5° step of each joint with the best gains, the others held and
-  gravity compensated: predicted by the linear model (:func:`controllers.design.loops`, the
+  gravity compensated: predicted by the linear model (:func:`ikservo.controllers.design.loops`, the
   step test's servo: at the physics step, no derivative filter) against simulated in MuJoCo
-  (:func:`controllers.step_test.simulate_joint_step`), as ``ikservo gains step`` shows one joint.
+  (:func:`ikservo.controllers.step_test.simulate_joint_step`), as ``ikservo gains step`` shows one
+  joint.
 
 Each is written whole (a temporary file, then renamed); a plot Optuna cannot draw yet (too few
 trials) is left out.
@@ -26,8 +27,8 @@ from typing import Any
 import numpy as np
 import optuna
 
-from sim.cli_gains import STEP_DEG, STEP_M
-from sim.tuning.study import Context
+from ikservo.sim.cli.gains import STEP_DEG, STEP_M
+from ikservo.sim.tuning.study import Context
 
 STEP_SECONDS = 0.5
 
@@ -87,8 +88,8 @@ def _save(fig: Any, path: Path) -> Path:
 def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
     import matplotlib.pyplot as plt
 
-    from controllers.step_test import simulate_joint_step
-    from sim.gains_commands import draw_step
+    from ikservo.controllers.step_test import simulate_joint_step
+    from ikservo.sim.cli.gains_commands import draw_step
 
     cand = ctx.space.candidate(best.params)
     plan = ctx.plans[0]

@@ -3,8 +3,9 @@
 Two kinds of coordinates, per joint group (one parameter set shared by the group's joints):
 
 - ``placement``: closed-loop bandwidth [Hz] and damping ratio ζ, mapped to kp, ki, kd by the pole
-  placement of :func:`controllers.placement.place_gains` on each joint's plant
-  (:func:`controllers.placement.joint_plants` at the first scenario's initial configuration);
+  placement of :func:`ikservo.controllers.placement.place_gains` on each joint's plant
+  (:func:`ikservo.controllers.placement.joint_plants` at the first scenario's initial
+  configuration);
 - ``raw``: kp [N·m/rad], ki [N·m/(rad·s)] and kd [N·m·s/rad] themselves.
 
 Besides the gains, every trial picks the derivative filter's time constant [s] (one for all
@@ -28,7 +29,7 @@ takes the defaults below::
 The raw bounds default to the gains the pole placement gives at the bandwidth bounds (ζ = 0.8)
 over the group's joints. The resolved space (every bound a number, and the plants the placement
 uses) is what a study stores (:meth:`SearchSpace.as_dict`) and compares when it is continued.
-The file is read by :func:`sim.tuning.space_file.load_space`.
+The file is read by :func:`ikservo.sim.tuning.space_file.load_space`.
 """
 
 from __future__ import annotations
@@ -38,9 +39,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from controllers.gains import PIDGains
-from controllers.pid import AntiWindup
-from controllers.placement import JointPlant, place_gains
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.pid import AntiWindup
+from ikservo.controllers.placement import JointPlant, place_gains
 
 if TYPE_CHECKING:
     import optuna
@@ -80,7 +81,7 @@ class Candidate:
     Attributes:
         gains: per-joint gains, shape (n,) each.
         filter_tau: derivative filter time constant [s].
-        anti_windup: one of :class:`controllers.pid.AntiWindup`'s values.
+        anti_windup: one of :class:`ikservo.controllers.pid.AntiWindup`'s values.
     """
 
     gains: PIDGains

@@ -10,10 +10,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-from controllers.pid import AntiWindup
-from controllers.placement import JointPlant, place_gains
-from models.errors import ConfigError, UnknownNameError, shown_path
-from sim.tuning.space import COORDINATES, DEFAULTS, GAIN_KEYS, LOG_SCALE, Group, SearchSpace
+from ikservo.controllers.pid import AntiWindup
+from ikservo.controllers.placement import JointPlant, place_gains
+from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
+from ikservo.sim.tuning.space import COORDINATES, DEFAULTS, GAIN_KEYS, LOG_SCALE, Group, SearchSpace
 
 _RAW_DAMPING = 0.8  # ζ of the pole placement that gives the raw bounds' defaults
 _TOP_KEYS = {
@@ -36,7 +36,7 @@ def load_space(path: str | Path | None, plants: list[JointPlant]) -> SearchSpace
     Raises:
         ConfigError: ``file: key: what is allowed`` for an unreadable file or a bad entry.
     """
-    from sim.edits import read_toml
+    from ikservo.sim.scenario.edits import read_toml
 
     where = "search space (defaults)" if path is None else shown_path(path)
     table: dict[str, Any] = {} if path is None else read_toml(Path(path))

@@ -35,7 +35,7 @@ from optuna.storages.journal._file import get_lock_file
 from optuna.storages.journal._storage import JournalOperation
 from optuna.trial import FrozenTrial, TrialState
 
-from models.errors import ConfigError, shown_path
+from ikservo.models.errors import ConfigError, shown_path
 
 JOURNAL = "study.journal"  # the default storage's file name in the output folder
 BEAT = "heartbeat_unix_s"  # the journal's heartbeat, a trial system attribute

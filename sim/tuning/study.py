@@ -25,15 +25,15 @@ from typing import Any
 import optuna
 from optuna.storages import BaseStorage
 
-from controllers.placement import JointPlant, joint_plants
-from models.errors import ConfigError
-from sim.plan import Plan
-from sim.tuning.baselines import Baselines, compute_baselines
-from sim.tuning.evaluate import Evaluator
-from sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
-from sim.tuning.space import SearchSpace
-from sim.tuning.space_file import load_space
-from sim.tuning.storage import open_storage
+from ikservo.controllers.placement import JointPlant, joint_plants
+from ikservo.models.errors import ConfigError
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.tuning.baselines import Baselines, compute_baselines
+from ikservo.sim.tuning.evaluate import Evaluator
+from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
+from ikservo.sim.tuning.space import SearchSpace
+from ikservo.sim.tuning.space_file import load_space
+from ikservo.sim.tuning.storage import open_storage
 
 SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
 RECORD = ("best", "all", "none")
@@ -140,9 +140,9 @@ class Context:
 
 def plan_scenarios(names: tuple[str, ...], overrides: tuple[str, ...]) -> list[Plan]:
     """Load (with the overrides), check and plan each scenario, once."""
-    from sim.budget import check_budget
-    from sim.plan import make_plan
-    from sim.scenario import load_scenario
+    from ikservo.sim.planning.plan import make_plan
+    from ikservo.sim.scenario.budget import check_budget
+    from ikservo.sim.scenario.scenario import load_scenario
 
     plans = []
     for name in names:

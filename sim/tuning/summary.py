@@ -3,7 +3,7 @@
 The best trial of a single-objective study is Optuna's ``best_trial``. Of a multi-objective one
 it is the Pareto-optimal trial nearest the utopia point once each objective is scaled to [0, 1]
 over the front (a knee of the front; every front trial is in ``pareto_front.csv``). The tuned
-servo and the two baselines (:mod:`sim.tuning.baselines`) are evaluated again on the tuning
+servo and the two baselines (:mod:`ikservo.sim.tuning.baselines`) are evaluated again on the tuning
 scenarios and on the held-out scenario, with the same objectives, in one batch per scenario.
 """
 
@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 import optuna
 
-from models.errors import UnknownNameError
-from sim.plan import Plan
-from sim.tuning.evaluate import Evaluator, Outcome
-from sim.tuning.space import Candidate
-from sim.tuning.study import Context, plan_scenarios
+from ikservo.models.errors import UnknownNameError
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.tuning.evaluate import Evaluator, Outcome
+from ikservo.sim.tuning.space import Candidate
+from ikservo.sim.tuning.study import Context, plan_scenarios
 
 PREFERRED_HOLDOUT = "figure_eight"
 
@@ -45,7 +45,7 @@ def holdout_plan(plans: list[Plan], overrides: tuple[str, ...], name: str | None
     Raises:
         IkservoError: a named scenario that cannot be loaded, or is one of the tuning ones.
     """
-    from sim.scenario import load_scenario, shipped
+    from ikservo.sim.scenario.scenario import load_scenario, shipped
 
     tuned = {p.scenario.name for p in plans}
     joints = plans[0].chain.joint_names

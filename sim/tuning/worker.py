@@ -18,9 +18,9 @@ import optuna
 from optuna.storages import fail_stale_trials
 from optuna.trial import TrialState
 
-from sim.tuning.evaluate import Batch
-from sim.tuning.storage import Heartbeat, stored_trials
-from sim.tuning.study import FAIL_REASON, WORKER, Context, Say, make_sampler
+from ikservo.sim.tuning.evaluate import Batch
+from ikservo.sim.tuning.storage import Heartbeat, stored_trials
+from ikservo.sim.tuning.study import FAIL_REASON, WORKER, Context, Say, make_sampler
 
 
 @dataclass

@@ -7,13 +7,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.design import design, predict
-from controllers.feedforward import Feedforward, FeedforwardConfig
-from controllers.placement import JointPlant, joint_plants, place_gains
-from controllers.step_test import manual_tuning, simulate_joint_step
-from ik.chain import Chain
-from models.errors import ConfigError
-from models.loader import keyframe_qpos
+from ikservo.controllers.design import design, predict
+from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
+from ikservo.controllers.placement import JointPlant, joint_plants, place_gains
+from ikservo.controllers.step_test import manual_tuning, simulate_joint_step
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import keyframe_qpos
 
 
 def test_pole_placement_puts_the_continuous_poles_where_asked() -> None:

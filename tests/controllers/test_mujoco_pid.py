@@ -8,10 +8,10 @@ import re
 import mujoco
 import numpy as np
 
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import AntiWindup, PIDServo, ServoConfig
-from ik.chain import Chain
-from models.loader import keyframe_qpos, model_path
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import AntiWindup, PIDServo, ServoConfig
+from ikservo.ik.chain import Chain
+from ikservo.models.loader import keyframe_qpos, model_path
 
 KP = np.array([2000.0, 4000.0, 1500.0, 200.0, 150.0, 100.0])
 KI = np.array([800.0, 1600.0, 600.0, 80.0, 60.0, 40.0])

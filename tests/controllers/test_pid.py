@@ -7,12 +7,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.gains import PIDGains, joint_actuators, torque_limits
-from controllers.pid import AntiWindup, Derivative, PIDServo, ServoConfig
-from controllers.step_test import simulate_joint_step
-from ik.chain import Chain
-from models.errors import ConfigError
-from models.loader import keyframe_qpos, load
+from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.pid import AntiWindup, Derivative, PIDServo, ServoConfig
+from ikservo.controllers.step_test import simulate_joint_step
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import keyframe_qpos, load
 
 DT = 1e-3
 

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.kinematics import fk
-from models.errors import ConfigError
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.kinematics import fk
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load
 from tests.ik.test_stanford import mujoco_site_pose
 
 MODEL = load("arm4dof").model

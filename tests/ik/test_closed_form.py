@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ik.chain import Chain
-from ik.closed_form import closed_form_solver
-from ik.kinematics import fk
-from models.errors import ConfigError
-from sim.trajectory import rpy_pose
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.dispatch import closed_form_solver
+from ikservo.ik.kinematics import fk
+from ikservo.models.errors import ConfigError
+from ikservo.sim.planning.trajectory import rpy_pose
 
 
 def test_planar_pose_with_a_reachable_orientation_is_solved(planar_chain: Chain) -> None:

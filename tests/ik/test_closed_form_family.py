@@ -1,9 +1,9 @@
 """One family of closed forms: the planar 2R, PUMA, Stanford and 4-DOF solvers pass the same tests.
 
-Through :func:`ik.closed_form.closed_form_solver`, for pose and position targets: a random
-reachable target (MuJoCo's FK of a random q inside the limits) round-trips through MuJoCo's FK to
-1e-12, the generating q is among the solutions, each solution carries its own distinct label, and
-a target out of reach fails with a reason and no NaN.
+Through :func:`ikservo.ik.closed_form.dispatch.closed_form_solver`, for pose and position targets: a
+random reachable target (MuJoCo's FK of a random q inside the limits) round-trips through MuJoCo's
+FK to 1e-12, the generating q is among the solutions, each solution carries its own distinct label,
+and a target out of reach fails with a reason and no NaN.
 """
 
 from __future__ import annotations
@@ -17,14 +17,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.closed_form import Family, closed_form_family, closed_form_solver
-from ik.lie import rotation_angle
-from ik.result import ClosedFormResult, TargetKind
-from ik.stanford import StanfordIK
-from models.errors import ConfigError
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.dispatch import Family, closed_form_family, closed_form_solver
+from ikservo.ik.closed_form.stanford import StanfordIK
+from ikservo.ik.lie import rotation_angle
+from ikservo.ik.result import ClosedFormResult, TargetKind
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load
 
 ARMS = ("planar_2r", "puma560", "stanford", "arm4dof")
 EXACT = 1e-12  # [m] and [rad]: the round trip through MuJoCo's FK

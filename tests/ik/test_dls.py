@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik._dls_kernel import STALLED, _attempt
-from ik.chain import Chain
-from ik.dls import DLSOptions, solve_dls
-from ik.kinematics import fk
-from ik.result import pose_errors
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.ik.numerical._dls_kernel import STALLED, _attempt
+from ikservo.ik.numerical.dls import DLSOptions, solve_dls
+from ikservo.ik.result import pose_errors
+from ikservo.models.errors import ConfigError
 
 SEEDS = st.integers(0, 2**32 - 1)
 

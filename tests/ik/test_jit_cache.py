@@ -1,21 +1,30 @@
-"""numba's cached kernels are dropped when any kernel source changes (not only their own)."""
+"""numba's cached kernels are dropped when any kernel source changes (not only their own).
+
+Which modules are kernel sources is derived from what they import, not listed by hand.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-from ik._jit import drop_stale_caches
+from ikservo.ik import _jit
+from ikservo.ik._jit import drop_stale_caches
+
+KERNEL = "from ikservo.ik._jit import jit\n"
 
 
 def _tree(root: Path) -> list[Path]:
+    """A package tree: three kernel sources in three subpackages, and a module without kernels."""
     cached = []
-    for source in ("ik/kinematics.py", "controllers/_servo_kernel.py", "sim/_tick.py"):
+    for source in ("ik/kinematics.py", "controllers/_servo_kernel.py", "sim/loop/_tick.py"):
         path = root / source
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text("x = 1\n")
+        path.write_text(KERNEL)
         for suffix in (".nbi", ".1.nbc"):
             cached.append(path.parent / "__pycache__" / f"{path.stem}.f-1.py311{suffix}")
+    for package in ("ik", "controllers", "sim", "sim/loop"):
+        (root / package / "__init__.py").write_text("")
     (root / "sim" / "report.py").write_text("not a kernel source\n")
     return cached
 
@@ -34,11 +43,42 @@ def test_a_changed_callee_drops_every_cached_kernel(tmp_path: Path) -> None:
     _fill(cached)
     assert not drop_stale_caches(tmp_path) and all(p.exists() for p in cached)
     (tmp_path / "sim" / "report.py").write_text("edited, but it holds no kernel\n")
-    assert not drop_stale_caches(tmp_path)
+    assert not drop_stale_caches(tmp_path) and all(p.exists() for p in cached)
+    callee = tmp_path / "sim" / "loop" / "_tick.py"
+    callee.write_text(KERNEL.replace("jit", "jit "))  # a nested subpackage counts too
+    assert drop_stale_caches(tmp_path) and not any(p.exists() for p in cached)
+    _fill(cached)
     callee = tmp_path / "ik" / "kinematics.py"
-    callee.write_text("x = 2\n")  # same size: the modification time tells
+    callee.write_text(KERNEL)  # same size: the modification time tells
     os.utime(callee, ns=(1, 1))
     assert drop_stale_caches(tmp_path) and not any(p.exists() for p in cached)
+
+
+def test_a_module_that_becomes_or_stops_being_a_kernel_source_counts(tmp_path: Path) -> None:
+    cached = _tree(tmp_path)
+    drop_stale_caches(tmp_path)
+    _fill(cached)
+    report = tmp_path / "sim" / "report.py"
+    report.write_text("from ikservo.ik import _jit, lie\n")  # now it compiles kernels
+    assert drop_stale_caches(tmp_path) and not any(p.exists() for p in cached)
+    _fill(cached)
+    (tmp_path / "ik" / "kinematics.py").unlink()  # a kernel source gone
+    assert drop_stale_caches(tmp_path) and not any(p.exists() for p in cached)
+    _fill(cached)
+    (tmp_path / "sim" / "new.py").write_text("x = 1\n")  # a new module without kernels
+    assert not drop_stale_caches(tmp_path)
+
+
+def test_every_kernel_module_of_the_package_is_found() -> None:
+    """The derived set holds the modules that compile kernels: the tick, the servo law, the IK."""
+    kernels = {rel for rel in _jit._sources(_jit.ROOT) if _jit._uses_jit(_jit.ROOT / rel)}
+    for module in (
+        "sim/loop/_tick.py",
+        "controllers/_servo_kernel.py",
+        "ik/closed_form/_puma_kernel.py",
+    ):
+        assert module in kernels
+    assert "sim/cli/main.py" not in kernels
 
 
 def test_an_unwritable_cache_is_left_to_numba(tmp_path: Path) -> None:

@@ -8,18 +8,18 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.chain import Chain
-from ik.kinematics import (
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import (
     fk,
     fk_body,
     jacobian_body,
     jacobian_space,
     mujoco_jacobians,
 )
-from ik.kinematics_many import link_frames
-from ik.lie import exp_se3, inv_se3, log_se3
-from models.errors import ConfigError, UnknownNameError
-from models.loader import load
+from ikservo.ik.kinematics_many import link_frames
+from ikservo.ik.lie import exp_se3, inv_se3, log_se3
+from ikservo.models.errors import ConfigError, UnknownNameError
+from ikservo.models.loader import load
 
 ATOL = 1e-10
 
@@ -129,7 +129,7 @@ def test_jacobians_match_finite_differences(name: str, seed: int) -> None:
 
 
 def test_space_and_body_jacobians_are_related_by_the_adjoint() -> None:
-    from ik.lie import adjoint
+    from ikservo.ik.lie import adjoint
 
     _, chain = MODELS["puma560"]
     q = _random_q(chain, 7)

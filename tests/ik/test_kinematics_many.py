@@ -1,13 +1,13 @@
-"""Forward kinematics of many configurations (:mod:`ik.kinematics_many`)."""
+"""Forward kinematics of many configurations (:mod:`ikservo.ik.kinematics_many`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ik import kinematics_many
-from ik.chain import Chain
-from ik.kinematics import fk, point_jacobian
-from ik.kinematics_many import fk_many
+from ikservo.ik import kinematics_many
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, point_jacobian
+from ikservo.ik.kinematics_many import fk_many
 
 
 def test_the_threaded_batch_gives_each_pose_the_bits_of_the_serial_one(

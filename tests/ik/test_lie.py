@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.lie import (
+from ikservo.ik.lie import (
     adjoint,
     exp_se3,
     exp_so3,

@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.chain import Chain
-from ik.kinematics import fk, jacobian_body
-from ik.newton import newton_body, newton_position, newton_space
-from ik.result import IKResult
-from models.errors import ConfigError
-from sim.trajectory import rpy_pose
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, jacobian_body
+from ikservo.ik.numerical.newton import newton_body, newton_position, newton_space
+from ikservo.ik.result import IKResult
+from ikservo.models.errors import ConfigError
+from ikservo.sim.planning.trajectory import rpy_pose
 
 # Example 6.1: the 2R arm, θ_d = (30°, 90°), initial guess θ0 = (0°, 30°), ε_ω = 1e-3, ε_v = 1e-4.
 # The book's table (degrees, to two decimals; (x, y) to three).

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ik.chain import Chain
-from ik.kinematics_many import fk_many
-from ik.online import OnlineIK
-from ik.tracking import TrackOptions, track
-from models.errors import ConfigError
-from sim.trajectory import Path, Samples, plane_axes
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics_many import fk_many
+from ikservo.ik.tracking.online import OnlineIK
+from ikservo.ik.tracking.trajectory import TrackOptions, track
+from ikservo.models.errors import ConfigError
+from ikservo.sim.planning.trajectory import Path, Samples, plane_axes
 
 DT = 0.002
 

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.planar2r import Planar2R
-from models.errors import ConfigError
-from models.loader import load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.planar2r import Planar2R
+from ikservo.ik.kinematics import fk
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load
 
 CHAIN = Chain.from_model(load("planar_2r").model)
 SOLVER = Planar2R.from_chain(CHAIN)

@@ -12,15 +12,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik import _puma_kernel
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.kinematics_many import fk_many
-from ik.lie import rotation_angle
-from ik.puma import PumaIK, branch_label
-from ik.subproblems import sp3
-from models.errors import ConfigError
-from models.loader import keyframe_qpos, load
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form import _puma_kernel
+from ikservo.ik.closed_form.puma import PumaIK, branch_label
+from ikservo.ik.kinematics import fk
+from ikservo.ik.kinematics_many import fk_many
+from ikservo.ik.lie import rotation_angle
+from ikservo.ik.subproblems import sp3
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import keyframe_qpos, load
 
 CHAIN = Chain.from_model(load("puma560").model)
 SOLVER = PumaIK.from_chain(CHAIN)

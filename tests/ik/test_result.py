@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.result import (
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.ik.result import (
     IKResult,
     closest,
     enforce_limits,
@@ -15,7 +15,7 @@ from ik.result import (
     require_finite,
     require_target_kind,
 )
-from models.errors import ConfigError
+from ikservo.models.errors import ConfigError
 
 
 def _result(q: np.ndarray, success: bool = True) -> IKResult:

@@ -11,12 +11,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from ik.lie import rotation_angle
-from ik.stanford import StanfordIK
-from models.errors import ConfigError
-from models.loader import load, model_path
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.stanford import StanfordIK
+from ikservo.ik.kinematics import fk
+from ikservo.ik.lie import rotation_angle
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load, model_path
 
 MODEL = load("stanford").model
 DATA = mujoco.MjData(MODEL)

@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.subproblems import rotate, sp1, sp1_cs, sp2, sp2_points, wrap_to_pi
+from ikservo.ik.subproblems import rotate, sp1, sp1_cs, sp2, sp2_points, wrap_to_pi
 
 
 def _edges() -> np.ndarray:

@@ -7,15 +7,15 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.closed_form import closed_form_solver
-from ik.kinematics import fk
-from ik.online import OnlineIK, TickIK
-from ik.tracking import Tracking, TrackOptions, default_task, track
-from models.errors import ConfigError
-from models.loader import keyframe_qpos, load
-from sim.trajectory import Path, Samples, plane_axes
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.closed_form.dispatch import closed_form_solver
+from ikservo.ik.kinematics import fk
+from ikservo.ik.tracking.online import OnlineIK, TickIK
+from ikservo.ik.tracking.trajectory import Tracking, TrackOptions, default_task, track
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.planning.trajectory import Path, Samples, plane_axes
 
 DT = 0.002
 ARM4 = load("arm4dof").model

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.cli import main
+from ikservo.sim.cli.main import main
 
 CASES = [
     ["puma560", "--pose", "0.4", "0.15", "0.3", "0", "90", "0", "--all"],
@@ -24,8 +24,8 @@ CASES = [
 ]  # fmt: skip
 SCRIPT = """
 import json, sys
-from sim.cli import main
-from ik import _jit
+from ikservo.sim.cli.main import main
+from ikservo.ik import _jit
 assert not _jit.COMPILED and "numba" not in sys.modules
 main(["ik", *json.loads(sys.argv[1]), "--json"])
 """

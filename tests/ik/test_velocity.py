@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ik.chain import Chain
-from ik.kinematics import fk, point_jacobian
-from ik.velocity import VelocityIKOptions, finite_difference_rates, velocity_ik
-from models.errors import ConfigError
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, point_jacobian
+from ikservo.ik.velocity import VelocityIKOptions, finite_difference_rates, velocity_ik
+from ikservo.models.errors import ConfigError
 
 OPEN_LOOP = VelocityIKOptions(gain=0.0)
 

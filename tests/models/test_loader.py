@@ -5,17 +5,16 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import sysconfig
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from models.errors import ConfigError, IkservoError, UnknownNameError
-from models.loader import available, keyframe_qpos, load
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
+from ikservo.models.loader import available, keyframe_qpos, load
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -81,40 +80,60 @@ def test_missing_keyframe_lists_available(puma: mujoco.MjModel) -> None:
         keyframe_qpos(puma, "nope")
 
 
-def test_wheel_install_finds_package_data_and_registers_the_env(tmp_path: Path) -> None:
-    """A non-editable install, imported from elsewhere, finds the MJCF files as package data,
-    and its ikservo.pth registers the gym env's plain id as gymnasium is imported."""
+def test_wheel_install_is_one_package_that_finds_its_data_and_registers_the_env(
+    tmp_path: Path,
+) -> None:
+    """A non-editable install holds ``ikservo`` alone at the top, finds the MJCF files as package
+    data from elsewhere, beside a user's own ``models/`` and ``sim/``, and registers the gym env
+    the gymnasium way (the ``ikservo:`` prefix imports it; no hook runs at interpreter start)."""
     target = tmp_path / "site"
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
          "--target", str(target), str(ROOT)],
         check=True, cwd=tmp_path, capture_output=True,
     )  # fmt: skip
-    assert not (target / "models" / "loader.py").is_symlink()
+    tops = {p.name for p in target.iterdir() if not p.name.endswith(".dist-info")}
+    assert tops - {"bin", "__pycache__"} == {"ikservo"}, tops
+    assert not list(target.glob("*.pth"))
+    loader = target / "ikservo" / "models" / "loader.py"
+    assert loader.is_file() and not loader.is_symlink()
+    user = tmp_path / "user"
+    for own in ("models", "sim", "ik"):  # a user's own packages, as ML projects have
+        (user / own).mkdir(parents=True)
+        (user / own / "__init__.py").write_text("NOT_IKSERVO = True\n")
     code = (
-        "import models, ik.chain as c; m = models.load('puma560').model; "
-        "print(models.__file__); print(len(c.Chain.from_model(m).joint_names))"
+        "import gymnasium as g, models; assert models.NOT_IKSERVO\n"
+        "env = g.make('ikservo:ikservo/PumaReach-v0')\n"
+        "import ikservo.models as m, ikservo.ik.chain as c\n"
+        "print(m.__file__); print(len(c.Chain.from_model(m.load('puma560').model).joint_names))\n"
+        "print(g.spec('ikservo/PumaReach-v0').vector_entry_point)"
     )
-    env = {**os.environ, "PYTHONPATH": str(target)}
-    out = subprocess.run(
-        [sys.executable, "-c", code], check=True, cwd=tmp_path, env=env, capture_output=True,
+    env = {**os.environ, "PYTHONPATH": str(target), "PYTHONDEVMODE": "1"}
+    done = subprocess.run(
+        [sys.executable, "-c", code], check=True, cwd=user, env=env, capture_output=True,
         text=True,
-    ).stdout.split()  # fmt: skip
+    )  # fmt: skip
+    out = done.stdout.split()
     assert out[0].startswith(str(target))
     assert out[1] == "6"
-    # No site processing but the target's, so that this venv's own ikservo.pth plays no part.
-    purelib = sysconfig.get_path("purelib")
-    code = (
-        f"import site, sys; sys.path.append({purelib!r}); site.addsitedir({str(target)!r}); "
-        "assert 'sim' not in sys.modules; import gymnasium as g; "
-        "spec = g.spec('ikservo/PumaReach-v0'); print(sys.modules['sim'].__file__); "
-        "print(spec.vector_entry_point)"
+    assert out[2] == "ikservo.sim.env.vector:PumaReachVectorEnv"
+    assert "ResourceWarning" not in done.stderr
+
+
+@pytest.mark.parametrize("folder", ["sim", "ik", "controllers", "models"])
+def test_a_folder_is_never_imported_under_its_bare_name(folder: str) -> None:
+    """From the repository's root ``sim`` (say) is importable as a folder: it refuses, in one
+    line, so that no module loads twice under two names."""
+    done = subprocess.run(
+        [sys.executable, "-c", f"import {folder}"], cwd=ROOT, capture_output=True, text=True,
+        check=False,
+    )  # fmt: skip
+    assert done.returncode == 1
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == (
+        f"ImportError: this folder is the package ikservo.{folder}: import ikservo.{folder}, "
+        f"not {folder} (install ikservo, or put the folder that holds ikservo/ on sys.path)"
     )
-    out = subprocess.run(
-        [sys.executable, "-S", "-c", code], check=True, cwd=tmp_path, capture_output=True,
-        text=True,
-    ).stdout.split()  # fmt: skip
-    assert out[0].startswith(str(target)) and out[1] == "sim.env.vector:PumaReachVectorEnv"
 
 
 ARM = """<mujoco>

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ik.chain import Chain
-from ik.kinematics import fk
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
 
 
 def test_geometry_at_zero(planar_chain: Chain) -> None:

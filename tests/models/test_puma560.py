@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from ik.chain import Chain
-from ik.kinematics import fk
-from models.loader import keyframe_qpos
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk
+from ikservo.models.loader import keyframe_qpos
 
 # [C94] drive-train table: motor inertia Jm [kg m^2], gear ratio G, motor viscous friction B.
 JM = np.array([200e-6, 200e-6, 200e-6, 33e-6, 33e-6, 33e-6])
@@ -74,7 +74,7 @@ def test_home_keyframe_inside_limits_and_away_from_singularities(
 ) -> None:
     q = keyframe_qpos(puma, "home")
     assert puma_chain.within_limits(q)
-    from ik.kinematics import jacobian_body
+    from ikservo.ik.kinematics import jacobian_body
 
     singular_values = np.linalg.svd(jacobian_body(puma_chain, q), compute_uv=False)
     assert singular_values.min() > 0.05

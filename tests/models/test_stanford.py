@@ -8,11 +8,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.placement import joint_plants, place_all
-from ik.chain import Chain
-from ik.kinematics import fk, jacobian_body
-from models.loader import keyframe_qpos, load
-from sim.cli import main
+from ikservo.controllers.placement import joint_plants, place_all
+from ikservo.ik.chain import Chain
+from ikservo.ik.kinematics import fk, jacobian_body
+from ikservo.models.loader import keyframe_qpos, load
+from ikservo.sim.cli.main import main
 
 MODEL = load("stanford").model
 CHAIN = Chain.from_model(MODEL)

@@ -12,11 +12,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-import sim
-from controllers.gains import PIDGains
-from models.errors import IkservoError
-from sim import api, loop
-from sim.cli import main
+from ikservo import sim
+from ikservo.controllers.gains import PIDGains
+from ikservo.models.errors import IkservoError
+from ikservo.sim.cli.main import main
+from ikservo.sim.loop import planned as loop
+from ikservo.sim.runs import api
 
 SHORT = ["duration=1.2"]  # the approach and a little of the path
 REQUIRED = {

@@ -14,15 +14,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from sim import background_recording as background
-from sim import metrics
-from sim.api import run_scenario
-from sim.background_recording import BackgroundRecorder
-from sim.loop import run
-from sim.plan import make_plan
-from sim.recording import read
-from sim.scenario import load_scenario, to_tables
-from sim.toml_writer import dump_toml
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.recording import read
+from ikservo.sim.runs import background_recording as background
+from ikservo.sim.runs.api import run_scenario
+from ikservo.sim.runs.background_recording import BackgroundRecorder
+from ikservo.sim.scenario.scenario import load_scenario, to_tables
+from ikservo.sim.scenario.toml_writer import dump_toml
 
 SHORT = ["duration=1.5"]
 GARBLED = (
@@ -109,7 +109,7 @@ def test_an_error_in_the_recording_process_is_raised_here(tmp_path: Path) -> Non
 
 def test_a_run_that_stops_before_the_loop_ends_leaves_no_file(tmp_path: Path) -> None:
     """The process opened the files with the plan; the staging folder goes with them."""
-    from sim import loop as loop_mod
+    from ikservo.sim.loop import planned as loop_mod
 
     def interrupted(*args: Any, **kwargs: Any) -> Any:
         raise KeyboardInterrupt
@@ -152,7 +152,7 @@ def test_closing_with_bytes_the_gone_process_cannot_take_does_not_raise(
 
 
 def test_an_exception_that_cannot_be_pickled_is_answered_as_its_type_and_text() -> None:
-    from sim.recording.serve import _answer
+    from ikservo.sim.recording.serve import _answer
 
     class UnpicklableError(Exception):
         def __reduce__(self) -> tuple[object, ...]:
@@ -175,7 +175,7 @@ def test_an_exception_that_cannot_be_pickled_is_answered_as_its_type_and_text() 
     ],
 )
 def test_a_message_cut_short_or_out_of_turn_is_dropped_and_owes_no_answer(jobs: bytes) -> None:
-    from sim.recording.serve import serve
+    from ikservo.sim.recording.serve import serve
 
     out = io.BytesIO()
     assert serve(io.BytesIO(jobs), out) == 0 and out.getvalue() == b""
@@ -193,8 +193,8 @@ def test_a_module_in_the_working_folder_does_not_shadow_the_recording_process(
 
 def test_a_recording_process_whose_import_fails_ends_quietly(tmp_path: Path) -> None:
     """The run is then recorded in-process, where a real fault shows in the user's view."""
-    (tmp_path / "sim").mkdir()
-    (tmp_path / "sim" / "__init__.py").write_text("raise ImportError('a broken install')\n")
+    (tmp_path / "ikservo").mkdir()
+    (tmp_path / "ikservo" / "__init__.py").write_text("raise ImportError('a broken install')\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     done = subprocess.run(
         background._COMMAND, env=env, capture_output=True, stdin=subprocess.DEVNULL, check=False

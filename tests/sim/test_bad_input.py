@@ -18,10 +18,10 @@ from typing import Any, Union
 
 import pytest
 
-from sim.cli import main
-from sim.scenario import Disturbance, GainsSpec, Scenario, TrajectorySpec
-from sim.schema import Declared, Record
-from sim.schema_paths import keys_of
+from ikservo.sim.cli.main import main
+from ikservo.sim.scenario.scenario import Disturbance, GainsSpec, Scenario, TrajectorySpec
+from ikservo.sim.scenario.schema import Declared, Record
+from ikservo.sim.scenario.schema_paths import keys_of
 
 BASE = """
 name = "b"

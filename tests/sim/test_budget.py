@@ -6,10 +6,10 @@ import resource
 
 import pytest
 
-from models.errors import ConfigError, IkservoError
-from sim.budget import MAX_PHYSICS_STEPS, check_budget, estimate, memory_limit
-from sim.scenario import Scenario, load_scenario
-from sim.schema_paths import keys_of
+from ikservo.models.errors import ConfigError, IkservoError
+from ikservo.sim.scenario.budget import MAX_PHYSICS_STEPS, check_budget, estimate, memory_limit
+from ikservo.sim.scenario.scenario import Scenario, load_scenario
+from ikservo.sim.scenario.schema_paths import keys_of
 
 
 def test_a_shipped_run_fits_and_its_estimate_grows_with_ticks_and_seeds() -> None:

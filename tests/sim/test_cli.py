@@ -14,8 +14,11 @@ from typing import Any
 
 import pytest
 
-from sim import loop, metrics, plan, recording
-from sim.cli import main
+from ikservo.sim import recording
+from ikservo.sim.cli.main import main
+from ikservo.sim.loop import planned as loop
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.planning import plan
 from tests.sim.cases import KICK, SHORT_FLAGS
 
 
@@ -295,12 +298,12 @@ def test_unset_removes_a_table_so_that_set_can_give_gains(
 
 _KILLED_RUN = """
 import os, signal, sys
-from sim import output
+from ikservo.sim.runs import output
 def kill(step):
     if step == "aside":  # the earlier run renamed aside, the new one not yet in place
         os.kill(os.getpid(), signal.SIGKILL)
 output._checkpoint = kill
-from sim.cli import main
+from ikservo.sim.cli.main import main
 main(sys.argv[1:])
 """
 

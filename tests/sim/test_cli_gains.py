@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.cli import main
+from ikservo.sim.cli.main import main
 
 DESIGN = ["gains", "design", "puma560", "--bandwidth", "5", "--damping", "0.8"]
 
@@ -158,11 +158,11 @@ def test_a_step_plot_shows_a_hinge_in_degrees_and_a_slide_in_millimetres(
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from controllers.gains import PIDGains
-    from controllers.placement import joint_plants
-    from ik.chain import Chain
-    from models.loader import keyframe_qpos, load
-    from sim.gains_commands import draw_step
+    from ikservo.controllers.gains import PIDGains
+    from ikservo.controllers.placement import joint_plants
+    from ikservo.ik.chain import Chain
+    from ikservo.models.loader import keyframe_qpos, load
+    from ikservo.sim.cli.gains_commands import draw_step
 
     model = load("stanford").model
     chain = Chain.from_model(model)

@@ -8,12 +8,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ik.arm4dof import Arm4DofIK
-from ik.chain import Chain
-from ik.kinematics import fk
-from models.loader import load
-from sim.cli import main
-from sim.trajectory import rpy_pose
+from ikservo.ik.chain import Chain
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.ik.kinematics import fk
+from ikservo.models.loader import load
+from ikservo.sim.cli.main import main
+from ikservo.sim.planning.trajectory import rpy_pose
 
 POSE = ["--pose", "0.4", "0.15", "0.3", "0", "90", "0"]
 

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from sim.cli import main
-from sim.cli_inspect import report_folder
+from ikservo.sim.cli.inspect import report_folder
+from ikservo.sim.cli.main import main
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from sim.cli import build_parser
-from sim.cli_args import finite_float
+from ikservo.sim.cli.args import finite_float
+from ikservo.sim.cli.main import build_parser
 
 
 def _leaves(

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.cli import _collector_off, main
+from ikservo.sim.cli.main import _collector_off, main
 from tests.sim.cases import SHORT_FLAGS
 
 PHASES = ("plan_seconds", "loop_seconds", "metrics_seconds", "recording_seconds")
@@ -55,27 +55,34 @@ def test_the_total_counts_from_the_process_start(tmp_path: Path) -> None:
 
 _THREADS_AFTER_NUMPY = (
     "import os, sys\n"
-    "import sim.cli\n"
+    "import ikservo.sim.cli.main\n"
+    "assert 'gymnasium' not in sys.modules and 'numpy' not in sys.modules\n"
     "def command(argv):\n"
     "    import numpy, scipy.linalg\n"
     "    print(os.environ.get('OPENBLAS_NUM_THREADS'), len(os.listdir('/proc/self/task')))\n"
     "    return 0\n"
-    "sim.cli._run = command\n"
+    "ikservo.sim.cli.main._run = command\n"
     "sys.argv = ['ikservo']\n"
-    "sim.cli.main()\n"
+    "ikservo.sim.cli.main.main()\n"
 )
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
 @pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("2", "2")])
-def test_the_console_script_starts_no_blas_threads(given: str | None, expected: str) -> None:
-    """Each OpenBLAS started (numpy's, scipy's) would spin a thread on the other core."""
+def test_the_console_script_starts_no_blas_threads(
+    given: str | None, expected: str, tmp_path: Path
+) -> None:
+    """Each OpenBLAS started (numpy's, scipy's) would spin a thread on the other core.
+
+    The script is a file named ``ikservo``, as the console script is: importing ``ikservo`` then
+    registers no gym env (which would import gymnasium and numpy before the command starts).
+    """
+    script = tmp_path / "ikservo"
+    script.write_text(_THREADS_AFTER_NUMPY)
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     if given is not None:  # a user's own setting stands
         env["OPENBLAS_NUM_THREADS"] = given
-    done = subprocess.run(
-        [sys.executable, "-c", _THREADS_AFTER_NUMPY], env=env, capture_output=True, text=True
-    )
+    done = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     setting, threads = done.stdout.split()
     assert setting == expected

@@ -8,16 +8,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.feedforward import Feedforward, FeedforwardConfig
-from models.errors import ConfigError
-from models.loader import load
-from sim import _tick_arrays as tick_arrays
-from sim import simulations as sims
-from sim._tick import Setpoints, Span
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec
-from sim.plan import Plan, make_plan
-from sim.scenario import load_scenario
+from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
+from ikservo.models.errors import ConfigError
+from ikservo.models.loader import load
+from ikservo.sim.loop import _tick_arrays as tick_arrays
+from ikservo.sim.loop import simulations as sims
+from ikservo.sim.loop._tick import Setpoints, Span
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec
+from ikservo.sim.planning.plan import Plan, make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 
 def _plan(name: str, overrides: list[str] = []) -> Plan:  # noqa: B006
@@ -211,9 +211,9 @@ def test_setpoints_in_every_form_give_the_same_bits(nsim: int) -> None:
 def test_one_simulation_s_kernel_copies_exact_float64_arrays_and_nothing_else(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The kernel reads the setpoints' objects (sim._tick_arrays): what it takes, it copies
-    itself; anything else goes to copy_setpoints."""
-    from sim.loop_records import copy_setpoints
+    """The kernel reads the setpoints' objects (ikservo.sim.loop._tick_arrays): what it takes, it
+    copies itself; anything else goes to copy_setpoints."""
+    from ikservo.sim.loop.records import copy_setpoints
 
     assert tick_arrays.layout_holds()
     copied: list[object] = []
@@ -222,7 +222,7 @@ def test_one_simulation_s_kernel_copies_exact_float64_arrays_and_nothing_else(
         copied.append(given)
         copy_setpoints(into, given)
 
-    monkeypatch.setattr("sim.closed_loop.copy_setpoints", counted)
+    monkeypatch.setattr("ikservo.sim.loop.closed_loop.copy_setpoints", counted)
     plan = _plan("circle")
     loop = ClosedLoop(loop_spec(plan), 1)
     loop.reset(plan.q0)
@@ -264,7 +264,7 @@ def test_a_step_refuses_setpoints_of_another_shape(
      (np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6), complex)), (np.zeros(7),) * 3],
 )  # fmt: skip
 def test_one_simulation_refuses_what_is_not_its_setpoints(given: object) -> None:
-    """Objects the kernel reads by address (sim._tick_arrays) and refuses, then copy_setpoints."""
+    """Objects the kernel reads by address (loop._tick_arrays) and refuses, then copy_setpoints."""
     plan = _plan("circle")
     loop = ClosedLoop(loop_spec(plan), 1)
     loop.reset(plan.q0)
@@ -280,7 +280,7 @@ def _fresh_step(plan: Plan) -> np.ndarray:
 
 
 def test_the_kernel_table_refuses_an_array_of_another_layout() -> None:
-    from sim._tick_table import pack
+    from ikservo.sim.loop._tick_table import pack
 
     plan = _plan("circle")
     loop = ClosedLoop(loop_spec(plan), 2)

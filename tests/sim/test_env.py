@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.util
 import subprocess
 import sys
-import sysconfig
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -15,10 +14,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import sim  # registers ikservo/PumaReach-v0 (used below, too)
-from ik.kinematics import fk
-from sim.env import ENV_ID, MAX_EPISODE_STEPS
-from sim.env.reach import PumaReachEnv
+import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
+from ikservo.ik.kinematics import fk
+from ikservo.sim.env import ENV_ID, MAX_EPISODE_STEPS
+from ikservo.sim.env.reach import PumaReachEnv
 
 ROOT = Path(__file__).resolve().parents[2]
 RANDOMISED: dict[str, Any] = {
@@ -51,49 +50,35 @@ def _rollout(env: gym.Env[Any, Any], seed: int, steps: int) -> list[Any]:
 def test_registered_on_import_and_through_the_module_prefix_with_no_import() -> None:
     code = (
         "import sys, gymnasium as gym\n"
-        "env = gym.make('sim:ikservo/PumaReach-v0')\n"
-        "vec = gym.make_vec('sim:ikservo/PumaReach-v0', num_envs=2)\n"
+        "env = gym.make('ikservo:ikservo/PumaReach-v0')\n"
+        "vec = gym.make_vec('ikservo:ikservo/PumaReach-v0', num_envs=2)\n"
         "print(env.spec.max_episode_steps, type(env.unwrapped).__name__, type(vec).__name__)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == [str(MAX_EPISODE_STEPS), "PumaReachEnv", "PumaReachVectorEnv"]
-    env = gym.make(ENV_ID)  # `import sim` registered it
+    env = gym.make(ENV_ID)  # `import ikservo` registered it
     assert env.spec is not None and env.spec.max_episode_steps == MAX_EPISODE_STEPS
 
 
-def test_import_sim_leaves_gymnasium_unloaded_and_registers_once_it_is_imported() -> None:
-    """Without ``ikservo.pth`` (``-S``: no site folders processed), as from a source checkout."""
-    import gymnasium
-
-    paths = [str(Path(sim.__file__).parents[1]), str(Path(gymnasium.__file__).parents[1])]
+def test_import_ikservo_registers_and_installs_no_import_hook() -> None:
+    """``import ikservo`` (or ``gym.register_envs(ikservo)``) registers the plain id, gymnasium's
+    way; ``import gymnasium`` alone loads nothing of ikservo, and no finder of ours is added."""
     code = (
-        f"import sys; sys.path[:0] = {paths!r}\n"
-        "import sim, sim.cli\n"
-        "print('gymnasium' in sys.modules)\n"
-        "import gymnasium as gym\n"
+        "import sys, gymnasium as gym\n"
+        "assert not any(m.startswith('ikservo') for m in sys.modules), 'loaded by gymnasium'\n"
+        "assert 'ikservo/PumaReach-v0' not in gym.registry\n"
+        "finders = list(sys.meta_path)\n"
+        "import ikservo\n"
+        "gym.register_envs(ikservo)\n"
+        "assert sys.meta_path == finders, 'an import hook was added'\n"
         "print(type(gym.make('ikservo/PumaReach-v0').unwrapped).__name__)\n"
     )
     out = subprocess.run(
-        [sys.executable, "-S", "-c", code], capture_output=True, text=True, check=True, cwd="/"
-    )
-    assert out.stdout.split() == ["False", "PumaReachEnv"]
-
-
-def _pth_installed() -> bool:
-    return (Path(sysconfig.get_path("purelib")) / "ikservo.pth").is_file()
-
-
-@pytest.mark.skipif(not _pth_installed(), reason="editable install without make's ikservo.pth")
-def test_the_plain_id_needs_no_import() -> None:
-    """gymnasium.make("ikservo/PumaReach-v0") in a fresh interpreter that never imports sim."""
-    code = (
-        "import sys; assert 'sim' not in sys.modules; import gymnasium as g; "
-        "env = g.make('ikservo/PumaReach-v0'); print(type(env.unwrapped).__name__)"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd="/"
-    )
-    assert out.stdout.split() == ["PumaReachEnv"] and "Warn" not in out.stderr
+        [sys.executable, "-X", "dev", "-c", code], capture_output=True, text=True, check=True,
+        cwd="/",
+    )  # fmt: skip
+    assert out.stdout.split() == ["PumaReachEnv"]
+    assert "Warning" not in out.stderr, out.stderr
 
 
 @pytest.mark.parametrize(

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import rerun as rr
 
-import sim  # noqa: F401  (registers ikservo/PumaReach-v0)
-from sim.env import ENV_ID
+import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
+from ikservo.sim.env import ENV_ID
 
 
 def test_each_episode_becomes_a_recording_with_the_servo_and_the_task(tmp_path: Path) -> None:
@@ -39,7 +39,8 @@ def test_each_episode_becomes_a_recording_with_the_servo_and_the_task(tmp_path: 
 def test_the_env_imports_rerun_only_to_record() -> None:
     code = (
         "import sys, gymnasium as gym\n"
-        "env = gym.make('sim:ikservo/PumaReach-v0', render_mode='rgb_array', width=16, height=16)\n"
+        "env = gym.make('ikservo:ikservo/PumaReach-v0', render_mode='rgb_array', width=16,"
+        " height=16)\n"
         "env.reset(seed=0); env.step(env.action_space.sample())\n"
         "print('rerun' in sys.modules)\n"
     )
@@ -50,7 +51,7 @@ def test_the_env_imports_rerun_only_to_record() -> None:
 def test_each_recording_holds_its_own_episode_goal_and_payload(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from sim.recording import episode
+    from ikservo.sim.recording import episode
 
     written: list[episode.Episode] = []
     monkeypatch.setattr(episode, "write_episode", lambda path, ep, *a: written.append(ep))

@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import sim  # noqa: F401  (registers ikservo/PumaReach-v0)
-from sim.env import ENV_ID
+import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
+from ikservo.sim.env import ENV_ID
 
 W, H = 64, 48
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-import sim  # noqa: F401  (registers ikservo/PumaReach-v0)
-from sim.closed_loop import ClosedLoop
-from sim.env import ENV_ID
-from sim.env.vector import PumaReachVectorEnv
+import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
+from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.vector import PumaReachVectorEnv
+from ikservo.sim.loop.closed_loop import ClosedLoop
 
 KWARGS: dict[str, Any] = {
     "payload_kg": [0.0, 3.0], "sensor_noise": [1e-4, 1e-3], "reset_noise_scale": 0.05,
@@ -85,7 +85,7 @@ def test_a_partial_loop_reset_equals_a_fresh_loop() -> None:
     batch, alone = ClosedLoop(spec, 2), ClosedLoop(spec, 1)
     batch.reset(home)
     sp = env.core.ff.setpoint_part(home[None], np.zeros((1, 6)), np.zeros((1, 6)))
-    from sim._tick import Setpoints
+    from ikservo.sim.loop._tick import Setpoints
 
     rows = Setpoints(np.tile(home, (2, 1)), np.full((2, 6), 0.1), np.tile(sp, (2, 1)))
     batch.step(rows, 30)

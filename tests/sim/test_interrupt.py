@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BUSY = """
 import sys, time
 import numba
-from sim import cli
+from ikservo.sim.cli import main as cli
 
 @numba.njit(nogil=True, cache=False)
 def spin(n):
@@ -90,12 +90,12 @@ def test_sigint_during_a_run_leaves_no_output_and_no_temporary_folder(tmp_path: 
 
 
 def _recording_processes_in(cwd: Path) -> list[int]:
-    """The pids of ``sim.recording.serve`` processes working in ``cwd`` (Linux /proc)."""
+    """The pids of ``ikservo.sim.recording.serve`` processes working in ``cwd`` (Linux /proc)."""
     found = []
     for proc in Path("/proc").iterdir():
         try:
             here = (proc / "cwd").resolve() == cwd.resolve()
-            serving = b"sim.recording.serve" in (proc / "cmdline").read_bytes()
+            serving = b"ikservo.sim.recording.serve" in (proc / "cmdline").read_bytes()
         except OSError:  # gone meanwhile, or not ours to read
             continue
         if here and serving:

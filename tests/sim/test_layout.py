@@ -21,11 +21,12 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from sim import metrics, recording
-from sim.loop import run
-from sim.plan import make_plan
-from sim.recording.layout import TRAIL
-from sim.scenario import load_scenario
+from ikservo.sim import recording
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.recording.layout import TRAIL
+from ikservo.sim.scenario.scenario import load_scenario
 
 SHOWS = {  # what a view needs among its entities to draw anything
     "TimeSeries": {"Scalars:scalars"},

@@ -7,12 +7,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from sim._tick import Setpoints
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec, run
-from sim.metrics import compute, ee_track
-from sim.plan import make_plan
-from sim.scenario import load_scenario
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec, run
+from ikservo.sim.metrics.compute import compute, ee_track
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 from tests.sim.cases import KICK
 
 REQUIRED = {  # what users' scripts read (realtime_factor is the run command's: test_cli)

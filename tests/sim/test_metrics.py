@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 import scipy.stats  # type: ignore[import-untyped]
 
-from sim.loop import RunData, run
-from sim.metrics import aggregate, compute, ee_track, has_orientation
-from sim.metrics_schema import FIELDS, FIGURES, STATISTICS, table
-from sim.plan import make_plan
-from sim.run_warnings import SATURATION_LIMIT, plan_warnings
-from sim.scenario import load_scenario
-from sim.seed_stats import summarize, t_quantile
+from ikservo.sim.loop.planned import RunData, run
+from ikservo.sim.metrics.compute import aggregate, compute, ee_track, has_orientation
+from ikservo.sim.metrics.run_warnings import SATURATION_LIMIT, plan_warnings
+from ikservo.sim.metrics.schema import FIELDS, FIGURES, STATISTICS, table
+from ikservo.sim.metrics.seed_stats import summarize, t_quantile
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 SEEDS = 3
 WRITTEN_BY_THE_RUN_COMMAND = {
@@ -41,7 +41,7 @@ def runs(batch: RunData) -> list[dict[str, Any]]:
 
 
 def _paths(record: dict[str, Any], prefix: str = "") -> Iterator[str]:
-    """Every key's path, in the notation of sim.metrics_schema (lists of records as a[].b)."""
+    """Every key's path, in the notation of sim.metrics.schema (lists of records as a[].b)."""
     for key, value in record.items():
         path = prefix + key
         yield path

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from models.errors import ConfigError
-from sim import manifest, output, recovery
+from ikservo.models.errors import ConfigError
+from ikservo.sim.runs import manifest, output, recovery
 
 CREATED = datetime(2026, 12, 14, 15, 30, 12, tzinfo=UTC)
 KILLED_AT = datetime(2026, 12, 14, 15, 30, 13, tzinfo=UTC)  # the killed run's time
@@ -201,7 +201,7 @@ _KILLER = """
 import os, signal, sys
 from datetime import datetime, timezone
 from pathlib import Path
-from sim import output
+from ikservo.sim.runs import output
 step, policy, root, run_id = sys.argv[1:]
 def kill(at):
     if at == step:

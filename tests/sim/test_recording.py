@@ -13,17 +13,18 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from ik.kinematics_many import link_frames
-from models.loader import load
-from sim import metrics, recording
-from sim.cli import main
-from sim.loop import run
-from sim.plan import make_plan
-from sim.recording import layout, matrix_to_xyzw, read, scene, writer, xyzw
-from sim.recording.writer import _changes
-from sim.report import summary
-from sim.scenario import load_scenario
-from sim.trajectory import rpy_pose
+from ikservo.ik.kinematics_many import link_frames
+from ikservo.models.loader import load
+from ikservo.sim import recording
+from ikservo.sim.cli.main import main
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics import compute as metrics
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.planning.trajectory import rpy_pose
+from ikservo.sim.recording import layout, matrix_to_xyzw, read, scene, writer, xyzw
+from ikservo.sim.recording.writer import _changes
+from ikservo.sim.report import summary
+from ikservo.sim.scenario.scenario import load_scenario
 from tests.sim.cases import KICK
 
 
@@ -306,7 +307,7 @@ def test_the_blueprint_is_built_once_into_the_cache_folder(
 
 def test_the_recording_s_own_encodings_equal_rerun_s() -> None:
     """Built from buffers (pa.array would import pandas): the same arrays as Rerun makes."""
-    from sim.recording import columns
+    from ikservo.sim.recording import columns
 
     ours = scene._z_up()
     assert ours.equals(

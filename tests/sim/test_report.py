@@ -12,11 +12,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from sim import report
-from sim.cli import main
-from sim.plan import make_plan
-from sim.recording import LIMITS_SHOWN_FROM, Recorded, read
-from sim.scenario import load_scenario
+from ikservo.sim import report
+from ikservo.sim.cli.main import main
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.recording import LIMITS_SHOWN_FROM, Recorded, read
+from ikservo.sim.scenario.scenario import load_scenario
 from tests.sim.cases import KICK
 
 

@@ -11,10 +11,10 @@ from typing import Any
 
 import pytest
 
-from models.errors import IkservoError
-from sim.edits import Edits
-from sim.plan import make_plan
-from sim.scenario import (
+from ikservo.models.errors import IkservoError
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.edits import Edits
+from ikservo.sim.scenario.scenario import (
     DesignSpec,
     Disturbance,
     ModelSpec,
@@ -25,9 +25,9 @@ from sim.scenario import (
     shipped,
     to_tables,
 )
-from sim.schema import FieldError, declared
-from sim.schema_paths import keys_of
-from sim.toml_writer import dump_toml
+from ikservo.sim.scenario.schema import FieldError, declared
+from ikservo.sim.scenario.schema_paths import keys_of
+from ikservo.sim.scenario.toml_writer import dump_toml
 
 BASE = """
 name = "t"

@@ -8,11 +8,11 @@ import re
 import numpy as np
 import pytest
 
-from ik.arm4dof import Arm4DofIK
-from sim.cli import main
-from sim.plan import make_plan
-from sim.scenario import load_scenario, to_tables
-from sim.schema import ScenarioError
+from ikservo.ik.closed_form.arm4dof import Arm4DofIK
+from ikservo.sim.cli.main import main
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario, to_tables
+from ikservo.sim.scenario.schema import ScenarioError
 
 
 @pytest.mark.parametrize(

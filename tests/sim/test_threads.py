@@ -1,4 +1,4 @@
-"""The worker threads that run blocks of simulations (:mod:`sim.threads`)."""
+"""The worker threads that run blocks of simulations (:mod:`ikservo.sim.loop.threads`)."""
 
 from __future__ import annotations
 
@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim import _tick_table, threads
-from sim import _tick_workers as kernels
-from sim._tick import Setpoints
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec
-from sim.plan import Plan, make_plan
-from sim.scenario import load_scenario
+from ikservo.sim.loop import _tick_table, threads
+from ikservo.sim.loop import _tick_workers as kernels
+from ikservo.sim.loop._tick import Setpoints
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec
+from ikservo.sim.planning.plan import Plan, make_plan
+from ikservo.sim.scenario.scenario import load_scenario
 
 NSIM = 3  # three blocks: two worker threads
 SHORT = ["duration=0.4", "trajectory.approach_time=0.2"]
@@ -208,10 +208,10 @@ def test_a_script_that_ends_right_after_a_step_exits_cleanly() -> None:
     script = (
         "import os\n"
         "os.cpu_count = lambda: 3\n"
-        "from sim.closed_loop import ClosedLoop\n"
-        "from sim.loop import loop_spec\n"
-        "from sim.plan import make_plan\n"
-        "from sim.scenario import load_scenario\n"
+        "from ikservo.sim.loop.closed_loop import ClosedLoop\n"
+        "from ikservo.sim.loop.planned import loop_spec\n"
+        "from ikservo.sim.planning.plan import make_plan\n"
+        "from ikservo.sim.scenario.scenario import load_scenario\n"
         f"plan = make_plan(load_scenario('circle', {SHORT!r}))\n"
         "loop = ClosedLoop(loop_spec(plan), 3)\n"
         "loop.reset(plan.q0)\n"

@@ -1,4 +1,4 @@
-"""Reading setpoints by their objects' addresses (sim._tick_arrays) against Python's own answers."""
+"""Reading setpoints by their objects' addresses (loop._tick_arrays) against Python."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim import _tick_arrays as arrays
-from sim._tick import Setpoints
+from ikservo.sim.loop import _tick_arrays as arrays
+from ikservo.sim.loop._tick import Setpoints
 
 IDS = arrays.identities(Setpoints)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ik.lie import log_so3
-from sim.trajectory import Path, plane_axes, rpy_pose, time_scaling
+from ikservo.ik.lie import log_so3
+from ikservo.sim.planning.trajectory import Path, plane_axes, rpy_pose, time_scaling
 
 R0 = rpy_pose(0, 0, 0, 0.3, -0.5, 1.0)[:3, :3]
 ANGLES = ([0, 0, 0], [0.3, 0, 0], [0.3, 0.4, 0], [0, 0, 0.5])

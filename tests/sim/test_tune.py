@@ -13,18 +13,18 @@ import optuna
 import pytest
 from optuna.storages.journal import JournalFileBackend
 
-import sim
-from controllers.design import loops
-from controllers.placement import joint_plants, place_gains
-from models.errors import ConfigError, IkservoError, UnknownNameError
-from sim.cli import main
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec
-from sim.plan import make_plan
-from sim.scenario import load_scenario
-from sim.tuning.evaluate import Evaluator, _closed_loop, _sampled
-from sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
-from sim.tuning.space_file import load_space
+from ikservo import sim
+from ikservo.controllers.design import loops
+from ikservo.controllers.placement import joint_plants, place_gains
+from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
+from ikservo.sim.cli.main import main
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario
+from ikservo.sim.tuning.evaluate import Evaluator, _closed_loop, _sampled
+from ikservo.sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
+from ikservo.sim.tuning.space_file import load_space
 
 SHORT = ["duration=1.5"]
 
@@ -160,7 +160,7 @@ def test_diverging_and_unstable_candidates_fail_with_their_reason(plants: Any) -
     space = load_space(None, plants)
     ok = space.candidate({})  # every parameter at its low bound: 1 Hz, ζ = 0.4
     evaluator = Evaluator([plan], [parse_objective(DEFAULT)], plants)
-    from sim.tuning.space import Candidate
+    from ikservo.sim.tuning.space import Candidate
 
     wild = Candidate(type(ok.gains)(ok.gains.kp * 1e4, ok.gains.ki, ok.gains.kd * 0), 0.0, "clamp")
     out = evaluator.evaluate([ok, wild]).outcomes

@@ -30,7 +30,16 @@ PG_BINS = sorted(Path("/usr/lib/postgresql").glob("*/bin"))  # Debian's, not alw
 
 
 def _tune(out: Path, *args: str) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "sim.cli", "tune", *SCENARIO, "--out", str(out), *args]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ikservo.sim.cli.main",
+        "tune",
+        *SCENARIO,
+        "--out",
+        str(out),
+        *args,
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

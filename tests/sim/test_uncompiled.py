@@ -10,16 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.api import run_scenario
+from ikservo.sim.runs.api import run_scenario
 
 OVERRIDES = ["duration=1.2"]
 SCRIPT = """
 import sys
 import numpy as np
-from ik import _jit
-from sim.api import run_scenario
-from sim.closed_loop import ClosedLoop
-from sim.loop import loop_spec
+from ikservo.ik import _jit
+from ikservo.sim.runs.api import run_scenario
+from ikservo.sim.loop.closed_loop import ClosedLoop
+from ikservo.sim.loop.planned import loop_spec
 assert not _jit.COMPILED
 run = run_scenario("circle", sys.argv[2:], seeds=2, record=False)
 plan = run.data.plan
@@ -46,8 +46,8 @@ def test_a_batch_and_steps_uncompiled_match_the_compiled_loop(tmp_path: Path) ->
     assert uncompiled["q"].shape == compiled.data.q.shape
     np.testing.assert_allclose(uncompiled["q"], compiled.data.q, rtol=0, atol=1e-8)
     np.testing.assert_allclose(uncompiled["tau"], compiled.data.servo.tau, rtol=1e-7, atol=1e-6)
-    from sim.closed_loop import ClosedLoop
-    from sim.loop import loop_spec
+    from ikservo.sim.loop.closed_loop import ClosedLoop
+    from ikservo.sim.loop.planned import loop_spec
 
     plan = compiled.data.plan
     loop = ClosedLoop(loop_spec(plan), 1)

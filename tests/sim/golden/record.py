@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from sim.loop import run
-from sim.metrics import compute, ee_track
-from sim.plan import make_plan
-from sim.scenario import load_scenario, shipped
+from ikservo.sim.loop.planned import run
+from ikservo.sim.metrics.compute import compute, ee_track
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import load_scenario, shipped
 from tests.sim.golden.compare import toolchain
 
 FOLDER = Path(__file__).parent

@@ -1,0 +1,5 @@
+"""IK along a trajectory, tick by tick: planned or online.
+
+Modules: ``trajectory`` (planned, for a whole run), ``online`` (N targets per control tick),
+compiled in ``_tick_ik`` (and ``_task_kernel`` for the 4-DOF task).
+"""
