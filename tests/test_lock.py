@@ -17,7 +17,7 @@ PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^ ;\\]+)\s*(?:;\s*([^\\]+?))
 
 def _pins() -> dict[str, str]:
     """Locked name -> version, for the packages whose markers hold here."""
-    pins = {}
+    pins: dict[str, str] = {}
     for line in LOCK.read_text().splitlines():
         if m := PIN.match(line):
             name, pinned, marker = m.groups()
