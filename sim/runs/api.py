@@ -36,11 +36,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ikservo.models.errors import ConfigError
-from ikservo.sim.scenario import gain_source
 from ikservo.sim.runs import manifest, output
 from ikservo.sim.runs.background_recording import BackgroundRecorder
-from ikservo.sim.scenario.gain_source import GainSource
 from ikservo.sim.runs.measure import Clock, measure, prepare_background, timed
+from ikservo.sim.scenario import gain_source
+from ikservo.sim.scenario.gain_source import GainSource
 
 if TYPE_CHECKING:
     from ikservo.sim.loop.planned import RunData
@@ -121,7 +121,8 @@ def run_scenario(
             this call. ``ikservo run`` passes the process's start, imports included.
         background: a recording process started before this call, to write the recording
             files when no live viewer is asked for (``ikservo run`` passes one: see
-            :mod:`ikservo.sim.runs.background_recording`); default: they are written in this process.
+            :mod:`ikservo.sim.runs.background_recording`); default: they are written in this
+            process.
 
     Returns:
         the metrics, the data, the scenario, and what was written where.

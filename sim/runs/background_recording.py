@@ -50,9 +50,9 @@ if TYPE_CHECKING:  # not imported: this module is imported before anything heavy
 MAX_BYTES = 256 * 2**20  # a larger run is recorded in-process: no second copy of it in memory
 PIPE_BYTES = 2**20  # Linux's pipe-max-size for unprivileged processes, by default
 # -P: the working folder is not put on sys.path (a "rerun.py" there would shadow rerun). The
-# collector is off while the process imports (see ikservo.sim.cli.main._collector_off), and then frozen. It
-# runs at the lowest priority (nice 19): it needs 0.5 s of CPU before the loop ends, and on a
-# loaded machine it would take it from this process (the recording added 21% to the median
+# collector is off while the process imports (see ikservo.sim.cli.main._collector_off), and then
+# frozen. It runs at the lowest priority (nice 19): it needs 0.5 s of CPU before the loop ends, and
+# on a loaded machine it would take it from this process (the recording added 21% to the median
 # circle at nice 0, 14% at nice 19, 30 alternated rounds). An import that fails ends it quietly:
 # the run is then recorded in-process, where the same import fails in the user's view if the
 # fault is real.
@@ -81,8 +81,9 @@ def run_bytes(plan: Plan, nsim: int) -> int:
     """The bytes of the per-tick arrays of ``nsim`` simulations of ``plan`` [B].
 
     What the loop records, per simulation and tick: q, qd, the servo's terms
-    (:class:`~ikservo.controllers.pid.ServoTerms`) and the gains (:class:`~ikservo.sim.loop.planned.GainTrace`), n
-    values each, plus the setpoints q_des and qd_des shared by the simulations.
+    (:class:`~ikservo.controllers.pid.ServoTerms`) and the gains
+    (:class:`~ikservo.sim.loop.planned.GainTrace`), n values each, plus the setpoints q_des and
+    qd_des shared by the simulations.
     """
     from ikservo.controllers.pid import ServoTerms
     from ikservo.sim.loop.planned import GainTrace  # imported by now: the plan is made

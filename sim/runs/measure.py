@@ -3,8 +3,8 @@
 The metrics are computed in this process, the recordings here or in the recording process
 (:mod:`ikservo.sim.runs.background_recording`).
 
-:func:`ikservo.sim.runs.api.run_scenario` calls these around the loop: :func:`prepare_background` before it,
-:func:`measure` after it, :func:`timed` last.
+:func:`ikservo.sim.runs.api.run_scenario` calls these around the loop: :func:`prepare_background`
+before it, :func:`measure` after it, :func:`timed` last.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ikservo.sim.runs.background_recording import BackgroundRecorder, serves
 from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.runs.background_recording import BackgroundRecorder, serves
 
 if TYPE_CHECKING:
     from ikservo.sim.loop.planned import RunData

@@ -16,7 +16,8 @@ files and then the manifest; :meth:`Staging.commit` renames an earlier run aside
 kill at any point leaves the old run or the new one complete under DIR's name (between the two
 renames, both complete under their temporary names), plus temporaries.
 
-:func:`ikservo.sim.runs.recovery.recover` settles what a kill strands there, and keeps live runs apart.
+:func:`ikservo.sim.runs.recovery.recover` settles what a kill strands there, and keeps live runs
+apart.
 """
 
 from __future__ import annotations

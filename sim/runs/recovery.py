@@ -2,10 +2,11 @@
 
 A run is written into ``.<dest>.ikservo-new-<run id>`` beside its destination, and an earlier
 run it replaces is renamed to ``.<dest>.ikservo-old-<run id>`` for an instant (see
-:mod:`ikservo.sim.runs.output`); a kill can strand either, and they can be 120 MB each. :func:`recover`
-settles them: a complete new run whose destination is missing is renamed into place, an earlier
-run set aside is put back when nothing replaced it, and the rest (unfinished runs, replaced
-runs, half-made links) is deleted; it returns a line for each, with the size freed.
+:mod:`ikservo.sim.runs.output`); a kill can strand either, and they can be 120 MB each.
+:func:`recover` settles them: a complete new run whose destination is missing is renamed into
+place, an earlier run set aside is put back when nothing replaced it, and the rest (unfinished
+runs, replaced runs, half-made links) is deleted; it returns a line for each, with the size
+freed.
 
 A writer holds a ``flock`` on its staging folder while it exists, and on the parent folder
 around each rename (:func:`locked`): :func:`recover` takes the parent's lock and leaves alone
