@@ -6,8 +6,8 @@ number, and its rule knows only plain decimals (``-5``, ``-0.5``): ``-5e-05``, `
 widens that rule to every float Python reads (and ``-inf``/``-nan``, so that their message is
 ours); a real option name after the numbers still ends them. :func:`finite_float` turns a token
 into a finite float or gives a one-line usage error (exit 2); :func:`require` checks its range
-after parsing. :func:`output_file` and :func:`output_folder` check where a command will write
-before it does any work, and :func:`write_text_atomic` writes a file whole or not at all.
+after parsing. Where a command writes is checked, and its files written, by
+:mod:`ikservo.sim.runs.files`.
 """
 
 from __future__ import annotations
@@ -15,12 +15,10 @@ from __future__ import annotations
 import argparse
 import gc
 import math
-import os
 import re
 from collections.abc import Callable
-from pathlib import Path
 
-from ikservo.models.errors import ConfigError, checked_path, shown_path
+from ikservo.models.errors import ConfigError
 
 EXIT_USAGE = 2
 
@@ -99,59 +97,3 @@ def require(
         bound = f"> {gt:g}" if gt is not None else f">= {ge:g}"
         raise ConfigError(f"{option}: must be {bound}, got {value:g}")
     return value
-
-
-def output_file(text: str, option: str) -> Path:
-    """Check an output file before any work is done: a usable path in an existing folder.
-
-    Raises:
-        ConfigError: naming ``option``: a bad path, a folder in its place, or no folder to
-            hold it.
-    """
-    path = checked_path(text, option)
-    if path.is_dir():
-        raise ConfigError(f"{option} {shown_path(path)}: is a folder; give a file name")
-    parent = path.parent
-    if not parent.is_dir():
-        why = "is not a folder" if parent.exists() else "does not exist"
-        raise ConfigError(f"{option} {shown_path(path)}: the folder {shown_path(parent)} {why}")
-    if not os.access(parent, os.W_OK):
-        raise ConfigError(f"{option} {shown_path(path)}: cannot write in {shown_path(parent)}")
-    return path
-
-
-def output_folder(text: str | Path, option: str) -> Path:
-    """Check an output folder before any work is done.
-
-    It may be absent (it will be made) or a folder, under an existing folder that can be written.
-
-    Raises:
-        ConfigError: naming ``option``: a bad path, a file in its place or above it, or no
-            permission to write.
-    """
-    path = checked_path(text, option)
-    if path.exists() and not path.is_dir():
-        raise ConfigError(f"{option} {shown_path(path)}: exists and is not a folder")
-    above = path
-    while not above.exists() and above != above.parent:
-        above = above.parent
-    if not above.is_dir():
-        raise ConfigError(f"{option} {shown_path(path)}: {shown_path(above)} is not a folder")
-    if not os.access(above, os.W_OK):
-        raise ConfigError(f"{option} {shown_path(path)}: cannot write in {shown_path(above)}")
-    return path
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a file whole or not at all (a temporary file beside it, then renamed).
-
-    Raises:
-        ConfigError: the OS refused (full disk, permissions), naming the file.
-    """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"{shown_path(path)}: cannot write ({exc.strerror or exc})") from None

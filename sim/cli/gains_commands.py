@@ -21,8 +21,9 @@ from ikservo.controllers.placement import joint_plants
 from ikservo.ik.chain import Chain
 from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
 from ikservo.models.loader import keyframe_qpos, load
-from ikservo.sim.cli.args import output_file, require, write_text_atomic
+from ikservo.sim.cli.args import require
 from ikservo.sim.cli.gains import STEP_DEG, STEP_M
+from ikservo.sim.runs.files import output_file, write_text_atomic
 
 if TYPE_CHECKING:
     import mujoco

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ikservo.models.errors import ConfigError, checked_path, shown_path
-from ikservo.sim.cli.args import output_folder
 from ikservo.sim.metrics.schema import strict_json
+from ikservo.sim.runs.files import output_folder
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from ikservo.models.errors import ConfigError
+from ikservo.sim.runs.files import output_folder
 from ikservo.sim.tuning.study import Context, Settings, open_context, plan_scenarios
 from ikservo.sim.tuning.worker import Progress, work
 
@@ -103,7 +104,6 @@ def tune(
     Raises:
         IkservoError: bad input, or a study made with another space, objective or scenarios.
     """
-    from ikservo.sim.cli.args import output_folder
     from ikservo.sim.tuning import outputs
 
     texts = (objective,) if isinstance(objective, str) else tuple(objective or ())

@@ -25,9 +25,9 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from ikservo.controllers.gains import PIDGains
-from ikservo.sim.cli.args import write_text_atomic
 from ikservo.sim.metrics.schema import strict_json
 from ikservo.sim.planning.plan import Plan
+from ikservo.sim.runs.files import write_text_atomic
 from ikservo.sim.tuning import plots
 from ikservo.sim.tuning.evaluate import Batch, Evaluator, KeptRun
 from ikservo.sim.tuning.space import Candidate
