@@ -46,7 +46,7 @@ from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.records import LoopSpec
 from ikservo.sim.planning.timeline import nest_rates
-from ikservo.sim.scenario.schema import ScenarioError
+from ikservo.sim.scenario.schema import FieldError
 
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
@@ -82,8 +82,8 @@ def servo_ticks(control_dt: float, servo_dt: float) -> int:
         ConfigError: control_dt is not a whole number of servo ticks.
     """
     try:
-        return nest_rates(servo_dt, servo_dt, control_dt, ENV_ID).servo_per_ik
-    except ScenarioError:
+        return nest_rates(servo_dt, servo_dt, control_dt).servo_per_ik
+    except FieldError:
         raise ConfigError(
             f"{ENV_ID}: control_dt: {control_dt:g} s is not a whole number of servo ticks of "
             f"{servo_dt:g} s; allowed: k * {servo_dt:g} s, k >= 1"

@@ -37,7 +37,7 @@ from ikservo.sim.planning.setpoints import (
 from ikservo.sim.planning.timeline import Rates, Timeline, build_timeline, nest_rates
 from ikservo.sim.planning.trajectory import Path
 from ikservo.sim.scenario.scenario import Scenario
-from ikservo.sim.scenario.schema import ScenarioError
+from ikservo.sim.scenario.schema import FieldError
 
 Array = npt.NDArray[np.float64]
 
@@ -86,21 +86,24 @@ def rates_of(s: Scenario, model: mujoco.MjModel) -> Rates:
     """Check that the periods nest (dm_control's control_timestep rule) and return them."""
     physics = s.physics_dt or float(model.opt.timestep)
     servo = s.servo_dt or physics
-    return nest_rates(physics, servo, s.ik_dt or servo, s.origin("rates"))
+    try:
+        return nest_rates(physics, servo, s.ik_dt or servo)
+    except FieldError as exc:  # a rate and the one it must be a multiple of: the table's origin
+        raise s.error(exc.key, exc.message, origin_of="rates") from None
 
 
 def _initial(s: Scenario, model: mujoco.MjModel, chain: Chain) -> Array:
     if s.initial_q is not None:
         if len(s.initial_q) != chain.n:
-            where, got = s.origin("initial.q"), len(s.initial_q)
-            raise ScenarioError(f"{where}: initial.q: the model has {chain.n} joints, got {got}")
+            got = len(s.initial_q)
+            raise s.error("initial.q", f"the model has {chain.n} joints, got {got}")
         q0 = np.array(s.initial_q, dtype=np.float64)
         q0[chain.revolute] = np.deg2rad(q0[chain.revolute])  # slides are typed in m
         return q0
     try:
         q: Array = keyframe_qpos(model, s.initial_keyframe or "home")[chain.qpos_adr]
     except IkservoError as exc:
-        raise ScenarioError(f"{s.origin('initial.keyframe')}: initial.keyframe: {exc}") from None
+        raise s.error("initial.keyframe", exc) from None
     return q
 
 
@@ -119,7 +122,7 @@ def _models(s: Scenario) -> tuple[LoadedModel, LoadedModel]:
         plant = load(m.name, payload_kg=1e-9, tool_length=m.tool_length,
                      tool_mass_kg=m.tool_mass_kg)  # fmt: skip
     except IkservoError as exc:
-        raise ScenarioError(f"{s.origin('model')}: model: {exc}") from None
+        raise s.error("model", exc) from None
     return plant, nominal
 
 
@@ -138,7 +141,7 @@ def _servo(
             slew_rate=None if sv.slew_rate is None else np.full(chain.n, sv.slew_rate),
         )  # fmt: skip
     except ConfigError as exc:
-        raise ScenarioError(f"{s.origin('servo')}: servo: {exc}") from None
+        raise s.error("servo", exc) from None
     return config, _gains(s, nominal, chain, q0, dt), actuators
 
 
@@ -180,27 +183,25 @@ def _track_options(s: Scenario, chain: Chain) -> TrackOptions:
     try:
         TrackOptions(task=s.ik_task).task_of(chain)
     except ConfigError as exc:
-        raise ScenarioError(f"{s.origin('ik.task')}: ik.task: {exc}") from None
+        raise s.error("ik.task", exc) from None
     approach = None if s.ik_approach is None else math.radians(s.ik_approach)
     options = TrackOptions(gain=s.ik_gain, task=s.ik_task, approach=approach)
     try:
         options.task_of(chain)
     except ConfigError as exc:
-        raise ScenarioError(f"{s.origin('ik.approach')}: ik.approach: {exc}") from None
+        raise s.error("ik.approach", exc) from None
     return options
 
 
 def _gains(s: Scenario, model: mujoco.MjModel, chain: Chain, q0: Array, dt: float) -> PIDGains:
     sv = s.servo
     if sv.gains is not None:
-        return PIDGains.from_mapping(
-            sv.gains, chain.n, where=f"{s.origin('servo.gains')}: servo.gains"
-        )
+        return PIDGains.from_mapping(sv.gains, chain.n, where=s.where("servo.gains"))
     if sv.design is None:  # the schema gives a design whenever no gains are given
-        raise ScenarioError(f"{s.origin('servo')}: servo: give [servo.gains] or [servo.design]")
+        raise s.error("servo", "give [servo.gains] or [servo.design]")
     try:
         return place_all(
             joint_plants(model, chain, q0, dt), sv.design["bandwidth"], sv.design["damping"]
         )
     except ConfigError as exc:
-        raise ScenarioError(f"{s.origin('servo.design')}: servo.design: {exc}") from None
+        raise s.error("servo.design", exc) from None

@@ -21,7 +21,6 @@ from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.planning.timeline import Timeline
 from ikservo.sim.planning.trajectory import Path, Samples, plane_axes, rpy_pose, time_scaling
 from ikservo.sim.scenario.scenario import Scenario
-from ikservo.sim.scenario.schema import ScenarioError
 
 Array = npt.NDArray[np.float64]
 TORQUE_MARGIN = 2.0  # a path needing more than this many times a joint's torque limit is refused
@@ -63,9 +62,8 @@ def path_of(s: Scenario, R0: Array) -> Path:
 
 
 def _failure(s: Scenario, t: float, p: Array, what: str, why: str) -> PathError:
-    where = s.origin("trajectory")
     return PathError(
-        f"{where}: trajectory: {what} at t = {t:.3f} s (p = {p.round(4).tolist()} m): {why}; "
+        f"{s.where('trajectory')}: {what} at t = {t:.3f} s (p = {p.round(4).tolist()} m): {why}; "
         "move the path into the workspace or slow it down"
     )
 
@@ -102,7 +100,7 @@ def follow_path(
     try:
         start = track(chain, start_mode, samples.T[first : first + 1], zero, zero, q0, dt, options)
     except ConfigError as exc:
-        raise ScenarioError(f"{s.origin('ik.mode')}: ik.mode: {exc}") from None
+        raise s.error("ik.mode", exc) from None
     if not start.success[0]:
         where = samples.T[first, :3, 3]
         raise _failure(s, tr.approach_time, where, "the start pose is out of reach", start.why(0))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ikservo.sim.scenario.schema import ScenarioError
+from ikservo.sim.scenario.schema import FieldError
 
 Array = npt.NDArray[np.float64]
 
@@ -38,24 +38,23 @@ class Rates:
     servo_per_ik: int
 
 
-def _multiple(slow: float, fast: float, what: str, source: str) -> int:
+def _multiple(slow: float, fast: float, what: str) -> int:
     ratio = slow / fast
     if not abs(ratio - round(ratio)) <= 1e-9 * ratio or round(ratio) < 1:
-        raise ScenarioError(
-            f"{source}: rates.{what}: {slow:g} s is not a whole multiple of {fast:g} s"
-        )
+        raise FieldError(f"rates.{what}", f"{slow:g} s is not a whole multiple of {fast:g} s")
     return round(ratio)
 
 
-def nest_rates(physics_dt: float, servo_dt: float, ik_dt: float, source: str) -> Rates:
-    """Check that the periods nest and return them.
+def nest_rates(physics_dt: float, servo_dt: float, ik_dt: float) -> Rates:
+    """Check that the periods [s] nest and return them.
 
     Raises:
-        ScenarioError: a period that is not a whole multiple of the faster one.
+        FieldError: ``rates.servo_dt`` or ``rates.ik_dt``, not a whole multiple of the faster
+            period (the caller says where the rates came from).
     """
     return Rates(
-        physics_dt, servo_dt, ik_dt, _multiple(servo_dt, physics_dt, "servo_dt", source),
-        _multiple(ik_dt, servo_dt, "ik_dt", source),
+        physics_dt, servo_dt, ik_dt, _multiple(servo_dt, physics_dt, "servo_dt"),
+        _multiple(ik_dt, servo_dt, "ik_dt"),
     )  # fmt: skip
 
 

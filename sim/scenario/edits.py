@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ikservo.models.errors import read_text, shown_path
-from ikservo.sim.scenario.schema import Record, ScenarioError, declared, join
+from ikservo.sim.scenario.schema import Record, ScenarioError, declared, error_at, join
 from ikservo.sim.scenario.schema_paths import declaration, keys_of
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?")
@@ -86,7 +86,7 @@ class Edits:
         parent, last = self._parent(data, path, label, create=True)
         if isinstance(parent, list):
             if last > len(parent):
-                raise ScenarioError(f"{label}: {path}: the array has {len(parent)} tables")
+                raise error_at(label, path, f"the array has {len(parent)} tables")
             parent[last:last + 1] = [value]  # fmt: skip
         else:
             parent[last] = value
@@ -144,7 +144,7 @@ class Edits:
         for step, after in itertools.pairwise(steps):
             node = self._child(node, step, isinstance(after, int), path, label, create)
         if not isinstance(node, list if isinstance(steps[-1], int) else dict):
-            raise ScenarioError(f"{label}: {path}: not a table here in {self.source}")
+            raise error_at(label, path, f"not a table here in {self.source}")
         return node, steps[-1]
 
     def _child(
@@ -152,17 +152,17 @@ class Edits:
     ) -> Any:
         if isinstance(step, int):
             if not isinstance(node, list) or step >= len(node):
-                raise ScenarioError(f"{label}: {path}: there is no table [{step}]")
+                raise error_at(label, path, f"there is no table [{step}]")
             return node[step]
         if not isinstance(node, dict):
-            raise ScenarioError(f"{label}: {path}: an array of tables; pick one with [i]")
+            raise error_at(label, path, "an array of tables; pick one with [i]")
         if step not in node:
             if not create:
                 raise KeyError(step)
             node[step] = [] if array else {}
         child = node[step]
         if not isinstance(child, dict | list):
-            raise ScenarioError(f"{label}: {path}: {step!r} is not a table in {self.source}")
+            raise error_at(label, path, f"{step!r} is not a table in {self.source}")
         return child
 
     def _drop_other_kinds(self, data: dict[str, Any], path: str, kind: Any) -> None:

@@ -48,7 +48,9 @@ from ikservo.sim.scenario.schema import (
     FieldError,
     Record,
     ScenarioError,
+    error_at,
     key,
+    prefix,
     read_record,
     to_tables,
 )
@@ -126,6 +128,21 @@ class Scenario(Record):
         edits.origins = dict(self.origins)
         return edits.origin(key)
 
+    def where(self, key: str) -> str:
+        """How a message about ``key`` starts: ``origin: key`` (:meth:`origin`)."""
+        return prefix(self.origin(key), key)
+
+    def error(self, key: str, message: object, *, origin_of: str | None = None) -> ScenarioError:
+        """The error ``origin: key: message``: one line naming where, which key and what is allowed.
+
+        Args:
+            key: the key's dotted path.
+            message: what is wrong and what is allowed.
+            origin_of: the key whose origin is named (default ``key``), e.g. the ``rates`` table
+                for a rate that does not nest with the others.
+        """
+        return error_at(self.origin(origin_of or key), key, message)
+
     def check(self) -> None:
         """The path starts, and the rates and disturbances fit, inside the run."""
         total = self.total_time
@@ -194,17 +211,19 @@ def read_gains_table(path: str | Path) -> dict[str, Any]:
     where, table = "", cast(Any, data)  # top-level kp/ki/kd
     if servo is not None or not {"kp", "ki", "kd"} & data.keys():
         if not isinstance(servo, dict | None):
-            raise ScenarioError(f"{source}: servo: must be a table holding [servo.gains]")
+            raise error_at(source, "servo", "must be a table holding [servo.gains]")
         where, table = "servo.gains", (servo or {}).get("gains")
         if not isinstance(table, dict):
-            raise ScenarioError(
-                f"{source}: servo.gains: missing; a gains file holds a [servo.gains] table with "
-                "kp, ki, kd (as `ikservo gains design` writes)"
+            raise error_at(
+                source,
+                "servo.gains",
+                "missing; a gains file holds a [servo.gains] table with kp, ki, kd (as "
+                "`ikservo gains design` writes)",
             )
     try:
         return dataclasses.asdict(read_record(GainsSpec, table, where))
     except FieldError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+        raise error_at(source, exc.key, exc.message) from None
 
 
 def load_scenario(
@@ -245,4 +264,4 @@ def load_scenario(
             Scenario, data, source=source, origins=tuple(sorted(edits.origins.items()))
         )
     except FieldError as exc:
-        raise ScenarioError(f"{edits.origin(exc.key)}: {exc}") from None
+        raise error_at(edits.origin(exc.key), exc.key, exc.message) from None

@@ -8,7 +8,9 @@ built in code is as valid as one read from a file. :func:`read_record` builds a 
 TOML (unknown keys are refused with a did-you-mean); :func:`to_tables` writes it back.
 
 Errors are :class:`FieldError` (a key and what is allowed); the reader prefixes them with the
-table they are in and where the value came from (a file, or a ``--set`` argument).
+table they are in and where the value came from (a file, or a ``--set`` argument). Every message
+about a key has that form, ``origin: key: what is allowed``, made by :func:`error_at` (or
+:func:`prefix`, its start).
 """
 
 from __future__ import annotations
@@ -40,6 +42,22 @@ class FieldError(ScenarioError):
     def within(self, table: str) -> FieldError:
         """Return the same error with ``table`` prefixed to its key."""
         return FieldError(join(table, self.key), self.message)
+
+
+def prefix(origin: str, key: str) -> str:
+    """How a message about ``key`` starts: ``origin: key``.
+
+    Args:
+        origin: where the value came from: a file (as :func:`~ikservo.models.errors.shown_path`
+            shows it) or the argument that set it (``--set ...``).
+        key: the key's dotted path (``rates.servo_dt``).
+    """
+    return f"{origin}: {key}"
+
+
+def error_at(origin: str, key: str, message: object) -> ScenarioError:
+    """The error ``origin: key: message``, one line naming where, which key and what is allowed."""
+    return ScenarioError(f"{prefix(origin, key)}: {message}")
 
 
 def key(default: Any = MISSING, **spec: Any) -> Any:
