@@ -24,6 +24,7 @@ from ikservo.models.loader import keyframe_qpos, load
 from ikservo.sim.cli.args import require
 from ikservo.sim.cli.gains import STEP_DEG, STEP_M
 from ikservo.sim.runs.files import output_file, write_text_atomic
+from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q
 
 if TYPE_CHECKING:
     import mujoco
@@ -44,16 +45,14 @@ def _configuration(args: argparse.Namespace, model: mujoco.MjModel, chain: Chain
             return np.asarray(model.qpos0[chain.qpos_adr], dtype=np.float64)
     if len(args.q) != chain.n:
         raise ConfigError(f"--q: the model has {chain.n} joints, got {len(args.q)} values")
-    q = np.array(args.q, dtype=np.float64)
-    q[chain.revolute] = np.deg2rad(q[chain.revolute])  # slides are typed in m
-    return q
+    return q_from_typed(args.q, chain.revolute)
 
 
 def shown_q(q: Array, chain: Chain) -> str:
     """A configuration as the user types it: hinges in deg, slides in m (``[0.00, 90.00, 0.7]``)."""
     parts = [
-        f"{np.rad2deg(v):.2f}" if hinge else f"{v:.4g}"
-        for v, hinge in zip(q, chain.revolute, strict=True)
+        f"{v:.2f}" if hinge else f"{v:.4g}"
+        for v, hinge in zip(typed_from_q(q, chain.revolute), chain.revolute, strict=True)
     ]
     return "[" + ", ".join(parts) + "]"
 

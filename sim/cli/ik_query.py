@@ -31,6 +31,7 @@ from ikservo.ik.tolerances import STRICT
 from ikservo.models.errors import ConfigError, UnknownNameError
 from ikservo.models.loader import keyframe_qpos, load
 from ikservo.sim.planning.trajectory import rpy_pose
+from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q
 
 Array = npt.NDArray[np.float64]
 EXIT_OK, EXIT_NONE = 0, 1
@@ -99,10 +100,7 @@ def _initial(args: argparse.Namespace, model: Any, chain: Chain) -> Array:
             return np.zeros(chain.n)
     if len(args.q0) != chain.n:
         raise ConfigError(f"--q0: the model has {chain.n} joints, got {len(args.q0)} values")
-    q0 = np.array(args.q0, dtype=np.float64)
-    if not args.rad:
-        q0[chain.revolute] = np.deg2rad(q0[chain.revolute])
-    return q0
+    return q_from_typed(args.q0, chain.revolute, degrees=not args.rad)
 
 
 def _tolerance(value: float | None, option: str, unit: str, default: float) -> float:
@@ -249,8 +247,7 @@ def _approaches(
 
 
 def _angles(q: Array, chain: Chain, rad: bool) -> str:
-    shown = np.where(chain.revolute, q if rad else np.rad2deg(q), q)
-    return ", ".join(f"{v:.4f}" for v in shown)
+    return ", ".join(f"{v:.4f}" for v in typed_from_q(q, chain.revolute, degrees=not rad))
 
 
 def _error_text(x: float | None) -> str:
@@ -275,8 +272,7 @@ def _print_human(out: dict[str, Any], chain: Chain, rad: bool) -> None:
     if out["solutions"]:
         print(f"{'branch':<40} {header}   pos err [m]  rot err [rad]")
     for s in out["solutions"]:
-        q = np.array(s["q"])
-        shown = np.where(chain.revolute, q if rad else np.rad2deg(q), q)
+        shown = typed_from_q(s["q"], chain.revolute, degrees=not rad)
         cols = "  ".join(f"{v:9.4f}" for v in shown)
         print(
             f"{s['branch']:<40} {cols}   {_error_text(s['position_error']):>11}"

@@ -38,6 +38,7 @@ from ikservo.sim.planning.timeline import Rates, Timeline, build_timeline, nest_
 from ikservo.sim.planning.trajectory import Path
 from ikservo.sim.scenario.scenario import Scenario
 from ikservo.sim.scenario.schema import FieldError
+from ikservo.sim.scenario.typed_q import q_from_typed
 
 Array = npt.NDArray[np.float64]
 
@@ -97,9 +98,7 @@ def _initial(s: Scenario, model: mujoco.MjModel, chain: Chain) -> Array:
         if len(s.initial_q) != chain.n:
             got = len(s.initial_q)
             raise s.error("initial.q", f"the model has {chain.n} joints, got {got}")
-        q0 = np.array(s.initial_q, dtype=np.float64)
-        q0[chain.revolute] = np.deg2rad(q0[chain.revolute])  # slides are typed in m
-        return q0
+        return q_from_typed(s.initial_q, chain.revolute)
     try:
         q: Array = keyframe_qpos(model, s.initial_keyframe or "home")[chain.qpos_adr]
     except IkservoError as exc:
