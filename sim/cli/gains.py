@@ -4,7 +4,8 @@
 file accepts; ``step`` runs one joint's step in MuJoCo and prints predicted against simulated
 metrics, with a PNG plot. Hinge positions are typed in deg; a slide's (the Stanford arm's boom) in
 m, and its inertia and gains are in kg, N/m, N/(m·s) and N·s/m. This module declares the options
-only (``ikservo --help`` reads it); :mod:`ikservo.sim.cli.gains_commands` does the work.
+only (``ikservo --help`` reads it); :mod:`ikservo.sim.cli.gains_commands` runs them, on the work
+in :mod:`ikservo.sim.gains`.
 """
 
 from __future__ import annotations
@@ -12,14 +13,13 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
+from ikservo.controllers.step_size import STEP_DEG, STEP_M
 from ikservo.sim.cli.args import finite_float
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
 else:
     _SubParsers = argparse._SubParsersAction
-
-STEP_DEG, STEP_M = 0.5, 0.005  # default step sizes: a hinge's [deg], a slide's [m]
 
 
 def _cmd_design(args: argparse.Namespace) -> int:

@@ -1,30 +1,30 @@
-"""What ``ikservo gains design`` and ``gains step`` do (:mod:`sim.cli.gains` declares options).
+"""``ikservo gains design`` and ``gains step``: their options checked, their results printed.
 
-``design`` prints a table per joint and writes a TOML snippet (``[servo.gains]``) that a scenario
-file accepts; ``step`` runs one joint's step in MuJoCo and prints predicted against simulated
-metrics, with a PNG plot. Hinge positions are typed in deg; a slide's (the Stanford arm's boom) in
-m, and its inertia and gains are in kg, N/m, N/(m·s) and N·s/m.
+:mod:`ikservo.sim.cli.gains` declares the options. ``design`` prints a table per joint and writes a
+TOML snippet (``[servo.gains]``) that a scenario file accepts; ``step`` runs one joint's step in
+MuJoCo (:func:`ikservo.sim.gains.check_step`) and prints predicted against simulated metrics, with
+a PNG plot. Hinge positions are typed in deg; a slide's (the Stanford arm's boom) in m, and its
+inertia and gains are in kg, N/m, N/(m·s) and N·s/m.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
-from ikservo.controllers.gains import PIDGains
 from ikservo.controllers.placement import joint_plants
+from ikservo.controllers.step_size import default_step
 from ikservo.ik.chain import Chain
-from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
-from ikservo.models.loader import keyframe_qpos, load
+from ikservo.models.errors import ConfigError, UnknownNameError
+from ikservo.models.loader import load
 from ikservo.sim.cli.args import require
-from ikservo.sim.cli.gains import STEP_DEG, STEP_M
+from ikservo.sim.gains import check_step, home_q, plot_step, read_gains
 from ikservo.sim.runs.files import output_file, write_text_atomic
-from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q
+from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q, value_from_typed
 
 if TYPE_CHECKING:
     import mujoco
@@ -39,10 +39,7 @@ UNITS = {  # joint kind -> inertia, Kp, Ki, Kd
 
 def _configuration(args: argparse.Namespace, model: mujoco.MjModel, chain: Chain) -> Array:
     if args.q is None:
-        try:
-            return keyframe_qpos(model)[chain.qpos_adr]
-        except UnknownNameError:
-            return np.asarray(model.qpos0[chain.qpos_adr], dtype=np.float64)
+        return home_q(model, chain)
     if len(args.q) != chain.n:
         raise ConfigError(f"--q: the model has {chain.n} joints, got {len(args.q)} values")
     return q_from_typed(args.q, chain.revolute)
@@ -124,28 +121,12 @@ def design(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_gains(path: str, n: int) -> PIDGains:
-    """Read a gains file (see :func:`~.scenario.read_gains_table`) for a chain of n joints.
-
-    Raises:
-        ConfigError: the file is unreadable, or its gains are not n numbers ≥ 0 each.
-    """
-    from ikservo.sim.scenario.scenario import read_gains_table
-
-    return PIDGains.from_mapping(
-        read_gains_table(path), n, where=f"{shown_path(path)}: servo.gains"
-    )
-
-
 def step(args: argparse.Namespace) -> int:
     """``gains step``: one joint's step, predicted against simulated; return 0."""
     png = output_file(args.png or f"step_{args.joint}.png", "--png")
     require("--duration", args.duration, gt=0.0)
     if args.size == 0:
         raise ConfigError("--size: must be a non-zero step [deg, or m for a slide], got 0")
-    from ikservo.controllers.design import predict
-    from ikservo.controllers.step_test import simulate_joint_step
-
     loaded = load(args.model)
     model = loaded.model
     steps = args.duration / model.opt.timestep
@@ -162,11 +143,10 @@ def step(args: argparse.Namespace) -> int:
     hinge = bool(chain.revolute[k])
     gains = read_gains(args.gains, chain.n)
     q = _configuration(args, model, chain)
-    typed = args.size if args.size is not None else STEP_DEG if hinge else STEP_M
-    size, unit = (math.radians(typed), "deg") if hinge else (typed, "m")
-    plant = joint_plants(model, chain, q, float(model.opt.timestep))[k]
-    predicted = predict(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
-    sim = simulate_joint_step(model, chain, gains, args.joint, size, args.duration, q)
+    typed = args.size if args.size is not None else default_step(hinge)
+    size, unit = value_from_typed(typed, hinge), "deg" if hinge else "m"
+    check = check_step(model, chain, gains, k, size, args.duration, q)
+    predicted, sim = check.predicted, check.simulated
     print(f"{loaded.name} {args.joint}: {typed:g} {unit} step, others held, gravity compensated")
     print(f"{'metric':<22} {'predicted':>10} {'simulated':>10}")
     for label, a, b in (
@@ -182,45 +162,6 @@ def step(args: argparse.Namespace) -> int:
             f"the torque saturated in {sim.saturation_fraction:.1%} of the steps: the linear "
             "prediction does not hold there (try a smaller --size)"
         )
-    _plot(png, plant, gains, k, sim.t, sim.y, size, hinge)
+    plot_step(png, check, gains, k, hinge)
     print(f"wrote {png}")
     return 0
-
-
-def draw_step(
-    ax: Any, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
-) -> None:
-    """Draw joint k's step response on ``ax``, in deg (hinge) or mm (slide).
-
-    The linear prediction at the plant's period, the simulated response y (t) [rad or m] and
-    the step ``size`` [rad or m].
-    """
-    import control
-
-    from ikservo.controllers.design import loops
-
-    _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
-    response = control.step_response(T, timepts=t)
-    shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
-    ax.plot(t, shown(np.squeeze(response.outputs) * size), label="predicted (python-control)")
-    ax.plot(t, shown(y), "--", label="simulated (MuJoCo)")
-    ax.axhline(float(shown(size)), color="grey", lw=0.8)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{plant.joint} displacement [{unit}]")
-
-
-def _plot(
-    png: Path, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
-) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    draw_step(ax, plant, gains, k, t, y, size, hinge)
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(png, dpi=120)
-    plt.close(fig)

@@ -4,9 +4,10 @@
   objective when there are several);
 - ``importances.png``: ``plot_param_importances`` (fANOVA), once two trials are complete;
 - ``pareto_front.png``: ``plot_pareto_front``, for a multi-objective study;
-- ``step_response.png``: a 0.5° step of each joint with the best gains, the others held and
-  gravity compensated: predicted by the linear model (:func:`ikservo.controllers.design.loops`, the
-  step test's servo: at the physics step, no derivative filter) against simulated in MuJoCo
+- ``step_response.png``: a step of each joint (the default of ``ikservo gains step``,
+  :mod:`ikservo.controllers.step_size`) with the best gains, the others held and gravity
+  compensated: predicted by the linear model (:func:`ikservo.controllers.design.loops`, the step
+  test's servo: at the physics step, no derivative filter) against simulated in MuJoCo
   (:func:`ikservo.controllers.step_test.simulate_joint_step`), as ``ikservo gains step`` shows one
   joint.
 
@@ -27,7 +28,8 @@ from typing import Any
 import numpy as np
 import optuna
 
-from ikservo.sim.cli.gains import STEP_DEG, STEP_M
+from ikservo.controllers.step_size import STEP_DEG, STEP_M, default_step
+from ikservo.sim.scenario.typed_q import value_from_typed
 from ikservo.sim.tuning.study import Context
 
 STEP_SECONDS = 0.5
@@ -89,7 +91,7 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
     import matplotlib.pyplot as plt
 
     from ikservo.controllers.step_test import simulate_joint_step
-    from ikservo.sim.cli.gains_commands import draw_step
+    from ikservo.sim.gains import draw_step
 
     cand = ctx.space.candidate(best.params)
     plan = ctx.plans[0]
@@ -101,7 +103,7 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
     dt = float(model.opt.timestep)  # the step test's servo runs at the physics step
     for j, (ax, plant) in enumerate(zip(axes.ravel(), ctx.plants, strict=False)):
         hinge = bool(chain.revolute[j])
-        size = math.radians(STEP_DEG) if hinge else STEP_M
+        size = value_from_typed(default_step(hinge), hinge)
         sim = simulate_joint_step(model, chain, g, plant.joint, size, STEP_SECONDS, plan.q0)
         at_dt = dataclasses.replace(plant, dt=dt)
         draw_step(ax, at_dt, g, j, sim.t, sim.y, size, hinge)

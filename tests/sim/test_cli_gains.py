@@ -162,7 +162,7 @@ def test_a_step_plot_shows_a_hinge_in_degrees_and_a_slide_in_millimetres(
     from ikservo.controllers.placement import joint_plants
     from ikservo.ik.chain import Chain
     from ikservo.models.loader import keyframe_qpos, load
-    from ikservo.sim.cli.gains_commands import draw_step
+    from ikservo.sim.gains import draw_step
 
     model = load("stanford").model
     chain = Chain.from_model(model)

@@ -1,0 +1,124 @@
+"""The work behind ``ikservo gains``: gains files, one joint's step checked, and its plot.
+
+:func:`read_gains` reads a gains file for a chain; :func:`check_step` steps one joint in MuJoCo
+(the others held, gravity compensated) and predicts the same step from the linear model;
+:func:`draw_step` draws the two on a matplotlib axis (the tuning run's ``step_response.png`` draws
+one per joint) and :func:`plot_step` writes one joint's PNG. Positions are in rad for a hinge and
+in m for a slide; the command line (:mod:`ikservo.sim.cli.gains_commands`) converts what is typed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.placement import JointPlant, joint_plants
+from ikservo.ik.chain import Chain
+from ikservo.models.errors import UnknownNameError, shown_path
+from ikservo.models.loader import keyframe_qpos
+from ikservo.sim.scenario.scenario import read_gains_table
+from ikservo.sim.scenario.schema import prefix
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ikservo.controllers.design import LoopPrediction
+    from ikservo.controllers.step_test import StepResponse
+
+Array = npt.NDArray[np.float64]
+
+
+def home_q(model: mujoco.MjModel, chain: Chain) -> Array:
+    """The chain's configuration at the model's ``home`` keyframe, else at qpos0 [rad, m]."""
+    try:
+        return keyframe_qpos(model)[chain.qpos_adr]
+    except UnknownNameError:
+        return np.asarray(model.qpos0[chain.qpos_adr], dtype=np.float64)
+
+
+def read_gains(path: str, n: int) -> PIDGains:
+    """Read a gains file (see :func:`~.scenario.read_gains_table`) for a chain of n joints.
+
+    Raises:
+        ConfigError: the file is unreadable, or its gains are not n numbers ≥ 0 each.
+    """
+    return PIDGains.from_mapping(
+        read_gains_table(path), n, where=prefix(shown_path(path), "servo.gains")
+    )
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """One joint's step, predicted by the linear model and simulated in MuJoCo.
+
+    Attributes:
+        plant: the joint's linear plant at the physics step.
+        predicted: the linear prediction (python-control's ``step_info`` and the margins).
+        simulated: the MuJoCo step (the others held, gravity compensated).
+    """
+
+    plant: JointPlant
+    predicted: LoopPrediction
+    simulated: StepResponse
+
+
+def check_step(
+    model: mujoco.MjModel, chain: Chain, gains: PIDGains, k: int, size: float, duration: float,
+    q: Array,
+) -> StepCheck:  # fmt: skip
+    """Step joint k by ``size`` [rad, or m for a slide] from q (n,) for ``duration`` [s].
+
+    The prediction is at the physics step, as the step test's servo runs.
+    """
+    from ikservo.controllers.design import predict  # python-control: ~1.7 s, only for this
+    from ikservo.controllers.step_test import simulate_joint_step
+
+    joint = chain.joint_names[k]
+    plant = joint_plants(model, chain, q, float(model.opt.timestep))[k]
+    predicted = predict(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    simulated = simulate_joint_step(model, chain, gains, joint, size, duration, q)
+    return StepCheck(plant, predicted, simulated)
+
+
+def draw_step(
+    ax: Any, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
+) -> None:
+    """Draw joint k's step response on ``ax``, in deg (hinge) or mm (slide).
+
+    The linear prediction at the plant's period, the simulated response y (t) [rad or m] and
+    the step ``size`` [rad or m].
+    """
+    import control
+
+    from ikservo.controllers.design import loops
+
+    _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    response = control.step_response(T, timepts=t)
+    shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
+    ax.plot(t, shown(np.squeeze(response.outputs) * size), label="predicted (python-control)")
+    ax.plot(t, shown(y), "--", label="simulated (MuJoCo)")
+    ax.axhline(float(shown(size)), color="grey", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{plant.joint} displacement [{unit}]")
+
+
+def plot_step(png: Path, check: StepCheck, gains: PIDGains, k: int, hinge: bool) -> None:
+    """Write joint k's step (:func:`draw_step`) as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sim = check.simulated
+    fig, ax = plt.subplots(figsize=(7, 4))
+    draw_step(ax, check.plant, gains, k, sim.t, sim.y, sim.size, hinge)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
