@@ -11,6 +11,7 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from ikservo.sim.cli.args import finite_float
+from ikservo.sim.tuning.settings import RECORD, SAMPLERS, Settings
 
 if TYPE_CHECKING:
     _SubParsers = argparse._SubParsersAction[Any]
@@ -18,13 +19,6 @@ else:
     _SubParsers = argparse._SubParsersAction
 
 EXIT_OK, EXIT_INTERRUPTED = 0, 130
-SAMPLERS = (
-    "tpe",
-    "cmaes",
-    "gp",
-    "nsga2",
-    "grid",
-)  # as ikservo.sim.tuning.study.SAMPLERS (no import)
 
 
 def _count(text: str) -> int:
@@ -92,7 +86,10 @@ def add_tune(sub: _SubParsers) -> None:
         "on several machines (default: DIR/study.journal, no server)",
     )
     p.add_argument(
-        "--sampler", choices=SAMPLERS, default="tpe", help="Optuna sampler (default tpe)"
+        "--sampler",
+        choices=SAMPLERS,
+        default=Settings.sampler,
+        help=f"Optuna sampler (default {Settings.sampler})",
     )
     p.add_argument("--space", metavar="FILE", help="search-space TOML (default: the defaults)")
     p.add_argument(
@@ -105,16 +102,16 @@ def add_tune(sub: _SubParsers) -> None:
     p.add_argument(
         "--batch",
         type=_count,
-        default=8,
+        default=Settings.batch,
         metavar="B",
-        help="trials per batched simulation (default 8)",
+        help=f"trials per batched simulation (default {Settings.batch})",
     )
     p.add_argument(
         "--workers",
         type=_count,
-        default=1,
+        default=Settings.workers,
         metavar="K",
-        help="worker processes on this machine (default 1)",
+        help=f"worker processes on this machine (default {Settings.workers})",
     )
     p.add_argument(
         "--timeout", type=finite_float, metavar="S", help="start no batch after S seconds"
@@ -122,9 +119,9 @@ def add_tune(sub: _SubParsers) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/tune/STUDY)")
     p.add_argument(
         "--record",
-        choices=("best", "all", "none"),
-        default="none",
-        help="Rerun recordings: the best trial, every trial, or none (default)",
+        choices=RECORD,
+        default=Settings.record,
+        help=f"Rerun recordings: the best trial, every trial, or none (default {Settings.record})",
     )
     p.add_argument(
         "--set",
@@ -141,9 +138,9 @@ def add_tune(sub: _SubParsers) -> None:
     p.add_argument(
         "--heartbeat",
         type=_count,
-        default=10,
+        default=Settings.heartbeat,
         metavar="S",
         help="heartbeat interval [s]; a dead worker's trial is failed and retried "
-        "after twice that (default 10)",
+        f"after twice that (default {Settings.heartbeat})",
     )
     p.set_defaults(func=_cmd_tune)

@@ -5,10 +5,25 @@ search space and its TOML file), :mod:`~ikservo.sim.tuning.objective` (weighted 
 :mod:`~ikservo.sim.tuning.evaluate` (batched simulation), :mod:`~ikservo.sim.tuning.storage`
 (journal file or database, heartbeat), :mod:`~ikservo.sim.tuning.study` (setup and the worker loop),
 :mod:`~ikservo.sim.tuning.baselines`, :mod:`~ikservo.sim.tuning.summary`,
-:mod:`~ikservo.sim.tuning.outputs` and :mod:`~ikservo.sim.tuning.plots`. Importing this package
-imports Optuna.
+:mod:`~ikservo.sim.tuning.outputs` and :mod:`~ikservo.sim.tuning.plots`;
+:mod:`~ikservo.sim.tuning.settings` declares the options (and imports neither Optuna nor numpy:
+``ikservo --help`` reads it). :func:`tune` is imported on first use, and with it Optuna.
 """
 
-from ikservo.sim.tuning.api import TuneResult, tune
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ikservo.sim.tuning.api import TuneResult, tune
 
 __all__ = ["TuneResult", "tune"]
+
+
+def __getattr__(name: str) -> Any:
+    """Import :mod:`~ikservo.sim.tuning.api` when :func:`tune` or its result is first used."""
+    if name not in __all__:
+        raise AttributeError(f"module 'ikservo.sim.tuning' has no attribute {name!r}")
+    from ikservo.sim.tuning import api
+
+    return getattr(api, name)

@@ -29,7 +29,8 @@ from typing import Any
 
 from ikservo.models.errors import ConfigError
 from ikservo.sim.runs.files import output_folder
-from ikservo.sim.tuning.study import Context, Settings, open_context, plan_scenarios
+from ikservo.sim.tuning.settings import Settings
+from ikservo.sim.tuning.study import Context, open_context, plan_scenarios
 from ikservo.sim.tuning.worker import Progress, work
 
 _SPAWN = multiprocessing.get_context("spawn")
@@ -64,18 +65,18 @@ def tune(
     *,
     study: str | None = None,
     storage: str | None = None,
-    sampler: str = "tpe",
+    sampler: str = Settings.sampler,
     space: str | os.PathLike[str] | None = None,
     objective: str | Sequence[str] | None = None,
-    batch: int = 8,
-    workers: int = 1,
+    batch: int = Settings.batch,
+    workers: int = Settings.workers,
     timeout: float | None = None,
     out: str | os.PathLike[str] | None = None,
-    record: str = "none",
+    record: str = Settings.record,
     overrides: Sequence[str] = (),
     holdout: str | None = None,
     seed: int | None = None,
-    heartbeat: int = 10,
+    heartbeat: int = Settings.heartbeat,
     say: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Run (or continue) a tuning study, then compare its best servo with the baselines.

@@ -13,7 +13,6 @@ are done, the time is up, the grid is exhausted or a stop was requested (between
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import warnings
@@ -31,94 +30,22 @@ from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.baselines import Baselines, compute_baselines
 from ikservo.sim.tuning.evaluate import Evaluator
 from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
+from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import SearchSpace
 from ikservo.sim.tuning.space_file import load_space
 from ikservo.sim.tuning.storage import open_storage
 
-SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
-RECORD = ("best", "all", "none")
 ATTR = "ikservo."  # prefix of the study's user attributes
 FAIL_REASON = "fail_reason"
 WORKER = f"{socket.gethostname()}:{os.getpid()}"  # a trial's worker, as its user attr "worker"
 Say = Callable[[str], None]
 
 
-@dataclass(frozen=True)
-class Settings:
-    """What a tuning run is asked to do (``ikservo tune``'s options), validated on construction.
-
-    Attributes:
-        scenarios: the tuning scenarios (names or files), at least one.
-        trials: trials this run adds (over all its workers), >= 0.
-        study: the study's name (default ``tune-`` and the scenario names).
-        storage: a database URL, or None for the journal file in ``out``.
-        sampler: one of :data:`SAMPLERS`.
-        space: the search-space file (None: the defaults).
-        objectives: objective expressions; two or more: multi-objective. Empty: the default
-            (NSGA-II: tracking against effort).
-        batch: trials evaluated in one batched simulation, >= 1.
-        workers: processes on this machine, >= 1.
-        timeout: no batch starts after this many seconds [s] (None: no limit).
-        out: the output folder (default ``runs/tune/STUDY``).
-        record: ``best``, ``all`` or ``none``: Rerun recordings of trials.
-        overrides: ``KEY=VALUE`` edits applied to every scenario (``--set``).
-        holdout: the held-out scenario (None: one chosen for the model, see tune()).
-        seed: the samplers' seed (worker i uses seed + i; None: random).
-        heartbeat: heartbeat interval [s], >= 1 (grace period: twice that).
-    """
-
-    scenarios: tuple[str, ...]
-    trials: int
-    study: str | None = None
-    storage: str | None = None
-    sampler: str = "tpe"
-    space: str | None = None
-    objectives: tuple[str, ...] = ()
-    batch: int = 8
-    workers: int = 1
-    timeout: float | None = None
-    out: str | None = None
-    record: str = "none"
-    overrides: tuple[str, ...] = ()
-    holdout: str | None = None
-    seed: int | None = None
-    heartbeat: int = 10
-
-    def __post_init__(self) -> None:
-        """Check every option (one-line errors naming the option)."""
-        if not self.scenarios:
-            raise ConfigError("tune: give at least one scenario")
-        counts = {
-            "--trials": (self.trials, 0),
-            "--batch": (self.batch, 1),
-            "--workers": (self.workers, 1),
-            "--heartbeat": (self.heartbeat, 1),
-        }
-        for name, (value, low) in counts.items():
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ConfigError(f"{name}: must be an integer >= {low}, got {value!r}")
-        if self.sampler not in SAMPLERS:
-            raise ConfigError(f"--sampler {self.sampler!r}: allowed: {', '.join(SAMPLERS)}")
-        if self.record not in RECORD:
-            raise ConfigError(f"--record {self.record!r}: allowed: {', '.join(RECORD)}")
-        if self.timeout is not None and not (math.isfinite(self.timeout) and self.timeout > 0):
-            raise ConfigError(f"--timeout: must be > 0 seconds, got {self.timeout}")
-        if self.seed is not None and not (isinstance(self.seed, int) and 0 <= self.seed < 2**31):
-            raise ConfigError(f"--seed: must be an integer 0 .. 2**31 - 1, got {self.seed!r}")
-        if len(set(self.scenarios)) != len(self.scenarios):
-            raise ConfigError("tune: a scenario is named twice")
-
-    @property
-    def study_name(self) -> str:
-        """The study's name."""
-        return self.study or "tune-" + "-".join(Path(s).stem for s in self.scenarios)
-
-    @property
-    def objective_texts(self) -> tuple[str, ...]:
-        """The objectives as given, or the default for the sampler."""
-        if self.objectives:
-            return self.objectives
-        return DEFAULT_PAIR if self.sampler == "nsga2" else (DEFAULT,)
+def objective_texts(s: Settings) -> tuple[str, ...]:
+    """The objectives as given, or the default for the sampler."""
+    if s.objectives:
+        return s.objectives
+    return DEFAULT_PAIR if s.sampler == "nsga2" else (DEFAULT,)
 
 
 @dataclass
@@ -169,7 +96,7 @@ def open_context(
     first = plans[0]
     plants = joint_plants(first.nominal, first.chain, first.q0, first.timeline.rates.servo_dt)
     space = load_space(s.space, plants)
-    objectives = [parse_objective(t) for t in s.objective_texts]
+    objectives = [parse_objective(t) for t in objective_texts(s)]
     if not space.distributions() and s.trials:
         raise ConfigError(f"{s.space}: every parameter is fixed; nothing to tune")
     storage, storage_name = open_storage(s.storage, folder, s.heartbeat)

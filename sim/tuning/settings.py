@@ -1,0 +1,88 @@
+"""What a tuning run is asked to do: ``ikservo tune``'s options and :func:`~.api.tune`'s arguments.
+
+:class:`Settings` declares each option once, with its default, and checks it on construction; the
+command line's defaults and choices are read from here (this module imports neither Optuna nor
+numpy, so that ``ikservo --help`` stays fast).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ikservo.models.errors import ConfigError
+
+SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
+RECORD = ("best", "all", "none")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What a tuning run is asked to do (``ikservo tune``'s options), validated on construction.
+
+    Attributes:
+        scenarios: the tuning scenarios (names or files), at least one.
+        trials: trials this run adds (over all its workers), >= 0.
+        study: the study's name (default ``tune-`` and the scenario names).
+        storage: a database URL, or None for the journal file in ``out``.
+        sampler: one of :data:`SAMPLERS`.
+        space: the search-space file (None: the defaults).
+        objectives: objective expressions; two or more: multi-objective. Empty: the default
+            (NSGA-II: tracking against effort).
+        batch: trials evaluated in one batched simulation, >= 1.
+        workers: processes on this machine, >= 1.
+        timeout: no batch starts after this many seconds [s] (None: no limit).
+        out: the output folder (default ``runs/tune/STUDY``).
+        record: ``best``, ``all`` or ``none``: Rerun recordings of trials.
+        overrides: ``KEY=VALUE`` edits applied to every scenario (``--set``).
+        holdout: the held-out scenario (None: one chosen for the model, see tune()).
+        seed: the samplers' seed (worker i uses seed + i; None: random).
+        heartbeat: heartbeat interval [s], >= 1 (grace period: twice that).
+    """
+
+    scenarios: tuple[str, ...]
+    trials: int
+    study: str | None = None
+    storage: str | None = None
+    sampler: str = "tpe"
+    space: str | None = None
+    objectives: tuple[str, ...] = ()
+    batch: int = 8
+    workers: int = 1
+    timeout: float | None = None
+    out: str | None = None
+    record: str = "none"
+    overrides: tuple[str, ...] = ()
+    holdout: str | None = None
+    seed: int | None = None
+    heartbeat: int = 10
+
+    def __post_init__(self) -> None:
+        """Check every option (one-line errors naming the option)."""
+        if not self.scenarios:
+            raise ConfigError("tune: give at least one scenario")
+        counts = {
+            "--trials": (self.trials, 0),
+            "--batch": (self.batch, 1),
+            "--workers": (self.workers, 1),
+            "--heartbeat": (self.heartbeat, 1),
+        }
+        for name, (value, low) in counts.items():
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ConfigError(f"{name}: must be an integer >= {low}, got {value!r}")
+        if self.sampler not in SAMPLERS:
+            raise ConfigError(f"--sampler {self.sampler!r}: allowed: {', '.join(SAMPLERS)}")
+        if self.record not in RECORD:
+            raise ConfigError(f"--record {self.record!r}: allowed: {', '.join(RECORD)}")
+        if self.timeout is not None and not (math.isfinite(self.timeout) and self.timeout > 0):
+            raise ConfigError(f"--timeout: must be > 0 seconds, got {self.timeout}")
+        if self.seed is not None and not (isinstance(self.seed, int) and 0 <= self.seed < 2**31):
+            raise ConfigError(f"--seed: must be an integer 0 .. 2**31 - 1, got {self.seed!r}")
+        if len(set(self.scenarios)) != len(self.scenarios):
+            raise ConfigError("tune: a scenario is named twice")
+
+    @property
+    def study_name(self) -> str:
+        """The study's name."""
+        return self.study or "tune-" + "-".join(Path(s).stem for s in self.scenarios)
