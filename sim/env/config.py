@@ -1,8 +1,10 @@
 """The reach env's keyword arguments: one declaration each (default, unit, range), checked once.
 
 :class:`ReachConfig` is a :class:`ikservo.sim.scenario.schema.Record`, so each keyword argument is
-declared once with its default, unit and bounds, and checked generically; :func:`read_config` turns
-the keyword arguments of ``gymnasium.make`` into one, refusing unknown names with a did-you-mean.
+declared once with its default, unit and bounds, and checked generically; those it shares with a
+scenario (the IK mode, the servo's design, the divergence speed) default to the scenario's
+declarations. :func:`read_config` turns the keyword arguments of ``gymnasium.make`` into one,
+refusing unknown names with a did-you-mean.
 Every mistake is a ``ValueError`` (:class:`ikservo.models.errors.ConfigError`) naming the argument
 and what it allows, e.g. ``ikservo/PumaReach-v0: action_mode: 'jnt' is not allowed; allowed:
 ee_delta, ...``.
@@ -16,11 +18,13 @@ from typing import Any
 
 from ikservo.models.errors import ConfigError
 from ikservo.sim.env import ENV_ID
-from ikservo.sim.scenario.schema import FieldError, Record, key, read_record
+from ikservo.sim.scenario.scenario import IK_MODES as IK_MODES  # the env's are a scenario's
+from ikservo.sim.scenario.scenario import Scenario
+from ikservo.sim.scenario.schema import FieldError, Record, default_of, key, read_record
+from ikservo.sim.scenario.tables import DesignSpec
 
 ACTION_MODES = ("ee_delta", "joint_delta", "torque")
 REWARD_TYPES = ("sparse", "dense")
-IK_MODES = ("analytic", "dls", "nr", "velocity")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 # In front of the arm, around the home tool point (0.65, -0.15, 0.66) m; every point of it is
 # reachable with the home tool orientation on the home branch, and so is every straight line
@@ -50,12 +54,15 @@ class ReachConfig(Record):
         max_rotation_step: ``ee_delta`` with ``orientation``: largest rotation per step [rad].
         max_joint_step: ``joint_delta``: the largest setpoint change per step [rad].
         reset_noise_scale: the start is the home pose plus uniform noise of this size [rad].
-        ik_mode: the online IK (``analytic``: the PUMA's closed form, nearest branch).
+        ik_mode: the online IK (``analytic``: the PUMA's closed form, nearest branch), by
+            default a scenario's (``ik.mode``).
         gravity_compensation: ``torque``: the loop adds the bias b(q, q̇) of the controller's
             model at the measured state (as torque-controlled arms do); False: raw torques.
-        servo_bandwidth_hz: the pole-placed servo's bandwidth [Hz] (as scenario runs).
-        servo_damping: the pole-placed servo's damping ratio.
-        max_joint_speed: a simulation faster than this has diverged: the episode ends [rad/s].
+        servo_bandwidth_hz: the pole-placed servo's bandwidth [Hz], by default a scenario's
+            (``[servo.design]``).
+        servo_damping: the pole-placed servo's damping ratio, by default a scenario's.
+        max_joint_speed: a simulation faster than this has diverged: the episode ends [rad/s]
+            (default: a scenario's).
         reward_dist_weight: ``dense``: the weight of the distance [1/m].
         reward_control_weight: the weight of ‖action‖² subtracted from either reward.
         width: rendered image width [px].
@@ -75,11 +82,11 @@ class ReachConfig(Record):
     max_rotation_step: float = key(0.1, unit="rad", gt=0.0, le=1.0)
     max_joint_step: float = key(0.05, unit="rad", gt=0.0, le=1.0)
     reset_noise_scale: float = key(0.0, unit="rad", ge=0.0, le=0.5)
-    ik_mode: str = key("analytic", choices=IK_MODES)
+    ik_mode: str = key(default_of(Scenario, "ik_mode"), choices=IK_MODES)
     gravity_compensation: bool = key(True)
-    servo_bandwidth_hz: float = key(5.0, unit="Hz", gt=0.0, le=50.0)
-    servo_damping: float = key(0.8, gt=0.0, le=5.0)
-    max_joint_speed: float = key(50.0, unit="rad/s", gt=0.0)
+    servo_bandwidth_hz: float = key(default_of(DesignSpec, "bandwidth"), unit="Hz", gt=0.0, le=50.0)
+    servo_damping: float = key(default_of(DesignSpec, "damping"), gt=0.0, le=5.0)
+    max_joint_speed: float = key(default_of(Scenario, "max_joint_speed"), unit="rad/s", gt=0.0)
     reward_dist_weight: float = key(1.0, unit="1/m", ge=0.0)
     reward_control_weight: float = key(0.0, ge=0.0)
     width: int = key(480, ge=16, le=1280)

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any, cast
 
 from ikservo.ik.result import TASKS
+from ikservo.ik.tracking.trajectory import MODES, TrackOptions
 from ikservo.models.errors import UnknownNameError, checked_path, shown_path
 from ikservo.sim.scenario.edits import Edits, read_toml
 from ikservo.sim.scenario.schema import (
@@ -77,7 +78,7 @@ __all__ = [
     "to_tables",
 ]
 
-IK_MODES = ("analytic", "nr", "dls", "velocity")
+IK_MODES = MODES  # the online IK's modes (ikservo.ik.tracking.trajectory)
 NAME = r"[A-Za-z0-9][A-Za-z0-9_.-]*"  # a name becomes a folder: no separators, no leading dot
 
 
@@ -102,7 +103,7 @@ class Scenario(Record):
     )
     initial_q: list[float] | None = key(None, path="initial.q", unit="deg, m for slides")
     ik_mode: str = key("analytic", path="ik.mode", choices=IK_MODES)
-    ik_gain: float = key(20.0, path="ik.gain", unit="1/s", ge=0.0)
+    ik_gain: float = key(TrackOptions.gain, path="ik.gain", unit="1/s", ge=0.0)
     ik_task: str | None = key(None, path="ik.task", choices=TASKS)
     ik_approach: float | None = key(None, path="ik.approach", unit="deg", ge=-180.0, le=180.0)
     physics_dt: float | None = key(None, path="rates.physics_dt", unit="s", gt=0.0)

@@ -60,6 +60,18 @@ def error_at(origin: str, key: str, message: object) -> ScenarioError:
     return ScenarioError(f"{prefix(origin, key)}: {message}")
 
 
+def default_of(cls: type[Record], name: str) -> Any:
+    """The declared default of the field ``name`` of a record class, for a record repeating it.
+
+    Raises:
+        KeyError: ``cls`` declares no such field, or it has no default.
+    """
+    found = next((d for d in declared(cls) if d.field.name == name), None)
+    if found is None or found.default is MISSING:
+        raise KeyError(f"{cls.__name__}.{name}: no such key with a default")
+    return found.default
+
+
 def key(default: Any = MISSING, **spec: Any) -> Any:
     """Declare one key: a dataclass field with its default and a :class:`Key` as metadata.
 

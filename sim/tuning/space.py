@@ -26,9 +26,10 @@ takes the defaults below::
     joints = ["j4", "j5", "j6"]
     bandwidth_hz = [2.0, 40.0]      # a group's own bounds replace the shared ones
 
-The raw bounds default to the gains the pole placement gives at the bandwidth bounds (ζ = 0.8)
-over the group's joints. The resolved space (every bound a number, and the plants the placement
-uses) is what a study stores (:meth:`SearchSpace.as_dict`) and compares when it is continued.
+The raw bounds default to the gains the pole placement gives at the bandwidth bounds (ζ: the
+default design's, ``[servo.design]``) over the group's joints. The resolved space (every bound a
+number, and the plants the placement uses) is what a study stores (:meth:`SearchSpace.as_dict`)
+and compares when it is continued.
 The file is read by :func:`ikservo.sim.tuning.space_file.load_space`.
 """
 

@@ -13,9 +13,12 @@ from typing import Any
 from ikservo.controllers.pid import AntiWindup
 from ikservo.controllers.placement import JointPlant, place_gains
 from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
+from ikservo.sim.scenario.schema import default_of
+from ikservo.sim.scenario.tables import DesignSpec
 from ikservo.sim.tuning.space import COORDINATES, DEFAULTS, GAIN_KEYS, LOG_SCALE, Group, SearchSpace
 
-_RAW_DAMPING = 0.8  # ζ of the pole placement that gives the raw bounds' defaults
+# ζ of the pole placement that gives the raw bounds' defaults: the default design's
+_RAW_DAMPING: float = default_of(DesignSpec, "damping")
 _TOP_KEYS = {
     "coordinates",
     "groups",

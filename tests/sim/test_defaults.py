@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import inspect
 
+import pytest
+
+from ikservo.ik.tracking.trajectory import MODES, TrackOptions
 from ikservo.sim.cli.main import build_parser
+from ikservo.sim.env.config import IK_MODES, ReachConfig
+from ikservo.sim.scenario.scenario import DesignSpec, Scenario
+from ikservo.sim.scenario.schema import default_of
 from ikservo.sim.tuning.api import tune
 from ikservo.sim.tuning.settings import Settings
 
@@ -15,3 +21,20 @@ def test_the_tune_command_and_function_default_as_the_settings() -> None:
     for name in ("sampler", "batch", "workers", "record", "heartbeat"):
         declared = getattr(Settings, name)
         assert getattr(args, name) == declared == signature[name].default, name
+
+
+def test_default_of_reads_a_declaration_and_refuses_what_is_not_one() -> None:
+    assert default_of(DesignSpec, "bandwidth") == DesignSpec().bandwidth
+    with pytest.raises(KeyError, match="no such key"):
+        default_of(DesignSpec, "bandwith")
+    with pytest.raises(KeyError, match="no such key"):
+        default_of(Scenario, "model")  # required: no default
+
+
+def test_the_env_defaults_to_a_scenario_s_ik_servo_design_and_divergence_speed() -> None:
+    c, design = ReachConfig(), DesignSpec()
+    assert (c.servo_bandwidth_hz, c.servo_damping) == (design.bandwidth, design.damping)
+    assert c.max_joint_speed == default_of(Scenario, "max_joint_speed")
+    assert c.ik_mode == default_of(Scenario, "ik_mode")
+    assert IK_MODES == MODES
+    assert default_of(Scenario, "ik_gain") == TrackOptions().gain
