@@ -32,10 +32,11 @@ ServoState, ServoInput, and ServoTerms for the outputs); :class:`PIDServo` owns 
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -175,6 +176,17 @@ class ServoConfig:
                 if arr.shape != (n,) or np.any(np.isnan(arr)) or np.any(arr <= 0):
                     raise ConfigError(f"{name} must be {n} values > 0, got {arr.tolist()}")
                 object.__setattr__(self, name, arr)
+
+
+def servo_default(name: str) -> Any:
+    """The default of a :class:`ServoConfig` argument, declared once: in its signature.
+
+    A scenario's ``[servo]`` keys (:mod:`ikservo.sim.scenario.tables`) read theirs here.
+
+    Raises:
+        KeyError: ServoConfig takes no such argument.
+    """
+    return inspect.signature(ServoConfig.__init__).parameters[name].default
 
 
 def _as_input(x: npt.ArrayLike, shape: tuple[int, int]) -> Array:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ikservo.controllers.feedforward import BIAS_MODES
-from ikservo.controllers.pid import AntiWindup, Derivative
+from ikservo.controllers.pid import AntiWindup, Derivative, servo_default
 from ikservo.models.errors import ConfigError, UnknownNameError, path_problem, shown_path
 from ikservo.models.loader import available, check_mjcf
 from ikservo.sim.planning.trajectory import TIMINGS
@@ -103,13 +103,22 @@ class DesignSpec(Record):
 
 @dataclass(frozen=True)
 class ServoSpec(Record):
-    """``[servo]``: gains (or a design request) and options."""
+    """``[servo]``: gains (or a design request) and options, defaulting as the servo does.
+
+    The options' defaults are :class:`ikservo.controllers.pid.ServoConfig`'s own
+    (:func:`~ikservo.controllers.pid.servo_default`): back-calculation anti-windup, derivative on
+    measurement, no filter.
+    """
 
     gains: dict[str, Any] | None = key(None, table=GainsSpec)
     design: dict[str, float] | None = key(None, table=DesignSpec, either="gains", fallback={})
-    anti_windup: str = key("clamp", choices=tuple(m.value for m in AntiWindup))
-    derivative: str = key("measurement", choices=tuple(m.value for m in Derivative))
-    filter_tau: float = key(0.0, unit="s", ge=0.0)
+    anti_windup: str = key(
+        AntiWindup(servo_default("anti_windup")).value, choices=tuple(m.value for m in AntiWindup)
+    )
+    derivative: str = key(
+        Derivative(servo_default("derivative")).value, choices=tuple(m.value for m in Derivative)
+    )
+    filter_tau: float = key(servo_default("filter_tau"), unit="s", ge=0.0)
     slew_rate: float | None = key(None, unit="rad/s", gt=0.0)
     integral_limit: list[float] | None = key(None, unit="N·m", ge=0.0)
     velocity_reference: bool = key(True)

@@ -6,10 +6,12 @@ import inspect
 
 import pytest
 
+from ikservo.controllers.pid import AntiWindup, ServoConfig, servo_default
 from ikservo.ik.tracking.trajectory import MODES, TrackOptions
 from ikservo.sim.cli.main import build_parser
 from ikservo.sim.env.config import IK_MODES, ReachConfig
-from ikservo.sim.scenario.scenario import DesignSpec, Scenario
+from ikservo.sim.planning.plan import make_plan
+from ikservo.sim.scenario.scenario import DesignSpec, Scenario, ServoSpec, load_scenario
 from ikservo.sim.scenario.schema import default_of
 from ikservo.sim.tuning.api import tune
 from ikservo.sim.tuning.settings import Settings
@@ -38,3 +40,15 @@ def test_the_env_defaults_to_a_scenario_s_ik_servo_design_and_divergence_speed()
     assert c.ik_mode == default_of(Scenario, "ik_mode")
     assert IK_MODES == MODES
     assert default_of(Scenario, "ik_gain") == TrackOptions().gain
+
+
+def test_the_servo_keys_default_as_the_servo_does() -> None:
+    config, spec = ServoConfig(dt=0.001, torque_limit=[1.0]), ServoSpec()
+    assert (spec.anti_windup, spec.derivative, spec.filter_tau) == (
+        config.anti_windup,
+        config.derivative,
+        config.filter_tau,
+    )
+    assert servo_default("anti_windup") is AntiWindup.BACK_CALCULATION  # as the README says
+    scenario = load_scenario("figure_eight")  # its [servo] names no anti-windup mode
+    assert make_plan(scenario).servo.anti_windup is AntiWindup.BACK_CALCULATION
