@@ -28,7 +28,7 @@ REWARD_TYPES = ("sparse", "dense")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 # In front of the arm, around the home tool point (0.65, -0.15, 0.66) m; every point of it is
 # reachable with the home tool orientation on the home branch, and so is every straight line
-# from home to it (tests/sim/test_env.py checks both).
+# from home to it (tests/sim/env/test_env.py checks both).
 GOAL_REGION = [[0.45, -0.40, 0.35], [0.75, 0.10, 0.75]]
 
 

@@ -6,12 +6,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ikservo.sim.cli.main import main
+from tests import REPO
 
 CASES = [
     ["puma560", "--pose", "0.4", "0.15", "0.3", "0", "90", "0", "--all"],
@@ -35,11 +35,10 @@ def test_every_closed_form_and_solver_gives_the_same_answer_uncompiled(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     env = {**os.environ, "IKSERVO_JIT": "0"}
-    root = Path(__file__).resolve().parents[2]
     for argv in CASES:
         done = subprocess.run(
             [sys.executable, "-c", SCRIPT, json.dumps(argv)],
-            capture_output=True, text=True, env=env, cwd=root, check=False,
+            capture_output=True, text=True, env=env, cwd=REPO, check=False,
         )  # fmt: skip
         assert done.returncode == 0, done.stderr
         uncompiled = json.loads(done.stdout)

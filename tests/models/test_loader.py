@@ -15,8 +15,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.kinematics import fk
 from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
 from ikservo.models.loader import available, keyframe_qpos, load
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests import REPO
 
 
 def test_available_lists_shipped_models() -> None:
@@ -35,7 +34,7 @@ def test_unknown_model_lists_names_and_suggests() -> None:
 
 
 def test_load_by_path() -> None:
-    loaded = load(str(ROOT / "models" / "planar_2r.xml"))
+    loaded = load(str(REPO / "models" / "planar_2r.xml"))
     assert loaded.name == "planar_2r"
     assert loaded.model.nq == 2
 
@@ -89,7 +88,7 @@ def test_wheel_install_is_one_package_that_finds_its_data_and_registers_the_env(
     target = tmp_path / "site"
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-         "--target", str(target), str(ROOT)],
+         "--target", str(target), str(REPO)],
         check=True, cwd=tmp_path, capture_output=True,
     )  # fmt: skip
     tops = {p.name for p in target.iterdir() if not p.name.endswith(".dist-info")}
@@ -125,7 +124,7 @@ def test_a_folder_is_never_imported_under_its_bare_name(folder: str) -> None:
     """From the repository's root ``sim`` (say) is importable as a folder: it refuses, in one
     line, so that no module loads twice under two names."""
     done = subprocess.run(
-        [sys.executable, "-c", f"import {folder}"], cwd=ROOT, capture_output=True, text=True,
+        [sys.executable, "-c", f"import {folder}"], cwd=REPO, capture_output=True, text=True,
         check=False,
     )  # fmt: skip
     assert done.returncode == 1

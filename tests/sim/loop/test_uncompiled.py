@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ikservo.sim.runs.api import run_scenario
+from tests import REPO
 
 OVERRIDES = ["duration=1.2"]
 SCRIPT = """
@@ -33,11 +34,10 @@ np.savez(sys.argv[1], q=run.data.q, tau=run.data.servo.tau, step=state.q)
 
 
 def test_a_batch_and_steps_uncompiled_match_the_compiled_loop(tmp_path: Path) -> None:
-    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "uncompiled.npz"
     done = subprocess.run(
         [sys.executable, "-c", SCRIPT, str(out), *OVERRIDES],
-        capture_output=True, text=True, env={**os.environ, "IKSERVO_JIT": "0"}, cwd=root,
+        capture_output=True, text=True, env={**os.environ, "IKSERVO_JIT": "0"}, cwd=REPO,
         check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests import REPO
+
 # A command module registered on the fly: `busy python` sleeps in Python, `busy kernel` spins in
 # a compiled loop that holds no GIL and never checks for signals, as the project's kernels do.
 BUSY = """
@@ -56,7 +57,7 @@ def _interrupt(
 ) -> tuple[int, str, float]:
     """Start a command, wait for ``ready`` on stdout (or ``delay`` s), SIGINT it; return the
     exit code, stderr and the seconds from the signal to the exit."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
     proc = subprocess.Popen(
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd, env=env
     )

@@ -15,7 +15,7 @@ from ikservo.ik.closed_form.arm4dof import Arm4DofIK
 from ikservo.ik.kinematics import fk
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import load
-from tests.ik.test_stanford import mujoco_site_pose
+from tests.ik.closed_form.test_stanford import mujoco_site_pose
 
 MODEL = load("arm4dof").model
 DATA = mujoco.MjData(MODEL)

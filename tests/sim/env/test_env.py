@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.util
 import subprocess
 import sys
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -18,8 +17,8 @@ import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
 from ikservo.ik.kinematics import fk
 from ikservo.sim.env import ENV_ID, MAX_EPISODE_STEPS
 from ikservo.sim.env.reach import PumaReachEnv
+from tests import REPO
 
-ROOT = Path(__file__).resolve().parents[2]
 RANDOMISED: dict[str, Any] = {
     "payload_kg": [0.0, 3.0],
     "sensor_noise": [1e-4, 1e-3],
@@ -28,7 +27,7 @@ RANDOMISED: dict[str, Any] = {
 
 
 def _example(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, REPO / "examples" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
