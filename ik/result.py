@@ -17,6 +17,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form._closed_form_kernel import is_pose
 from ikservo.ik.kinematics import fk
 from ikservo.ik.lie import rotation_angle
+from ikservo.ik.tolerances import ORTHONORMAL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
@@ -48,13 +49,13 @@ def check_pose(T_sd: npt.ArrayLike, name: str = "T_sd") -> Array:
 
     Raises:
         ConfigError: the wrong shape, a non-finite entry, or a top-left block that is not a
-            rotation (RᵀR = I within 1e-9, det +1).
+            rotation (RᵀR = I within ORTHONORMAL, det +1).
     """
     T = np.ascontiguousarray(T_sd, dtype=np.float64)
     if T.shape != (4, 4) or not is_pose(T):
         raise ConfigError(
             f"{name} must be a finite (4, 4) pose whose top-left 3x3 block is a rotation "
-            f"(RᵀR = I within 1e-9, det +1); got {T.tolist()}"
+            f"(RᵀR = I within {ORTHONORMAL:g}, det +1); got {T.tolist()}"
         )
     return T
 

@@ -18,12 +18,12 @@ from ikservo.ik.closed_form._closed_form_kernel import nearest_row, vec, wrap_jo
 from ikservo.ik.kinematics import fk_kernel
 from ikservo.ik.lie import rotation_angle
 from ikservo.ik.subproblems import Vec, cross, dot, norm, rotate, scale, sp1, sub, wrap_to_pi
+from ikservo.ik.tolerances import GEOMETRY  # [m] distance to the elbow's reach, and to axis 1
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
-TOL = 1e-9  # [m] distance to the elbow's reach boundary (and to axis 1) that counts as on it
 MAX_SOLUTIONS = 4
 MAX_INTERVALS = 64  # reachable approach intervals reported per target, at most
 GRID = 1441  # approach angles sampled over [−π, π] (0.25° apart) before each edge is bisected
@@ -119,7 +119,7 @@ def direction_approach(up: Vec, base: Vec, a: Vec, p: Vec, forward: Vec) -> tupl
     rel = sub(p, base)
     rh = sub(rel, scale(dot(rel, up), up))
     length = norm(rh)
-    r_hat = scale(1.0 / length, rh) if length > TOL else forward
+    r_hat = scale(1.0 / length, rh) if length > GEOMETRY else forward
     a_up = dot(a, up)
     ah = sub(a, scale(a_up, up))
     horizontal = norm(ah)
@@ -166,7 +166,7 @@ def _plane_target(g: Arm4DofGeometry, p: Array, t1: float) -> tuple[float, float
 def branches(g: Arm4DofGeometry, p: Array, t1_prev: float) -> tuple[int, float, bool]:
     """(number of branches, θ1 of the front branch, p on axis 1); the other is θ1 + π, over."""
     w1, rel = vec(g.w1), sub(vec(p), vec(g.c1))
-    if norm(sub(rel, scale(dot(w1, rel), w1))) < TOL:
+    if norm(sub(rel, scale(dot(w1, rel), w1))) < GEOMETRY:
         return 1, t1_prev, True
     return 2, sp1(w1, vec(g.x0), rel), False
 
@@ -179,7 +179,7 @@ def _feasible(
     U, V = _plane_target(g, p, t1)
     q[0] = t1
     gap = arm_angles(g, U, V, np.pi - phi - g.phi0 if over else phi - g.phi0, root, q)
-    return gap >= -TOL and wrap_joints(q, q, g.lower, g.upper, g.revolute, 0, 4)
+    return gap >= -GEOMETRY and wrap_joints(q, q, g.lower, g.upper, g.revolute, 0, 4)
 
 
 @jit
@@ -215,7 +215,7 @@ def solve_at_kernel(
         for k in range(2):
             q[0] = t1
             gap = arm_angles(g, U, V, psi, 1.0 if k == 0 else -1.0, q)
-            if gap < -TOL:
+            if gap < -GEOMETRY:
                 break
             reached = True
             if wrap_joints(q, prev, g.lower, g.upper, g.revolute, 0, 4):
@@ -226,7 +226,7 @@ def solve_at_kernel(
                 count += 1
             else:
                 dropped += 1
-            if gap <= TOL:  # stretched or folded: the two elbow roots coincide
+            if gap <= GEOMETRY:  # stretched or folded: the two elbow roots coincide
                 flags |= ELBOW_COINCIDE
                 break
     return count, dropped, reached, flags

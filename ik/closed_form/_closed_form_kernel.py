@@ -3,7 +3,7 @@
 Joint wrapping into the limits, duplicate detection, the nearest solution, a pose check and the PoE
 residual, on caller-owned arrays. The PUMA kernel (:mod:`ikservo.ik.closed_form._puma_kernel`) keeps
 its own versions: its limits arrive packed in its geometry rows and it does not snap values within
-TOL onto a limit, so sharing these would change its results by rounding. Everything here is
+LIMIT onto a limit, so sharing these would change its results by rounding. Everything here is
 numba-compiled.
 """
 
@@ -16,11 +16,11 @@ from ikservo.ik._jit import jit
 from ikservo.ik.kinematics import fk_kernel
 from ikservo.ik.lie import rotation_angle
 from ikservo.ik.subproblems import Vec, cross, dot, wrap_to_pi
+from ikservo.ik.tolerances import DUPLICATE, LIMIT, ORTHONORMAL
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-TOL = 1e-9  # [m] a value within TOL of a limit is moved onto it (rounding)
 _TWO_PI = 2.0 * np.pi
 
 
@@ -32,7 +32,7 @@ def vec(a: Array) -> Vec:
 
 @jit
 def is_pose(T: Array) -> bool:
-    """Whether T (4, 4) is finite with a rotation block (RᵀR = I within 1e-9, det +1)."""
+    """Whether T (4, 4) is finite with a rotation block (RᵀR = I within ORTHONORMAL, det +1)."""
     for i in range(4):
         for j in range(4):
             if not np.isfinite(T[i, j]):
@@ -40,7 +40,7 @@ def is_pose(T: Array) -> bool:
     for i in range(3):
         for j in range(3):
             gram = T[0, i] * T[0, j] + T[1, i] * T[1, j] + T[2, i] * T[2, j]
-            if abs(gram - (1.0 if i == j else 0.0)) > 1e-9:
+            if abs(gram - (1.0 if i == j else 0.0)) > ORTHONORMAL:
                 return False
     x, y, z = vec(T[:3, 0]), vec(T[:3, 1]), vec(T[:3, 2])
     return dot(cross(x, y), z) > 0.0
@@ -52,11 +52,11 @@ def wrap_joints(
 ) -> bool:
     """Shift angles start..stop−1 by 2πk into their limits nearest to prev, in place.
 
-    Slides are only checked. A value within TOL of a limit (rounding) is moved onto it. Returns
+    Slides are only checked. A value within LIMIT of a limit (rounding) is moved onto it. Returns
     False when some joint has no value inside its range.
     """
     for i in range(start, stop):
-        lo, hi = lower[i] - TOL, upper[i] + TOL
+        lo, hi = lower[i] - LIMIT, upper[i] + LIMIT
         if not revolute[i]:
             if not (lo <= q[i] <= hi):
                 return False
@@ -76,11 +76,11 @@ def wrap_joints(
 
 @jit
 def is_duplicate(q_out: Array, count: int, q: Array) -> bool:
-    """Return whether q equals (within 1e-9) one of the first ``count`` rows of q_out."""
+    """Return whether q equals (within DUPLICATE) one of the first ``count`` rows of q_out."""
     for m in range(count):  # loops, not array expressions: no temporary per row (online IK)
         same = True
         for i in range(q.shape[0]):
-            if not abs(q_out[m, i] - q[i]) < 1e-9:
+            if not abs(q_out[m, i] - q[i]) < DUPLICATE:
                 same = False
                 break
         if same:

@@ -35,7 +35,7 @@ from ikservo.ik.subproblems import (
     turn,
     wrap_to_pi,
 )
-from ikservo.ik.tolerances import GEOMETRY
+from ikservo.ik.tolerances import DUPLICATE, GEOMETRY
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -58,7 +58,6 @@ ROWS = 28
 OK, WRIST_OUT_OF_REACH, NO_SHOULDER, NOT_FINITE = 0, 1, 2, 3
 STRETCHED, ON_AXIS_1, SHOULDER_COINCIDE, WRIST_ALIGNED = 1, 2, 4, 8
 MAX_SOLUTIONS = 8
-TOL = GEOMETRY  # [m] geometric tolerance for intersections and tangencies
 _TWO_PI = 2.0 * np.pi
 
 
@@ -98,15 +97,15 @@ def _into_limits(angle: float, near: float, lo: float, hi: float) -> tuple[bool,
 
 @jit
 def _is_duplicate(q_out: Array, count: int, q: Angles) -> bool:
-    """Return whether q equals (within 1e-9) one of the first ``count`` rows of q_out."""
+    """Return whether q equals (within DUPLICATE) one of the first ``count`` rows of q_out."""
     for m in range(count):
         if (
-            abs(q_out[m, 0] - q[0]) < 1e-9
-            and abs(q_out[m, 1] - q[1]) < 1e-9
-            and abs(q_out[m, 2] - q[2]) < 1e-9
-            and abs(q_out[m, 3] - q[3]) < 1e-9
-            and abs(q_out[m, 4] - q[4]) < 1e-9
-            and abs(q_out[m, 5] - q[5]) < 1e-9
+            abs(q_out[m, 0] - q[0]) < DUPLICATE
+            and abs(q_out[m, 1] - q[1]) < DUPLICATE
+            and abs(q_out[m, 2] - q[2]) < DUPLICATE
+            and abs(q_out[m, 3] - q[3]) < DUPLICATE
+            and abs(q_out[m, 4] - q[4]) < DUPLICATE
+            and abs(q_out[m, 5] - q[5]) < DUPLICATE
         ):
             return True
     return False
@@ -194,11 +193,11 @@ def solve_kernel(
     p0, p1, p2, p3, p4, p5 = prev[0], prev[1], prev[2], prev[3], prev[4], prev[5]
     p_w = add(mat_vec(T, row(G, CW_TOOL)), target[3])
     rel = sub(p_w, p12)
-    n3, t3a, t3b = sp3(w2, sub(cw, r2), sub(p12, r2), norm(rel), TOL)
+    n3, t3a, t3b = sp3(w2, sub(cw, r2), sub(p12, r2), norm(rel), GEOMETRY)
     if n3 == 0:
         return 0, 0, WRIST_OUT_OF_REACH, 0
     flags = STRETCHED if n3 == 1 else 0
-    on_axis_1 = norm(sub(rel, scale(dot(w0, rel), w0))) < TOL
+    on_axis_1 = norm(sub(rel, scale(dot(w0, rel), w0))) < GEOMETRY
     if on_axis_1:
         flags |= ON_AXIS_1
     d6_s, dx_s = mat_vec(T, row(G, B6)), mat_vec(T, row(G, BX))
@@ -212,7 +211,7 @@ def solve_kernel(
         if on_axis_1:
             n12 = 1
         else:
-            n12, c_a, c_b = sp2_points(w0, w1, u, rel, TOL)
+            n12, c_a, c_b = sp2_points(w0, w1, u, rel, GEOMETRY)
             if n12 == 1:
                 flags |= SHOULDER_COINCIDE
         for j in range(n12):
@@ -228,7 +227,7 @@ def solve_kernel(
             # R_G = R_123ᵀ R_sd R_Mᵀ = e^[ω4]θ4 e^[ω5]θ5 e^[ω6]θ6 about the wrist centre.
             Rt = (arm_frame[0], arm_frame[1], arm_frame[2])  # R_123ᵀ by rows
             d, gx = by_rows(Rt, d6_s), by_rows(Rt, dx_s)
-            aligned = norm(sub(d, scale(dot(w3, d), w3))) < TOL
+            aligned = norm(sub(d, scale(dot(w3, d), w3))) < GEOMETRY
             ok1, q1 = _into_limits(t1, p0, lo[0], hi[0])
             ok2, q2 = _into_limits(t2, p1, lo[1], hi[1])
             ok3, q3 = _into_limits(t3, p2, lo[2], hi[2])

@@ -13,11 +13,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.ik._jit import jit
-from ikservo.ik.closed_form._closed_form_kernel import (
-    TOL as TOL,  # [m] intersections, tangencies and the limits
-)
 from ikservo.ik.closed_form._closed_form_kernel import is_duplicate, pose_residual, vec, wrap_joints
 from ikservo.ik.subproblems import add, dot, mat_vec, norm, rotate, row, scale, sp1, sp2, sub
+from ikservo.ik.tolerances import GEOMETRY, LIMIT
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -97,26 +95,26 @@ def solve_kernel(
     w1, w2, w4, w5, w6 = row(g.w, 0), row(g.w, 1), row(g.w, 2), row(g.w, 3), row(g.w, 4)
     rel = sub(add(mat_vec(T, vec(g.c_tool)), (T[0, 3], T[1, 3], T[2, 3])), vec(g.p12))
     disc = dot(rel, rel) - g.h2
-    if disc < -TOL * max(1.0, np.sqrt(g.h2)):
+    if disc < -GEOMETRY * max(1.0, np.sqrt(g.h2)):
         return 0, 0, TOO_NEAR, 0
     root = np.sqrt(max(disc, 0.0))
-    flags = BOOM_COINCIDE if root < TOL else 0
-    on_axis = norm(sub(rel, scale(dot(w1, rel), w1))) < TOL
+    flags = BOOM_COINCIDE if root < GEOMETRY else 0
+    on_axis = norm(sub(rel, scale(dot(w1, rel), w1))) < GEOMETRY
     if on_axis:
         flags |= ON_AXIS_1
     d0, gx0 = mat_vec(T, vec(g.b6)), mat_vec(T, vec(g.bx))
     q = np.empty(6)
     count, dropped, shoulder = 0, 0, False
-    for k in range(1 if root < TOL else 2):
+    for k in range(1 if root < GEOMETRY else 2):
         d3 = g.d_star + (root if k == 0 else -root)
         u = add(vec(g.u0), scale(d3, vec(g.v3)))
         if on_axis:  # θ1 is free: keep it, then θ2 turns u onto rel if the geometry allows
             t1a, t1b, t2b = prev[0], 0.0, 0.0
             t2a = sp1(w2, u, rotate(w1, -t1a, rel))
             miss = norm(sub(rotate(w1, t1a, rotate(w2, t2a, u)), rel))
-            n12 = 1 if miss < TOL * max(1.0, norm(rel)) else 0
+            n12 = 1 if miss < GEOMETRY * max(1.0, norm(rel)) else 0
         else:
-            n12, t1a, t2a, t1b, t2b = sp2(w1, w2, u, rel, TOL)
+            n12, t1a, t2a, t1b, t2b = sp2(w1, w2, u, rel, GEOMETRY)
             if n12 == 1:
                 flags |= SHOULDER_COINCIDE
         for j in range(n12):
@@ -125,7 +123,7 @@ def solve_kernel(
             # the wrist's rotation R_G = R_armᵀ R_d R_Mᵀ, applied to ω6 and x6
             d = rotate(w2, -t2, rotate(w1, -t1, d0))
             gx = rotate(w2, -t2, rotate(w1, -t1, gx0))
-            aligned = norm(sub(d, scale(dot(w4, d), w4))) < TOL
+            aligned = norm(sub(d, scale(dot(w4, d), w4))) < GEOMETRY
             q[0], q[1], q[2] = t1, t2, d3
             if not wrap_joints(q, prev, g.lower, g.upper, g.revolute, 0, 3):
                 dropped += 1 if aligned else 2  # both wrist solutions share this arm
@@ -150,9 +148,9 @@ def solve_kernel(
                 code_out[count] = label_code(g, q)
                 if err_out.shape[0] > 0:
                     err_out[count, 0], err_out[count, 1] = pose_residual(g.S, g.M, q, T)
-                if abs(q[2] - g.lower[2]) < TOL:
+                if abs(q[2] - g.lower[2]) < LIMIT:
                     flags |= D3_LOWER
-                if abs(q[2] - g.upper[2]) < TOL:
+                if abs(q[2] - g.upper[2]) < LIMIT:
                     flags |= D3_UPPER
                 count += 1
     if not shoulder:

@@ -39,10 +39,10 @@ from ikservo.ik.closed_form._closed_form_kernel import vec
 from ikservo.ik.closed_form.axes import point_on_axis
 from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
 from ikservo.ik.subproblems import rotate, sp1
+from ikservo.ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY, PARALLEL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
-TOL = kernel.TOL
 _NO_POSE = np.zeros((0, 0))
 
 
@@ -93,18 +93,18 @@ class Arm4DofIK:
         S = chain.S_space
         w1, w2 = S[:3, 0].copy(), S[:3, 1].copy()
         sense = np.array([S[:3, 2] @ w2, S[:3, 3] @ w2])
-        if np.any(np.abs(np.abs(sense) - 1) > 1e-9) or abs(w1 @ w2) > 1e-9:
+        if np.any(np.abs(np.abs(sense) - 1) > PARALLEL) or abs(w1 @ w2) > PARALLEL:
             raise ConfigError(f"{what} axes 2, 3 and 4 parallel and normal to axis 1")
         x0, c1 = np.cross(w2, w1), point_on_axis(S[:, 0])
         points = [point_on_axis(S[:, i]) for i in (1, 2, 3)] + [chain.M[:3, 3]]
         plane = np.array([[(p - c1) @ x0, (p - c1) @ w1] for p in points])
         lateral, a0 = (chain.M[:3, 3] - c1) @ w2, chain.M[:3, 2]
-        if abs(lateral) > TOL or abs(a0 @ w2) > 1e-9:
+        if abs(lateral) > GEOMETRY or abs(a0 @ w2) > PARALLEL:
             raise ConfigError(
                 f"{what} the tool point and its z axis in the arm's plane "
                 f"(tool point {lateral:.3g} m off it, z axis {np.degrees(np.arcsin(a0 @ w2)):.3g}°)"
             )
-        if np.any(np.linalg.norm(np.diff(plane[:3], axis=0), axis=1) < TOL):
+        if np.any(np.linalg.norm(np.diff(plane[:3], axis=0), axis=1) < GEOMETRY):
             raise ConfigError(f"{what} non-zero link lengths between axes 2, 3 and 4")
         geometry = kernel.Arm4DofGeometry(
             w1, w2, x0, c1, plane, np.sign(sense), S.copy(), chain.M.copy(),
@@ -185,7 +185,7 @@ class Arm4DofIK:
         w1, w2, x0 = vec(g.w1), vec(g.w2), vec(g.x0)
         R_G = T[:3, :3] @ g.M[:3, :3].T
         pitch_axis = R_G @ g.w2
-        if abs(pitch_axis @ g.w1) > 1e-9:
+        if abs(pitch_axis @ g.w1) > CLOSED_FORM_ROTATION:  # sin of the tilt
             tilt = np.degrees(np.arcsin(np.clip(pitch_axis @ g.w1, -1, 1)))
             return ClosedFormResult(
                 (), 0, f"orientation not reachable: it tilts the pitch axis {tilt:.3g}° out of "
@@ -195,12 +195,12 @@ class Arm4DofIK:
         psi = sp1(w2, w1, rotate(w1, -t1, vec(R_G @ g.w1)))
         rel = T[:3, 3] - g.c1
         off = rel @ rotate(w1, t1, w2)
-        if abs(off) > TOL:
+        if abs(off) > GEOMETRY:
             return ClosedFormResult(
                 (), 0, f"position not reachable with this orientation: {off:.3g} m off the "
                 "arm's plane that the orientation sets",
             )  # fmt: skip
-        over = bool(rel @ rotate(w1, t1, x0) < -TOL)
+        over = bool(rel @ rotate(w1, t1, x0) < -GEOMETRY)
         phi = np.pi - psi - g.phi0 if over else psi + g.phi0
         return self._solve_at(T[:3, 3].copy(), float(phi), prev, (t1, over), T)
 

@@ -28,7 +28,6 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.ik.chain import Chain
-from ikservo.ik.closed_form import _puma_kernel
 from ikservo.ik.closed_form.arm4dof import Arm4DofIK
 from ikservo.ik.closed_form.planar2r import Planar2R
 from ikservo.ik.closed_form.puma import PumaIK
@@ -117,9 +116,9 @@ def closed_form_solver(
 def _six_joint_solver(
     arm: PumaIK | StanfordIK, kind: TargetKind, position_tolerance: float
 ) -> ClosedForm:
-    """A six-joint closed form (exact within TOL); a position target keeps q_prev's orientation."""
-    if kind == "pose" and position_tolerance >= _puma_kernel.TOL:
-        return arm.solve  # every solution is within TOL by construction
+    """A six-joint closed form (exact to GEOMETRY); a position target keeps q_prev's orientation."""
+    if kind == "pose" and position_tolerance >= GEOMETRY:
+        return arm.solve  # every solution is within GEOMETRY by construction
 
     def solve(T_sd: Array, q_prev: Array) -> ClosedFormResult:
         prev = require_finite("q_prev", q_prev)

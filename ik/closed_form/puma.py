@@ -47,11 +47,11 @@ from ikservo.ik.closed_form import _puma_batch as batch
 from ikservo.ik.closed_form import _puma_kernel as kernel
 from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
 from ikservo.ik.result import ClosedFormResult, Solution
+from ikservo.ik.tolerances import GEOMETRY, PARALLEL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-_TOL = kernel.TOL
 THREADED_FROM = 64  # poses per batch from which threads pay for their start-up
 
 
@@ -196,12 +196,12 @@ class PumaIK:
         w = S[:3].T.copy()
         r = np.array([point_on_axis(S[:, i]) for i in range(6)])
         p_12, d12 = nearest_point([w[0], w[1]], [r[0], r[1]])
-        if d12 > _TOL or abs(abs(w[0] @ w[1]) - 1) < 1e-9:
+        if d12 > GEOMETRY or abs(abs(w[0] @ w[1]) - 1) < PARALLEL:
             raise ConfigError("PUMA-type closed-form IK needs axes 1 and 2 to intersect")
-        if abs(abs(w[1] @ w[2]) - 1) > 1e-9:
+        if abs(abs(w[1] @ w[2]) - 1) > PARALLEL:
             raise ConfigError("PUMA-type closed-form IK needs axes 2 and 3 parallel")
         c_w, dw = nearest_point([w[3], w[4], w[5]], [r[3], r[4], r[5]])
-        if dw > _TOL:
+        if dw > GEOMETRY:
             raise ConfigError("PUMA-type closed-form IK needs a spherical wrist (axes 4-6 meet)")
         R_M, p_M = chain.M[:3, :3], chain.M[:3, 3]
         perp = np.cross(w[5], w[4] if abs(w[4] @ w[5]) < 0.9 else w[3])

@@ -41,10 +41,10 @@ from ikservo.ik.closed_form import _stanford_kernel as kernel
 from ikservo.ik.closed_form._closed_form_kernel import nearest_row
 from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
 from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
+from ikservo.ik.tolerances import GEOMETRY, LIMIT, PARALLEL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
-TOL = kernel.TOL
 _KINDS = (True, True, False, True, True, True)  # revolute, revolute, prismatic, spherical wrist
 _NOTES = (
     (kernel.BOOM_COINCIDE, "singular: boom branches coincide (wrist centre at the boom's base)"),
@@ -117,10 +117,10 @@ class StanfordIK:
         w = S[:3, [0, 1, 3, 4, 5]].T.copy()
         r = [point_on_axis(S[:, i]) for i in (0, 1, 3, 4, 5)]
         p12, d12 = nearest_point([w[0], w[1]], [r[0], r[1]])
-        if d12 > TOL or abs(abs(w[0] @ w[1]) - 1) < 1e-9:
+        if d12 > GEOMETRY or abs(abs(w[0] @ w[1]) - 1) < PARALLEL:
             raise ConfigError("Stanford-type closed-form IK needs axes 1 and 2 to intersect")
         c_w, dw = nearest_point([w[2], w[3], w[4]], r[2:])
-        if dw > TOL:
+        if dw > GEOMETRY:
             raise ConfigError(
                 "Stanford-type closed-form IK needs a spherical wrist (axes 4-6 meet in a point)"
             )
@@ -200,6 +200,6 @@ class StanfordIK:
             f"every solution is outside the joint ranges ({dropped} dropped; "
             f"d3 = {', '.join(f'{d:.6g}' for d in d3)} m needed, range {lo:.6g} … {hi:.6g} m)"
         )
-        if not any(lo - TOL <= d <= hi + TOL for d in d3):  # the boom cannot reach it at all
+        if not any(lo - LIMIT <= d <= hi + LIMIT for d in d3):  # the boom cannot reach it at all
             return f"outside the workspace: {text}"
         return text
