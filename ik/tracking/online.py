@@ -22,7 +22,7 @@ from ikservo.ik.numerical.newton import newton_body, newton_position
 from ikservo.ik.result import TargetKind, pose_errors, wrap_into_limits
 from ikservo.ik.tracking import _task_kernel
 from ikservo.ik.tracking import _tick_ik as kernel
-from ikservo.ik.tracking.trajectory import MODES, TaskKind, Tracking, TrackOptions, check_mode
+from ikservo.ik.tracking.options import MODES, TaskKind, Tracking, TrackOptions, check_mode
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
@@ -33,13 +33,13 @@ class TickIK:
 
     Args:
         chain: the kinematic chain.
-        mode: one of :data:`ikservo.ik.tracking.trajectory.MODES`.
+        mode: one of :data:`ikservo.ik.tracking.options.MODES`.
         options: gains, tolerances and solver settings.
         dt: time between ticks [s] (the velocity mode integrates over it).
 
     Raises:
         ConfigError: an unknown mode, ``analytic`` for a chain with no closed form, or a task the
-            arm cannot track (:meth:`ikservo.ik.tracking.trajectory.TrackOptions.task_of`).
+            arm cannot track (:meth:`ikservo.ik.tracking.options.TrackOptions.task_of`).
     """
 
     def __init__(self, chain: Chain, mode: str, options: TrackOptions, dt: float) -> None:
@@ -178,7 +178,7 @@ class OnlineIK:
 
     Args:
         chain: the kinematic chain.
-        mode: one of :data:`ikservo.ik.tracking.trajectory.MODES`.
+        mode: one of :data:`ikservo.ik.tracking.options.MODES`.
         nsim: number of simulations N.
         dt: the control period [s].
         options: gains, tolerances and solver settings.
