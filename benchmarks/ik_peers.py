@@ -5,11 +5,13 @@ decompositions, from Python), built from this project's PUMA 560 chain: its join
 offsets P between points on them, read from the screw axes. Both solve the same random reachable
 targets (FK of uniform joint vectors inside the limits, seed 0) for every solution; each peer
 solution is checked by this project's FK, and each of ours by its own residual (EAIK computes none:
-the row without residuals is the like-for-like one). Rows: one pose per call (``solve_arrays``;
-EAIK's ``IK``), and all targets in one call on one thread (``solve_many_kernel``, the serial batch;
-EAIK's ``IK_batched`` with one worker thread), then both libraries' threaded batches
-(``solve_batch``'s kernel on numba's threads; ``IK_batched``'s default of 4 workers) on however many
-cores there are.
+the row without residuals is the like-for-like one). Rows: one pose per call, ours twice: the typed
+records (``solve``: a ``ClosedFormResult`` of ``Solution`` records, what callers use) and the arrays
+they are built from (``solve_arrays``), against EAIK's ``IK`` (a list of Python objects); then all
+targets in one call on one thread (``solve_many_kernel``, the serial batch; EAIK's ``IK_batched``
+with one worker thread), then both libraries' threaded batches (``solve_batch``'s kernel on numba's
+threads; ``IK_batched``'s default of 4 workers) on however many cores there are. The last line is
+what the records cost: typed / arrays, per repeat.
 
 The machine is shared, so the rows are timed in turn within each of 9 repeats (every row sees the
 same load) and each ratio is taken within a repeat: the table gives the median time per pose, the
@@ -31,6 +33,7 @@ import numpy as np
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
+import ikservo
 from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form import _puma_batch
 from ikservo.ik.closed_form.axes import point_on_axis
@@ -109,8 +112,9 @@ def main() -> None:
     puma = PumaIK.from_chain(chain)
     T, G = _targets(chain), puma.geometry
     prev, prevs = np.zeros(6), np.zeros((N, 6))
-    solve_arrays = puma.solve_arrays
+    solve, solve_arrays = puma.solve, puma.solve_arrays
     serial: dict[str, Callable[[], object]] = {
+        "typed": _one_per_call(lambda T_i: solve(T_i, prev), T),
         "one": _one_per_call(lambda T_i: solve_arrays(T_i, prev), T),
         "serial": lambda: _puma_batch.solve_many_kernel(T, prevs, G, True),
         "bare": lambda: _puma_batch.solve_many_kernel(T, prevs, G, False),
@@ -129,11 +133,14 @@ def main() -> None:
         threads["peer threads"] = lambda: ik_batched(T_peer)
     # threaded rows apart: idle worker threads spin for a while and would slow the next row
     t = {**_interleaved(serial), **_interleaved(threads)}
+    tree = Path(ikservo.__file__).resolve().parents[1]
+    print(f"ikservo from {tree}", file=sys.stderr)  # which tree ran (not part of the table)
     print(f"PUMA 560, {N} random reachable targets, every solution (ours: {found:.1f} per pose);")
     print(f"medians of {REPEAT} repeats, the rows timed in turn in each")
     print(f"{'solver':<58} {'us/pose':>8} {'ours/peer':>10} {'spread':>12}")
     rows = (
-        ("this project, one pose per call (solve_arrays)", "one", "peer one"),
+        ("this project, one pose per call, typed records (solve)", "typed", "peer one"),
+        ("this project, one pose per call, arrays (solve_arrays)", "one", "peer one"),
         ("EAIK, one pose per call (IK)", "peer one", "peer one"),
         ("this project, batched, one thread (solve_many_kernel)", "serial", "peer serial"),
         ("this project, as above without residuals", "bare", "peer serial"),
@@ -151,6 +158,9 @@ def main() -> None:
             if key != ref:
                 line += f"  {ratio.min():5.2f}-{ratio.max():.2f}"
         print(line)
+    typed = t["typed"] / t["one"]
+    print(f"typed records / arrays (solve / solve_arrays): {np.median(typed):.2f}", end="")
+    print(f" ({typed.min():.2f}-{typed.max():.2f} over the repeats)")
     if robot is None:
         print("EAIK is not installed (it is in requirements.lock: make test): no peer rows")
         return
