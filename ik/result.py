@@ -7,7 +7,7 @@ A target is a pose (position and orientation) unless the caller asks for its pos
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -127,12 +127,14 @@ class IKResult:
     history: tuple[Iterate, ...] = field(default=())
 
 
-@dataclass(frozen=True)
-class Solution:
+class Solution(NamedTuple):
     """One closed-form solution.
 
+    A named tuple (read-only, as a frozen dataclass): the closed forms make up to 8 a call, and a
+    tuple is built without a Python-level constructor (``tuple.__new__``).
+
     Attributes:
-        q: joint positions, shape (n,), wrapped into the joint ranges.
+        q: joint positions, shape (n,) [rad or m], wrapped into the joint ranges.
         branch: the branch label, e.g. ``"shoulder=right elbow=up wrist=noflip"``.
         position_error: ‖p(q) − p_d‖ [m].
         rotation_error: angle of R(q)ᵀ R_d [rad].
@@ -144,9 +146,8 @@ class Solution:
     rotation_error: float
 
 
-@dataclass(frozen=True)
-class ClosedFormResult:
-    """Every closed-form solution of one target.
+class ClosedFormResult(NamedTuple):
+    """Every closed-form solution of one target (a named tuple, as :class:`Solution`).
 
     Attributes:
         solutions: the distinct solutions inside the joint ranges.
