@@ -37,6 +37,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form import _arm4dof_kernel as kernel
 from ikservo.ik.closed_form._closed_form_kernel import vec
 from ikservo.ik.closed_form.axes import point_on_axis
+from ikservo.ik.closed_form.records import label_table, solutions
 from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
 from ikservo.ik.subproblems import rotate, sp1
 from ikservo.ik.tolerances import CLOSED_FORM_ROTATION, GEOMETRY, PARALLEL
@@ -65,6 +66,9 @@ def label(code: int) -> str:
     """Return the label of a branch code (bits ``kernel.OVER``, ``kernel.DOWN``)."""
     reach = "over" if code & kernel.OVER else "front"
     return f"reach={reach} elbow={'down' if code & kernel.DOWN else 'up'}"
+
+
+_LABELS = label_table(label, kernel.MAX_SOLUTIONS)  # the label of each branch code
 
 
 @dataclass(frozen=True)
@@ -288,10 +292,8 @@ class Arm4DofIK:
         notes = [f"singular: p on axis 1 (θ1 {source})"] if on_axis else []
         if flags & kernel.ELBOW_COINCIDE:
             notes.append("singular: elbow stretched or folded (elbow branches coincide)")
-        solutions = tuple(
-            Solution(q[i].copy(), label(int(codes[i])), float(err[i, 0]), float(err[i, 1]))
-            for i in range(count)
-        )
+        position, rotation = err[:count].T.tolist()
+        found = solutions(q[:count], codes[:count].tolist(), position, rotation, _LABELS)
         return ClosedFormResult(
-            solutions, dropped, "; ".join(notes) or "inside the workspace", bool(notes)
+            found, dropped, "; ".join(notes) or "inside the workspace", bool(notes)
         )

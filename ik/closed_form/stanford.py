@@ -40,6 +40,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form import _stanford_kernel as kernel
 from ikservo.ik.closed_form._closed_form_kernel import nearest_row
 from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
+from ikservo.ik.closed_form.records import label_table, solutions
 from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
 from ikservo.ik.tolerances import GEOMETRY, LIMIT, PARALLEL
 from ikservo.models.errors import ConfigError
@@ -65,6 +66,9 @@ def label(code: int) -> str:
     boom = "back" if code & kernel.BACK else "out"
     wrist = "flip" if code & kernel.FLIP else "noflip"
     return f"shoulder={shoulder} boom={boom} wrist={wrist}"
+
+
+_LABELS = label_table(label, kernel.MAX_SOLUTIONS)  # the label of each branch code
 
 
 class KernelOutput(NamedTuple):
@@ -160,13 +164,11 @@ class StanfordIK:
             return ClosedFormResult((), 0, "outside the workspace: no shoulder solution")
         if count == 0:
             return ClosedFormResult((), dropped, self._all_dropped(T, dropped))
-        solutions = tuple(
-            Solution(q[i].copy(), label(int(codes[i])), float(err[i, 0]), float(err[i, 1]))
-            for i in range(count)
-        )
+        position, rotation = err[:count].T.tolist()
+        found = solutions(q[:count], codes[:count].tolist(), position, rotation, _LABELS)
         notes = [text for bit, text in _NOTES if flags & bit]
         reason = "; ".join(notes) or "inside the workspace"
-        return ClosedFormResult(solutions, dropped, reason, bool(flags & _SINGULAR))
+        return ClosedFormResult(found, dropped, reason, bool(flags & _SINGULAR))
 
     def nearest(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike) -> Solution | None:
         """Return the solution nearest to ``q_prev`` (6,) (Euclidean, wrapped angles), or None.
@@ -178,7 +180,7 @@ class StanfordIK:
         i = nearest_row(q, count, prev)
         if i < 0:
             return None
-        return Solution(q[i].copy(), label(int(codes[i])), float(err[i, 0]), float(err[i, 1]))
+        return Solution(q[i].copy(), _LABELS[codes[i]], float(err[i, 0]), float(err[i, 1]))
 
     def _arrays(self, T: Array, prev: Array) -> KernelOutput:
         """Run the kernel on one pose T (4, 4) near prev (6,)."""
