@@ -1,9 +1,9 @@
 """Calls of the PUMA-type closed form's kernel: one pose, the nearest solution, many poses.
 
 The solver itself is :func:`ikservo.ik.closed_form._puma_kernel.solve_kernel`; these wrap it for
-:class:`ikservo.ik.closed_form.puma.PumaIK` (one pose, a batch on this thread or spread over the
-cores) and for the online tick (the solution nearest the previous setpoint). Everything here is
-numba-compiled.
+:class:`ikservo.ik.closed_form.puma.PumaIK` (one pose as rows, or as the numbers its typed records
+are made of; a batch on this thread or spread over the cores) and for the online tick (the
+solution nearest the previous setpoint). Everything here is numba-compiled.
 """
 
 from __future__ import annotations
@@ -112,3 +112,45 @@ def solve_one_kernel(
         out[m, :6] = q[m]
         out[m, 6], out[m, 7], out[m, 8] = branch[m], err[m, 0], err[m, 1]
     return out, dropped, status, flags
+
+
+Codes = tuple[int, int, int, int, int, int, int, int]
+Errors = tuple[float, float, float, float, float, float, float, float]
+
+
+@jit
+def _numbers(branch: IntArray, err: Array) -> tuple[Codes, Errors, Errors]:
+    """Branch codes, position errors [m] and rotation errors [rad] as MAX_SOLUTIONS-tuples (8).
+
+    Returned as tuples of numbers, they reach Python as ints and floats in one step (numba boxes
+    a tuple of scalars; an array would need its own object and a ``tolist``). The tuples are
+    spelled out, 8 entries each: a test checks that MAX_SOLUTIONS is still 8.
+    """
+    b, p, r = branch, err[:, 0], err[:, 1]
+    return (
+        (int(b[0]), int(b[1]), int(b[2]), int(b[3]), int(b[4]), int(b[5]), int(b[6]), int(b[7])),
+        (float(p[0]), float(p[1]), float(p[2]), float(p[3]),
+         float(p[4]), float(p[5]), float(p[6]), float(p[7])),
+        (float(r[0]), float(r[1]), float(r[2]), float(r[3]),
+         float(r[4]), float(r[5]), float(r[6]), float(r[7])),
+    )  # fmt: skip
+
+
+@jit
+def solve_records_kernel(
+    T: Array, prev: Array, G: Array
+) -> tuple[Array, Codes, Errors, Errors, int, int, int]:
+    """Solve one pose; return the fields of its typed records, as few Python objects as can be.
+
+    Returns:
+        (q, codes, position errors, rotation errors, dropped, status, flags): q (k, 6) [rad] holds
+        the k solutions inside the joint ranges; codes, position errors [m] and rotation errors
+        [rad] are MAX_SOLUTIONS-tuples whose first k entries belong to them (see
+        :func:`_numbers`). The same numbers as :func:`solve_one_kernel`'s.
+    """
+    q = np.zeros((MAX_SOLUTIONS, 6))
+    branch = np.zeros(MAX_SOLUTIONS, dtype=np.int64)
+    err = np.zeros((MAX_SOLUTIONS, 2))
+    count, dropped, status, flags = solve_kernel(T, prev, G, q, branch, err, True)
+    codes, position, rotation = _numbers(branch, err)
+    return q[:count], codes, position, rotation, dropped, status, flags

@@ -29,6 +29,8 @@ So the distinct solutions of one pose carry distinct labels, and a solution equa
 
 The arithmetic is compiled (:mod:`ikservo.ik.closed_form._puma_kernel`); :meth:`PumaIK.solve_batch`
 solves many poses in one call, and :meth:`PumaIK.nearest` is the tracking path (no records built).
+:meth:`PumaIK.solve` builds its records straight from one compiled call's numbers, as
+:meth:`PumaIK.solve_arrays` does its rows (:mod:`ikservo.ik.closed_form.puma_records`).
 Non-finite inputs (NaN or ±inf in the pose or the previous q) are refused with a
 :class:`ConfigError`.
 """
@@ -36,7 +38,6 @@ Non-finite inputs (NaN or ±inf in the pose or the previous q) are refused with 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -46,128 +47,19 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form import _puma_batch as batch
 from ikservo.ik.closed_form import _puma_kernel as kernel
 from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
+from ikservo.ik.closed_form.puma_records import LABELS, result_of
+from ikservo.ik.closed_form.puma_records import PumaArrays as PumaArrays
+from ikservo.ik.closed_form.puma_records import PumaBatch as PumaBatch
+from ikservo.ik.closed_form.puma_records import branch_label as branch_label
+from ikservo.ik.closed_form.puma_records import describe as describe
 from ikservo.ik.result import ClosedFormResult, Solution
 from ikservo.ik.tolerances import GEOMETRY, PARALLEL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 THREADED_FROM = 64  # poses per batch from which threads pay for their start-up
-
-
-_NOTES = (
-    (kernel.STRETCHED, "singular: arm fully stretched or folded (elbow branches coincide)"),
-    (kernel.ON_AXIS_1, "singular: wrist centre on axis 1 (θ1 kept from the previous q)"),
-    (kernel.SHOULDER_COINCIDE, "singular: shoulder branches coincide"),
-    (
-        kernel.WRIST_ALIGNED,
-        "singular: wrist axes 4 and 6 aligned (θ4 ± θ6 split from the previous q)",
-    ),
-)
-
-
-def branch_label(code: int) -> str:
-    """Return the label of a branch code: 4·(shoulder left) + 2·(elbow down) + (wrist flip).
-
-    The definitions are in the module docstring; :meth:`PumaIK.label` labels a configuration.
-    """
-    shoulder = "left" if code & 4 else "right"
-    elbow = "down" if code & 2 else "up"
-    wrist = "flip" if code & 1 else "noflip"
-    return f"shoulder={shoulder} elbow={elbow} wrist={wrist}"
-
-
-def describe(count: int, dropped: int, status: int, flags: int) -> str:
-    """Return the reason, in words, for one pose's kernel outcome."""
-    if status == kernel.WRIST_OUT_OF_REACH:
-        return "outside the workspace: wrist centre out of reach"
-    if status == kernel.NO_SHOULDER:
-        return "outside the workspace: no shoulder solution"
-    if status == kernel.NOT_FINITE:
-        return "the target or the previous q holds a non-finite number"
-    if count == 0:
-        return f"every solution is outside the joint ranges ({dropped} dropped)"
-    notes = [text for bit, text in _NOTES if flags & bit]
-    return "; ".join(notes) if notes else "inside the workspace"
-
-
-@dataclass(frozen=True)
-class PumaBatch:
-    """The closed-form solutions of N poses (from :meth:`PumaIK.solve_batch`).
-
-    Attributes:
-        q: solutions, shape (N, 8, 6) [rad]; rows past ``count[n]`` are unused.
-        count: solutions found inside the joint ranges per pose, shape (N,).
-        branch: branch codes (see :func:`branch_label`), shape (N, 8).
-        position_error: ‖p(q) − p_d‖ per solution [m], shape (N, 8).
-        rotation_error: rotation angle error per solution [rad], shape (N, 8).
-        dropped_outside_limits: solutions with no representative inside the ranges, shape (N,).
-        status: 0 reachable, 1 wrist centre out of reach, 2 no shoulder solution, shape (N,).
-        flags: singularity bits (``ikservo.ik.closed_form._puma_kernel.STRETCHED`` …), shape (N,).
-    """
-
-    q: Array
-    count: IntArray
-    branch: IntArray
-    position_error: Array
-    rotation_error: Array
-    dropped_outside_limits: IntArray
-    status: IntArray
-    flags: IntArray
-
-    def result(self, n: int) -> ClosedFormResult:
-        """Return pose n's outcome as a :class:`ClosedFormResult`."""
-        c = int(self.count[n])
-        solutions = tuple(
-            Solution(
-                self.q[n, i].copy(),
-                branch_label(int(self.branch[n, i])),
-                float(self.position_error[n, i]),
-                float(self.rotation_error[n, i]),
-            )
-            for i in range(c)
-        )
-        dropped, status, flags = (
-            int(self.dropped_outside_limits[n]),
-            int(self.status[n]),
-            int(self.flags[n]),
-        )
-        return ClosedFormResult(
-            solutions,
-            dropped,
-            describe(c, dropped, status, flags),
-            bool(flags) and status == kernel.OK,
-        )
-
-
-class PumaArrays(NamedTuple):
-    """The k solutions of one pose (from :meth:`PumaIK.solve_arrays`).
-
-    A named tuple, so that the kernel's result becomes the record without a Python-level
-    constructor (a frozen dataclass took 0.6 µs of a 3 µs call).
-
-    Attributes:
-        rows: one row per solution inside the joint ranges, shape (k, 9): q (6) [rad], branch
-            code (see :func:`branch_label`), position error [m], rotation error [rad].
-        dropped_outside_limits: solutions with no representative inside the ranges.
-        status: 0 reachable, 1 wrist centre out of reach, 2 no shoulder solution.
-        flags: singularity bits (see :func:`describe`).
-    """
-
-    rows: Array
-    dropped_outside_limits: int
-    status: int
-    flags: int
-
-    @property
-    def q(self) -> Array:
-        """The solutions, shape (k, 6) [rad]."""
-        return self.rows[:, :6]
-
-    @property
-    def reason(self) -> str:
-        """Why, in words (as :attr:`ClosedFormResult.reason`)."""
-        return describe(len(self.rows), self.dropped_outside_limits, self.status, self.flags)
+_ZEROS = np.zeros(6)  # the default previous q (the kernels only read it)
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -254,13 +146,27 @@ class PumaIK:
     def solve(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike | None = None) -> ClosedFormResult:
         """Return every solution for the tool pose ``T_sd`` (4, 4) inside the joint ranges.
 
+        One compiled call returns the records' numbers (:func:`batch.solve_records_kernel`), and
+        :func:`result_of` makes the records: each q is a view of one row of the kernel's output.
+
         Args:
             T_sd: the desired pose of the tool site in the world frame, shape (4, 4).
-            q_prev: the previous configuration, shape (6,): free joints at singularities keep its
-                values and angles wrap nearest to it. Default zeros.
+            q_prev: the previous configuration, shape (6,) [rad]: free joints at singularities
+                keep its values and angles wrap nearest to it. Default zeros.
+
+        Raises:
+            ConfigError: T_sd or q_prev of the wrong shape, or holding NaN or inf.
         """
-        prev = None if q_prev is None else np.asarray(q_prev, dtype=np.float64)[None]
-        return self.solve_batch(np.asarray(T_sd, dtype=np.float64)[None], prev).result(0)
+        T = np.ascontiguousarray(T_sd, dtype=_F64)
+        prev = _ZEROS if q_prev is None else np.ascontiguousarray(q_prev, dtype=_F64)
+        if T.shape != (4, 4) or prev.shape != (6,):
+            raise ConfigError(f"T_sd must be (4, 4) and q_prev (6,), got {T.shape}, {prev.shape}")
+        q, codes, position, rotation, dropped, status, flags = batch.solve_records_kernel(
+            T, prev, self.geometry
+        )
+        if status == kernel.NOT_FINITE:
+            _refuse_non_finite(T, prev)
+        return result_of(q, codes, position, rotation, dropped, status, flags)
 
     def solve_arrays(self, T_sd: Array, q_prev: Array, residuals: bool = True) -> PumaArrays:
         """Every solution of one pose as arrays: the fast single-pose call (no records).
@@ -286,7 +192,7 @@ class PumaIK:
         if not found:
             _refuse_non_finite(T, prev)  # only the failure path pays for the check
             return None
-        return Solution(q, branch_label(code), position, rotation)
+        return Solution(q, LABELS[code], position, rotation)
 
     def label(self, q: npt.ArrayLike) -> str:
         """Return the branch label of a configuration q (6,) [rad] (definitions: module docstring).
