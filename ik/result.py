@@ -7,7 +7,7 @@ A target is a pose (position and orientation) unless the caller asks for its pos
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -17,6 +17,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form._closed_form_kernel import is_pose
 from ikservo.ik.kinematics import fk
 from ikservo.ik.lie import rotation_angle
+from ikservo.ik.tolerances import ORTHONORMAL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
@@ -48,13 +49,13 @@ def check_pose(T_sd: npt.ArrayLike, name: str = "T_sd") -> Array:
 
     Raises:
         ConfigError: the wrong shape, a non-finite entry, or a top-left block that is not a
-            rotation (RᵀR = I within 1e-9, det +1).
+            rotation (RᵀR = I within ORTHONORMAL, det +1).
     """
     T = np.ascontiguousarray(T_sd, dtype=np.float64)
     if T.shape != (4, 4) or not is_pose(T):
         raise ConfigError(
             f"{name} must be a finite (4, 4) pose whose top-left 3x3 block is a rotation "
-            f"(RᵀR = I within 1e-9, det +1); got {T.tolist()}"
+            f"(RᵀR = I within {ORTHONORMAL:g}, det +1); got {T.tolist()}"
         )
     return T
 
@@ -126,12 +127,14 @@ class IKResult:
     history: tuple[Iterate, ...] = field(default=())
 
 
-@dataclass(frozen=True)
-class Solution:
+class Solution(NamedTuple):
     """One closed-form solution.
 
+    A named tuple (read-only, as a frozen dataclass): the closed forms make up to 8 a call, and a
+    tuple is built without a Python-level constructor (``tuple.__new__``).
+
     Attributes:
-        q: joint positions, shape (n,), wrapped into the joint ranges.
+        q: joint positions, shape (n,) [rad or m], wrapped into the joint ranges.
         branch: the branch label, e.g. ``"shoulder=right elbow=up wrist=noflip"``.
         position_error: ‖p(q) − p_d‖ [m].
         rotation_error: angle of R(q)ᵀ R_d [rad].
@@ -143,9 +146,8 @@ class Solution:
     rotation_error: float
 
 
-@dataclass(frozen=True)
-class ClosedFormResult:
-    """Every closed-form solution of one target.
+class ClosedFormResult(NamedTuple):
+    """Every closed-form solution of one target (a named tuple, as :class:`Solution`).
 
     Attributes:
         solutions: the distinct solutions inside the joint ranges.

@@ -40,11 +40,12 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.closed_form import _stanford_kernel as kernel
 from ikservo.ik.closed_form._closed_form_kernel import nearest_row
 from ikservo.ik.closed_form.axes import nearest_point, point_on_axis
+from ikservo.ik.closed_form.records import label_table, solutions
 from ikservo.ik.result import ClosedFormResult, Solution, check_pose, check_q
+from ikservo.ik.tolerances import GEOMETRY, LIMIT, PARALLEL
 from ikservo.models.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
-TOL = kernel.TOL
 _KINDS = (True, True, False, True, True, True)  # revolute, revolute, prismatic, spherical wrist
 _NOTES = (
     (kernel.BOOM_COINCIDE, "singular: boom branches coincide (wrist centre at the boom's base)"),
@@ -65,6 +66,9 @@ def label(code: int) -> str:
     boom = "back" if code & kernel.BACK else "out"
     wrist = "flip" if code & kernel.FLIP else "noflip"
     return f"shoulder={shoulder} boom={boom} wrist={wrist}"
+
+
+_LABELS = label_table(label, kernel.MAX_SOLUTIONS)  # the label of each branch code
 
 
 class KernelOutput(NamedTuple):
@@ -117,10 +121,10 @@ class StanfordIK:
         w = S[:3, [0, 1, 3, 4, 5]].T.copy()
         r = [point_on_axis(S[:, i]) for i in (0, 1, 3, 4, 5)]
         p12, d12 = nearest_point([w[0], w[1]], [r[0], r[1]])
-        if d12 > TOL or abs(abs(w[0] @ w[1]) - 1) < 1e-9:
+        if d12 > GEOMETRY or abs(abs(w[0] @ w[1]) - 1) < PARALLEL:
             raise ConfigError("Stanford-type closed-form IK needs axes 1 and 2 to intersect")
         c_w, dw = nearest_point([w[2], w[3], w[4]], r[2:])
-        if dw > TOL:
+        if dw > GEOMETRY:
             raise ConfigError(
                 "Stanford-type closed-form IK needs a spherical wrist (axes 4-6 meet in a point)"
             )
@@ -160,13 +164,11 @@ class StanfordIK:
             return ClosedFormResult((), 0, "outside the workspace: no shoulder solution")
         if count == 0:
             return ClosedFormResult((), dropped, self._all_dropped(T, dropped))
-        solutions = tuple(
-            Solution(q[i].copy(), label(int(codes[i])), float(err[i, 0]), float(err[i, 1]))
-            for i in range(count)
-        )
+        position, rotation = err[:count].T.tolist()
+        found = solutions(q[:count], codes[:count].tolist(), position, rotation, _LABELS)
         notes = [text for bit, text in _NOTES if flags & bit]
         reason = "; ".join(notes) or "inside the workspace"
-        return ClosedFormResult(solutions, dropped, reason, bool(flags & _SINGULAR))
+        return ClosedFormResult(found, dropped, reason, bool(flags & _SINGULAR))
 
     def nearest(self, T_sd: npt.ArrayLike, q_prev: npt.ArrayLike) -> Solution | None:
         """Return the solution nearest to ``q_prev`` (6,) (Euclidean, wrapped angles), or None.
@@ -178,7 +180,7 @@ class StanfordIK:
         i = nearest_row(q, count, prev)
         if i < 0:
             return None
-        return Solution(q[i].copy(), label(int(codes[i])), float(err[i, 0]), float(err[i, 1]))
+        return Solution(q[i].copy(), _LABELS[codes[i]], float(err[i, 0]), float(err[i, 1]))
 
     def _arrays(self, T: Array, prev: Array) -> KernelOutput:
         """Run the kernel on one pose T (4, 4) near prev (6,)."""
@@ -200,6 +202,6 @@ class StanfordIK:
             f"every solution is outside the joint ranges ({dropped} dropped; "
             f"d3 = {', '.join(f'{d:.6g}' for d in d3)} m needed, range {lo:.6g} … {hi:.6g} m)"
         )
-        if not any(lo - TOL <= d <= hi + TOL for d in d3):  # the boom cannot reach it at all
+        if not any(lo - LIMIT <= d <= hi + LIMIT for d in d3):  # the boom cannot reach it at all
             return f"outside the workspace: {text}"
         return text
