@@ -15,8 +15,6 @@ from collections.abc import Iterable, Mapping
 from functools import cache
 from pathlib import Path
 
-import pytest
-
 import ikservo
 
 ROOT = Path(ikservo.__file__).parent
@@ -30,13 +28,6 @@ LAYERS = {
 }
 BELOW_ALL = ("ikservo._namespace",)
 RERUN_HOME = "ikservo.sim.recording"
-# Cycles that another branch is removing, each named with that work; an entry that no longer
-# matches a cycle fails the test, so that it is deleted when that work is merged.
-KNOWN_CYCLES = [
-    # The IK package's rewrite (ik/**): trajectory.py imports online.py's per-tick solvers inside
-    # a function, and online.py imports trajectory.py's options at its top.
-    {"ikservo.ik.tracking.online", "ikservo.ik.tracking.trajectory"},
-]
 
 
 @cache
@@ -184,11 +175,6 @@ def test_the_cycle_finder_finds_cycles() -> None:
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-@pytest.mark.parametrize("known", KNOWN_CYCLES, ids=lambda c: " <-> ".join(sorted(c)))
-def test_each_known_cycle_is_still_there(known: set[str]) -> None:
-    assert known in cycles(graph()), f"no longer a cycle: remove {sorted(known)} from KNOWN_CYCLES"
-
-
 def test_no_modules_import_each_other() -> None:
-    found = [c for c in cycles(graph()) if c not in KNOWN_CYCLES]
+    found = cycles(graph())
     assert not found, "import cycles:\n" + "\n".join(" <-> ".join(sorted(c)) for c in found)
