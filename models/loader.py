@@ -33,6 +33,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 EE_SITE = "ee"
 PAYLOAD_RADIUS = 0.04  # [m] visual and inertial radius of the payload sphere
+# [kg] the mass of a payload body that is there to be changed at run time (a payload dropped on,
+# the env's random payloads): present in the model, too light to matter until it is set
+PAYLOAD_PLACEHOLDER_KG = 1e-9
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,6 +23,7 @@ from ikservo.models.errors import ConfigError, UnknownNameError
 from ikservo.models.loader import load
 from ikservo.sim.cli.args import require
 from ikservo.sim.gains import check_step, home_q, plot_step, read_gains
+from ikservo.sim.planning.timeline import whole_multiple
 from ikservo.sim.runs.files import output_file, write_text_atomic
 from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q, value_from_typed
 
@@ -56,8 +57,7 @@ def shown_q(q: Array, chain: Chain) -> str:
 
 def _period(args: argparse.Namespace, model: mujoco.MjModel) -> float:
     dt = float(model.opt.timestep) if args.dt is None else args.dt
-    steps = dt / model.opt.timestep
-    if dt <= 0 or abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+    if whole_multiple(dt, model.opt.timestep) is None:
         raise ConfigError(
             f"--dt {dt}: the servo period must be a whole multiple of the physics timestep "
             f"{model.opt.timestep} s"

@@ -38,7 +38,7 @@ from ikservo.ik.kinematics_many import fk_many, tool_points
 from ikservo.ik.lie import exp_so3
 from ikservo.ik.tracking.online import OnlineIK
 from ikservo.models.errors import ConfigError
-from ikservo.models.loader import keyframe_qpos, load
+from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG, keyframe_qpos, load
 from ikservo.sim.env import ENV_ID
 from ikservo.sim.env.config import ReachConfig
 from ikservo.sim.env.goals import GoalSampler
@@ -52,7 +52,6 @@ Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
 MODEL = "puma560"
 COMMAND_MARGIN = 0.05  # [m] the commanded tool point may leave the goal region by this much
-PAYLOAD_PLACEHOLDER = 1e-9  # [kg] the payload body's mass in the loaded model
 
 
 class Outcome(NamedTuple):
@@ -102,7 +101,7 @@ class ReachCore:
         """Build the models, the servo and the loop; every simulation starts at home."""
         c = self.config = config
         nominal = load(MODEL)
-        plant = load(MODEL, payload_kg=PAYLOAD_PLACEHOLDER) if c.has_payload else nominal
+        plant = load(MODEL, payload_kg=PAYLOAD_PLACEHOLDER_KG) if c.has_payload else nominal
         chain = self.chain = Chain.from_model(plant.model)
         n, dt = chain.n, float(plant.model.opt.timestep)
         self.q_home = keyframe_qpos(plant.model, "home")[chain.qpos_adr]
@@ -157,7 +156,7 @@ class ReachCore:
             self.goal[i] = self.goals.sample(rng, q0[r])
             if c.has_payload:
                 self.payload[i] = max(
-                    rng.uniform(c.payload_kg[0], c.payload_kg[1]), PAYLOAD_PLACEHOLDER
+                    rng.uniform(c.payload_kg[0], c.payload_kg[1]), PAYLOAD_PLACEHOLDER_KG
                 )
             seeds[r] = rng.integers(2**63 - 1)
         payload = self.payload[rows] if c.has_payload else None

@@ -25,7 +25,7 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.kinematics import fk
 from ikservo.ik.tracking.trajectory import TaskKind, Tracking, TrackOptions
 from ikservo.models.errors import ConfigError, IkservoError
-from ikservo.models.loader import LoadedModel, keyframe_qpos, load
+from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG, LoadedModel, keyframe_qpos, load
 from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.planning.setpoints import (
     check_feasible,
@@ -118,7 +118,7 @@ def _models(s: Scenario) -> tuple[LoadedModel, LoadedModel]:
                        tool_mass_kg=m.tool_mass_kg)  # fmt: skip
         if not payload_step:
             return nominal, nominal  # the loop copies the plant before changing it
-        plant = load(m.name, payload_kg=1e-9, tool_length=m.tool_length,
+        plant = load(m.name, payload_kg=PAYLOAD_PLACEHOLDER_KG, tool_length=m.tool_length,
                      tool_mass_kg=m.tool_mass_kg)  # fmt: skip
     except IkservoError as exc:
         raise s.error("model", exc) from None

@@ -9,6 +9,7 @@ from here; nobody re-derives a dt by differencing times.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,11 +39,24 @@ class Rates:
     servo_per_ik: int
 
 
-def _multiple(slow: float, fast: float, what: str) -> int:
+def whole_multiple(slow: float, fast: float) -> int | None:
+    """How many periods ``fast`` [s] make ``slow`` [s]; None unless a whole number >= 1.
+
+    The one test of "divides evenly" (within 1e-9 relative, for periods written in decimal).
+    """
     ratio = slow / fast
-    if not abs(ratio - round(ratio)) <= 1e-9 * ratio or round(ratio) < 1:
-        raise FieldError(f"rates.{what}", f"{slow:g} s is not a whole multiple of {fast:g} s")
+    if not (
+        math.isfinite(ratio) and abs(ratio - round(ratio)) <= 1e-9 * ratio and round(ratio) >= 1
+    ):
+        return None
     return round(ratio)
+
+
+def _multiple(slow: float, fast: float, what: str) -> int:
+    n = whole_multiple(slow, fast)
+    if n is None:
+        raise FieldError(f"rates.{what}", f"{slow:g} s is not a whole multiple of {fast:g} s")
+    return n
 
 
 def nest_rates(physics_dt: float, servo_dt: float, ik_dt: float) -> Rates:
