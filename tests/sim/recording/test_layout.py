@@ -11,10 +11,8 @@ import itertools
 import re
 import subprocess
 import sys
-import uuid
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -27,6 +25,7 @@ from ikservo.sim.metrics import compute as metrics
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.recording.layout import TRAIL
 from ikservo.sim.scenario.scenario import load_scenario
+from tests.sim.stored_blueprint import store_rows, views
 
 SHOWS = {  # what a view needs among its entities to draw anything
     "TimeSeries": {"Scalars:scalars"},
@@ -86,35 +85,6 @@ def test_the_resolver_follows_rerun_s_documented_example() -> None:
         resolve(["joints/*/gains"], "/", entities)
 
 
-def _store_rows(path: Path, blueprint: bool) -> dict[str, dict[str, Any]]:
-    """Each entity's latest value of every component, of the file's blueprint or recording."""
-    reader = RrdReader(path)
-    store = reader.blueprints()[0] if blueprint else None
-    rows: dict[str, dict[str, Any]] = {}
-    for chunk in reader.stream(store=store).to_chunks():
-        batch = chunk.to_record_batch()
-        mine = rows.setdefault(str(chunk.entity_path), {})
-        for field, column in zip(batch.schema, batch.columns, strict=True):
-            if (field.metadata or {}).get(b"rerun:kind") == b"data" and column.null_count < len(
-                column
-            ):
-                mine[field.name] = column.drop_null()[-1]
-    return rows
-
-
-def _views(rows: dict[str, dict[str, Any]]) -> list[str]:
-    """The views of the layout, walking the containers from the viewport's root."""
-    (root,) = rows["/viewport"]["ViewportBlueprint:root_container"].as_py()
-    todo, views = [f"/container/{uuid.UUID(bytes=bytes(root))}"], []
-    while todo:
-        node = todo.pop()
-        if node.startswith("/view/"):
-            views.append(node)
-        else:
-            todo += ["/" + c for c in rows[node]["ContainerBlueprint:contents"].as_py()]
-    return views
-
-
 def _unit(series: str) -> str | None:
     found = re.search(r"\[([^]]+)\]$", series)
     return found.group(1) if found else None
@@ -122,10 +92,10 @@ def _unit(series: str) -> str | None:
 
 @pytest.mark.parametrize("name", ["circle", "planar_2r"])
 def test_every_view_shows_stored_data_in_one_unit(files: dict[str, Path], name: str) -> None:
-    layout, data = _store_rows(files[name], True), _store_rows(files[name], False)
-    views = _views(layout)
-    assert len(views) == sum(1 for p in layout if re.fullmatch(r"/view/[-0-9a-f]+", p))
-    for view in views:
+    layout, data = store_rows(files[name], True), store_rows(files[name], False)
+    all_views = views(layout)
+    assert len(all_views) == sum(1 for p in layout if re.fullmatch(r"/view/[-0-9a-f]+", p))
+    for view in all_views:
         spec = layout[view]
         kind = spec["ViewBlueprint:class_identifier"].as_py()[0]
         title = spec["ViewBlueprint:display_name"].as_py()[0]
@@ -139,7 +109,7 @@ def test_every_view_shows_stored_data_in_one_unit(files: dict[str, Path], name: 
             assert len(units) == 1, f"view {title!r} mixes units: {names}"
             (unit,) = units
             assert unit is None or f"[{unit}]" in title, (title, names)
-    titles = [layout[v]["ViewBlueprint:display_name"].as_py()[0] for v in views]
+    titles = [layout[v]["ViewBlueprint:display_name"].as_py()[0] for v in all_views]
     joints = {"circle": 6, "planar_2r": 2}[name]
     assert sum(t.endswith(" position [rad]") for t in titles) == joints
     assert {"kp [N·m/rad]", "ki [N·m/(rad·s)]", "kd [N·m·s/rad]"} <= set(titles)
@@ -165,7 +135,7 @@ def test_the_actual_path_grows_with_the_time_cursor(files: dict[str, Path]) -> N
         assert len(strips[tick]) == tick - before + 1  # every servo tick in between
     rec = recording.read(files["circle"])
     assert ticks[-1] == rec.t.size - 1 and len(rec.paths["actual_path"]) == rec.t.size
-    layout = _store_rows(files["circle"], True)
+    layout = store_rows(files["circle"], True)
     (override,) = [p for p in layout if p.endswith(f"/ViewContents/overrides{TRAIL}/visualizers")]
     view = override.split("/ViewContents")[0]
     assert layout[view]["ViewBlueprint:class_identifier"].as_py() == ["3D"]
@@ -196,4 +166,4 @@ def test_every_recording_stores_the_default_blueprint_and_activates_it(tmp_path:
         assert "make_active: true" in activation and "make_default: true" in activation
         stores = set(re.findall(r'Blueprint,\s*"ikservo",\s*"(rec_\w+)"', out))
         assert stores == {activation.split('"')[3]}  # one store: the layout's, and it is active
-        assert len(_views(_store_rows(path, True))) > 30  # a tab per joint, IK, gains, texts
+        assert len(views(store_rows(path, True))) > 30  # a tab per joint, IK, gains, texts
