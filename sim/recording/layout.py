@@ -9,6 +9,13 @@ iterations, residuals, damping and manipulability each in a plot of their own; t
 per gain across the joints. In the 3D view the actual tool path grows with the time cursor (a
 visible time range on that entity alone) while the desired path is shown whole.
 
+The viewer opens on the ``sim_time`` timeline (seconds, as a control engineer reads a response),
+and every plot's time axis on the whole run. Rerun's own default for a plot is the whole timeline
+only while it is short: a window of ±1000 around the cursor on a sequence timeline spanning more
+than 2000 (``step`` counts servo ticks: any run over 2 s at 1 kHz), ±30 s on a time timeline
+spanning more than a minute; the cursor ends at the end of the run, so the plots opened on its
+last second. A user can still zoom and pan; the blueprint only sets where the plots start.
+
 The blueprint is built once per layout and saved as a blueprint file (``Blueprint.save``); each
 recording then loads that file (``log_file_from_path``), as Rerun documents for re-using a
 blueprint: about 1 ms per recording, where ``send_blueprint`` logs its ~100 archetypes again.
@@ -34,6 +41,7 @@ if TYPE_CHECKING:
 
 APPLICATION_ID = "ikservo"
 TRAIL = "/world/actual_path"  # the actual tool path, one strip per 3D-arm tick
+TIMELINE = "sim_time"  # the timeline the viewer opens on
 
 
 @dataclass(frozen=True)
@@ -82,23 +90,34 @@ def chain_joints(chain: Chain) -> Joints:
     return tuple(zip(chain.joint_names, map(bool, chain.revolute), strict=True))
 
 
+def _plot(origin: str, name: str, contents: list[str] | None = None) -> rrb.TimeSeriesView:
+    """A plot of ``origin`` (or of ``contents`` under it) whose time axis opens on the whole run."""
+    whole_run = rrb.TimeRange(rrb.TimeRangeBoundary.infinite(), rrb.TimeRangeBoundary.infinite())
+    return rrb.TimeSeriesView(
+        origin=origin,
+        contents=contents or "$origin/**",
+        name=name,
+        axis_x=rrb.TimeAxis(view_range=whole_run),
+    )
+
+
 def _joint_tab(name: str, units: JointUnits) -> rrb.Vertical:
     base = f"/joints/{name}"
     return rrb.Vertical(
-        rrb.TimeSeriesView(origin=f"{base}/position", name=f"{name} position [{units.position}]"),
-        rrb.TimeSeriesView(origin=f"{base}/error", name=f"{name} error [{units.position}]"),
-        rrb.TimeSeriesView(
-            origin=base,
-            contents=["+ $origin/torque", "+ $origin/torque_limits"],
-            name=f"{name} torque, its P/I/D/feedforward terms and limits [{units.effort}]",
+        _plot(f"{base}/position", f"{name} position [{units.position}]"),
+        _plot(f"{base}/error", f"{name} error [{units.position}]"),
+        _plot(
+            base,
+            f"{name} torque, its P/I/D/feedforward terms and limits [{units.effort}]",
+            ["+ $origin/torque", "+ $origin/torque_limits"],
         ),
-        rrb.TimeSeriesView(origin=f"{base}/saturated", name=f"{name} saturated (1 = at a limit)"),
+        _plot(f"{base}/saturated", f"{name} saturated (1 = at a limit)"),
         row_shares=[2, 2, 3, 1],
         name=name,
     )
 
 
-def _gain_views(joints: Joints) -> list[rrb.TimeSeriesView]:
+def _gain_plots(joints: Joints) -> list[rrb.TimeSeriesView]:
     """One plot per gain and unit, every joint of that kind in it."""
     views = []
     for gain in ("kp", "ki", "kd"):
@@ -106,23 +125,19 @@ def _gain_views(joints: Joints) -> list[rrb.TimeSeriesView]:
         for name, revolute in joints:
             by_unit.setdefault(joint_units(revolute).gain(gain), []).append(name)
         views += [
-            rrb.TimeSeriesView(
-                origin="/joints",
-                contents=[f"+ $origin/{name}/gains/{gain}" for name in names],
-                name=f"{gain} [{unit}]",
-            )
+            _plot("/joints", f"{gain} [{unit}]", [f"+ $origin/{n}/gains/{gain}" for n in names])
             for unit, names in by_unit.items()
         ]
     return views
 
 
-def _ik_views() -> list[rrb.TimeSeriesView]:
+def _ik_plots() -> list[rrb.TimeSeriesView]:
     return [
-        rrb.TimeSeriesView(origin="/ik/iterations", name="IK iterations"),
-        rrb.TimeSeriesView(origin="/ik/position_residual", name="IK position residual [m]"),
-        rrb.TimeSeriesView(origin="/ik/rotation_residual", name="IK rotation residual [rad]"),
-        rrb.TimeSeriesView(origin="/ik/damping", name="IK damping λ"),
-        rrb.TimeSeriesView(origin="/ik/manipulability", name="manipulability √det(J Jᵀ)"),
+        _plot("/ik/iterations", "IK iterations"),
+        _plot("/ik/position_residual", "IK position residual [m]"),
+        _plot("/ik/rotation_residual", "IK rotation residual [rad]"),
+        _plot("/ik/damping", "IK damping λ"),
+        _plot("/ik/manipulability", "manipulability √det(J Jᵀ)"),
     ]
 
 
@@ -153,21 +168,18 @@ def blueprint(joints: Joints) -> rrb.Blueprint:
             ),
             rrb.Vertical(
                 rrb.Horizontal(
-                    rrb.TimeSeriesView(
-                        origin="/ee/position_error", name="end-effector position error [m]"
-                    ),
-                    rrb.TimeSeriesView(
-                        origin="/ee/orientation_error", name="end-effector orientation error [rad]"
-                    ),
+                    _plot("/ee/position_error", "end-effector position error [m]"),
+                    _plot("/ee/orientation_error", "end-effector orientation error [rad]"),
                 ),
                 rrb.Tabs(
                     *(_joint_tab(name, joint_units(revolute)) for name, revolute in joints),
-                    rrb.Vertical(*_ik_views(), name="IK"),
-                    rrb.Vertical(*_gain_views(joints), name="gains"),
+                    rrb.Vertical(*_ik_plots(), name="IK"),
+                    rrb.Vertical(*_gain_plots(joints), name="gains"),
                 ),
                 row_shares=[1, 3],
             ),
         ),
+        rrb.TimePanel(timeline=TIMELINE),
         collapse_panels=False,
     )
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import itertools
 import re
+import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -23,9 +25,19 @@ from ikservo.sim import recording
 from ikservo.sim.loop.planned import run
 from ikservo.sim.metrics import compute as metrics
 from ikservo.sim.planning.plan import make_plan
-from ikservo.sim.recording.layout import TRAIL
+from ikservo.sim.recording import live
+from ikservo.sim.recording.layout import TIMELINE, TRAIL
 from ikservo.sim.scenario.scenario import load_scenario
-from tests.sim.stored_blueprint import store_rows, views
+from tests.sim.stored_blueprint import (
+    INFINITE,
+    Rows,
+    kind,
+    opening_timeline,
+    store_rows,
+    time_axis_bounds,
+    title,
+    views,
+)
 
 SHOWS = {  # what a view needs among its entities to draw anything
     "TimeSeries": {"Scalars:scalars"},
@@ -167,3 +179,53 @@ def test_every_recording_stores_the_default_blueprint_and_activates_it(tmp_path:
         stores = set(re.findall(r'Blueprint,\s*"ikservo",\s*"(rec_\w+)"', out))
         assert stores == {activation.split('"')[3]}  # one store: the layout's, and it is active
         assert len(views(store_rows(path, True))) > 30  # a tab per joint, IK, gains, texts
+
+
+def _opens_on_sim_time_with_whole_run_plots(rows: Rows) -> None:
+    """The time panel opens on sim_time; every plot's time axis spans the whole run."""
+    assert opening_timeline(rows) == TIMELINE == "sim_time"
+    plots = [v for v in views(rows) if kind(rows, v) == "TimeSeries"]
+    assert len(plots) > 10
+    for view in plots:  # Rerun's fallback would open a run over 2 s on a window near its end
+        assert time_axis_bounds(rows, view) == (INFINITE, INFINITE), title(rows, view)
+
+
+@pytest.mark.parametrize("name", ["circle", "planar_2r"])
+def test_the_viewer_opens_on_sim_time_and_the_whole_run(files: dict[str, Path], name: str) -> None:
+    _opens_on_sim_time_with_whole_run_plots(store_rows(files[name], True))
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # a stream saved as it came
+def test_a_live_viewer_gets_the_same_blueprint(tmp_path: Path) -> None:
+    """``--connect`` (and ``--spawn``, the same stream) sends the layout the files store.
+
+    A ``rerun`` that listens on a free loopback port saves what it receives: the stream a live
+    viewer would get, read back like a file.
+    """
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    saved = tmp_path / "live.rrd"
+    rerun = str(Path(sys.executable).with_name("rerun"))
+    server = subprocess.Popen(
+        [rerun, "--bind", "127.0.0.1", "--port", str(port), "--save", str(saved)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        deadline = time.monotonic() + 30
+        while live.unreachable(url, timeout=0.2) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        data = run(make_plan(load_scenario("circle", ["duration=1.5"])))
+        ee = metrics.ee_track(data)
+        recording.write(data, ee, metrics.compute(data, ee), "", [None], ["live"], connect=url)
+        size, deadline = -1, time.monotonic() + 30  # the server writes as it receives
+        while time.monotonic() < deadline and (size < 0 or saved.stat().st_size != size):
+            size = saved.stat().st_size if saved.exists() else -1
+            time.sleep(0.5)
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    rows = store_rows(saved, True)
+    _opens_on_sim_time_with_whole_run_plots(rows)
+    assert len(views(rows)) > 30  # a tab per joint, IK, gains, texts
