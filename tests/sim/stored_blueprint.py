@@ -42,7 +42,8 @@ def views(rows: Rows) -> list[str]:
         if node.startswith("/view/"):
             found.append(node)
         else:
-            todo += ["/" + c for c in rows[node]["ContainerBlueprint:contents"].as_py()]
+            contents = rows[node]["ContainerBlueprint:contents"].as_py()
+            todo += ["/" + c.lstrip("/") for c in contents]  # the viewer writes "/container/…"
     return found
 
 
