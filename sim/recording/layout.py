@@ -36,8 +36,6 @@ from typing import TYPE_CHECKING
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ikservo.models.errors import UnknownNameError
-
 if TYPE_CHECKING:
     from ikservo.ik.chain import Chain
 
@@ -153,25 +151,8 @@ def _trail_ranges() -> rrb.VisibleTimeRanges:
 
 
 @functools.cache
-def blueprint(joints: Joints, tab: str | None = None) -> rrb.Blueprint:
-    """The default layout of a recording of an arm with ``joints`` ((name, revolute) each).
-
-    Args:
-        joints: (name, revolute) per joint of the chain.
-        tab: the plots' tab in front: a joint's name, "IK" or "gains"; None, the first joint's
-            (what every recording stores; another serves a picture of that tab).
-
-    Raises:
-        UnknownNameError: ``tab`` names no tab.
-    """
-    tabs = [
-        *(_joint_tab(name, joint_units(revolute)) for name, revolute in joints),
-        rrb.Vertical(*_ik_plots(), name="IK"),
-        rrb.Vertical(*_gain_plots(joints), name="gains"),
-    ]
-    names = [str(t.name) for t in tabs]
-    if tab is not None and tab not in names:
-        raise UnknownNameError("tab", tab, names)
+def blueprint(joints: Joints) -> rrb.Blueprint:
+    """The default layout of a recording of an arm with ``joints`` ((name, revolute) each)."""
     texts = rrb.Tabs(
         *(
             rrb.TextDocumentView(origin=f"/meta/{doc}", name=doc)
@@ -190,7 +171,11 @@ def blueprint(joints: Joints, tab: str | None = None) -> rrb.Blueprint:
                     _plot("/ee/position_error", "end-effector position error [m]"),
                     _plot("/ee/orientation_error", "end-effector orientation error [rad]"),
                 ),
-                rrb.Tabs(*tabs, active_tab=None if tab is None else names.index(tab)),
+                rrb.Tabs(
+                    *(_joint_tab(name, joint_units(revolute)) for name, revolute in joints),
+                    rrb.Vertical(*_ik_plots(), name="IK"),
+                    rrb.Vertical(*_gain_plots(joints), name="gains"),
+                ),
                 row_shares=[1, 3],
             ),
         ),

@@ -21,21 +21,12 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from ikservo.ik.chain import Chain
-from ikservo.models.errors import UnknownNameError
-from ikservo.models.loader import load
 from ikservo.sim import recording
 from ikservo.sim.loop.planned import run
 from ikservo.sim.metrics import compute as metrics
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.recording import live
-from ikservo.sim.recording.layout import (
-    APPLICATION_ID,
-    TIMELINE,
-    TRAIL,
-    blueprint,
-    chain_joints,
-)
+from ikservo.sim.recording.layout import TIMELINE, TRAIL
 from ikservo.sim.scenario.scenario import load_scenario
 from tests.sim.stored_blueprint import (
     INFINITE,
@@ -238,30 +229,3 @@ def test_a_live_viewer_gets_the_same_blueprint(tmp_path: Path) -> None:
     rows = store_rows(saved, True)
     _opens_on_sim_time_with_whole_run_plots(rows)
     assert len(views(rows)) > 30  # a tab per joint, IK, gains, texts
-
-
-def _front_tab(rows: Rows) -> str:
-    """The name of the container in front in the plots' tabs (the one holding the joints' tabs)."""
-    (tabs,) = [
-        e for e, r in rows.items()
-        if r.get("ContainerBlueprint:container_kind") is not None
-        and "IK" in _names(rows, r["ContainerBlueprint:contents"].as_py())
-    ]  # fmt: skip
-    stored = rows[tabs].get("ContainerBlueprint:active_tab")  # none stored: the first
-    children = rows[tabs]["ContainerBlueprint:contents"].as_py()
-    return _names(rows, stored.as_py() if stored is not None else children[:1])[0]
-
-
-def _names(rows: Rows, children: list[str]) -> list[str]:
-    return [str(rows["/" + c].get("ContainerBlueprint:display_name", pa.scalar([""])).as_py()[0])
-            for c in children]  # fmt: skip
-
-
-def test_a_picture_can_put_another_tab_in_front(tmp_path: Path) -> None:
-    joints = chain_joints(Chain.from_model(load("puma560").model))
-    for tab, front in ((None, "j1"), ("j2", "j2"), ("gains", "gains")):
-        path = tmp_path / f"{tab}.rbl"
-        blueprint(joints, tab).save(APPLICATION_ID, path)
-        assert _front_tab(store_rows(path, True)) == front
-    with pytest.raises(UnknownNameError, match="unknown tab 'j7'; available: IK, gains, j1, "):
-        blueprint(joints, "j7")
