@@ -21,7 +21,7 @@ TORCH_PIN   := \# installed apart, by make rl:
 # 2.9 ran with it); PyPI's default Linux build of a newer torch brings several GB of CUDA wheels.
 TORCH_VERSION := 2.13.0
 
-.PHONY: demo test lint typecheck pytest bench lock test-latest rl clean
+.PHONY: demo test lint typecheck pytest bench pictures lock test-latest rl clean
 
 # INSTALL=lock (the default): exactly the locked versions, nothing resolved; the venv is made anew
 # when the lock or the build files change, so it holds the locked set and nothing else.
@@ -67,7 +67,14 @@ pytest: $(BIN)/.installed
 # performance section is rewritten from them by `$(BIN)/python benchmarks/readme.py`. The bench
 # extra (EAIK, the peer that benchmarks/ik_peers.py measures the closed form against) is in the lock.
 bench: $(BIN)/.installed
-	for b in benchmarks/[!_]*.py; do [ $$b = benchmarks/readme.py ] || $(BIN)/python $$b || exit 1; done
+	for b in benchmarks/[!_]*.py; do case $$b in */readme.py|*/pictures.py) continue;; esac; \
+	  $(BIN)/python $$b || exit 1; done
+
+# The README's pictures (docs/images/), from fresh runs of the shipped scenarios: the recordings in
+# Rerun's web viewer in a headless Chromium (Debian: apt-get install -y chromium), ikservo report's
+# PNGs, the anti-windup comparison, the reach env's frame. About 2 minutes.
+pictures: $(BIN)/.installed
+	$(BIN)/python benchmarks/pictures.py
 
 # examples/reach_sb3.py: the rl extra from its lock, over the test venv. torch first, by version,
 # from what pip finds (on these machines a CPU build on disk; elsewhere PyPI's default build).
