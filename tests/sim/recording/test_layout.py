@@ -28,7 +28,7 @@ from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.recording import live
 from ikservo.sim.recording.layout import TIMELINE, TRAIL
 from ikservo.sim.scenario.scenario import load_scenario
-from tests.sim.stored_blueprint import (
+from tests.sim.recording.stored_blueprint import (
     INFINITE,
     Rows,
     kind,

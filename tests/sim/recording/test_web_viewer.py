@@ -24,7 +24,7 @@ from ikservo.sim.loop.planned import run
 from ikservo.sim.metrics import compute as metrics
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.scenario import load_scenario
-from tests.sim.stored_blueprint import (
+from tests.sim.recording.stored_blueprint import (
     INFINITE,
     kind,
     opening_timeline,
