@@ -17,6 +17,7 @@ from __future__ import annotations
 import base64
 import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -79,10 +80,10 @@ def serve(*files: Path, timeout: float = 30.0) -> Iterator[Served]:
         log = Path(folder) / "rerun.log"
         command = [str(RERUN), "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc),
                    "--web-viewer-port", str(web), *map(str, files)]  # fmt: skip
-        with log.open("wb") as out:
+        with log.open("wb") as out:  # a session of its own: see stop()
             process = subprocess.Popen(
                 command, stdin=subprocess.DEVNULL, stdout=out, stderr=out,
-                env={**os.environ, "RUST_LOG": "warn"},
+                env={**os.environ, "RUST_LOG": "warn"}, start_new_session=True,
             )  # fmt: skip
         try:
             _wait_listening(grpc, process, log, timeout)
@@ -91,12 +92,24 @@ def serve(*files: Path, timeout: float = 30.0) -> Iterator[Served]:
             query = urllib.parse.urlencode({"url": proxy, "theme": "light", "persist": "0"})
             yield Served(f"http://127.0.0.1:{web}/?{query}", proxy)
         finally:
-            process.terminate()
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+            stop(process)
+
+
+def stop(process: subprocess.Popen[bytes]) -> None:
+    """End a ``rerun`` started in a session of its own, and what it started (killed after 10 s).
+
+    The venv's ``rerun`` is a Python script that runs the binary as its child and does not pass
+    a SIGTERM on: ending the script alone leaves the server running. Its process group (the
+    session's, numbered as the script) holds both.
+    """
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGTERM)
+    try:
+        process.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
 
 
 def open_viewer(page: Page, url: str, min_bytes: int, timeout: float = 300.0) -> float:

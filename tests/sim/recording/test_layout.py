@@ -21,6 +21,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
+from benchmarks._web_viewer import stop
 from ikservo.sim import recording
 from ikservo.sim.loop.planned import run
 from ikservo.sim.metrics import compute as metrics
@@ -209,7 +210,7 @@ def test_a_live_viewer_gets_the_same_blueprint(tmp_path: Path) -> None:
     rerun = str(Path(sys.executable).with_name("rerun"))
     server = subprocess.Popen(
         [rerun, "--bind", "127.0.0.1", "--port", str(port), "--save", str(saved)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )  # fmt: skip
     try:
         url = f"rerun+http://127.0.0.1:{port}/proxy"
@@ -224,8 +225,7 @@ def test_a_live_viewer_gets_the_same_blueprint(tmp_path: Path) -> None:
             size = saved.stat().st_size if saved.exists() else -1
             time.sleep(0.5)
     finally:
-        server.terminate()
-        server.wait(timeout=10)
+        stop(server)  # the venv's rerun script and the server binary it runs
     rows = store_rows(saved, True)
     _opens_on_sim_time_with_whole_run_plots(rows)
     assert len(views(rows)) > 30  # a tab per joint, IK, gains, texts
