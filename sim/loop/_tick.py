@@ -1,17 +1,16 @@
-"""The compiled closed loop: servo ticks of N simulations, each simulation in its own thread.
+"""The compiled tick: what one servo tick of one simulation does, step by step.
 
-One tick of simulation b: apply the disturbance events that are due, measure (the true state into
+A tick of simulation b: apply the disturbance events that are due, measure (the true state into
 the trace, the noisy one into the servo), compute the bias on the nominal model at the measured
-state when asked, run the servo joint by joint, write the torques, and step the physics
-``substeps`` times; then check the new state (MuJoCo's warning counters, which rise when it resets
-a simulation that blew up, and the joint speeds). Simulations are independent, so each runs its
-ticks in its own thread with no synchronisation (the kernels release the GIL; numba's ``prange``
-cannot take the MuJoCo function pointers), and a simulation gives the same bits alone or in a
-batch.
+state when asked, run the servo joint by joint and write the torques, step the physics
+``substeps`` times, and check the new state (MuJoCo's warning counters, which rise when it resets
+a simulation that blew up, and the joint speeds). :func:`run_one` runs a call's ticks of one
+simulation; simulations are independent, so a simulation gives the same bits alone or in a batch,
+on any thread (:mod:`ikservo.sim.loop._tick_call` runs them).
 
-This is the one file that knows how the loop is packed for numba: the records below, the event
-kinds and the divergence codes. :class:`ikservo.sim.loop.closed_loop.ClosedLoop` fills and reads
-them.
+The records below are what a call reads and writes (:class:`Call`); the event kinds and the
+divergence codes are the kernel's. :class:`ikservo.sim.loop.closed_loop.ClosedLoop` fills and reads
+them. MuJoCo's structs and arrays are reached by address (:mod:`ikservo.controllers._mujoco_c`).
 """
 
 from __future__ import annotations
@@ -23,9 +22,9 @@ import numpy.typing as npt
 
 from ikservo.controllers import _servo_kernel as servo
 from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, floats, ints
-from ikservo.controllers._servo_kernel import ServoParams, ServoState
+from ikservo.controllers._servo_kernel import JointInput, ServoParams, ServoState
 from ikservo.controllers.pid import ServoTerms
-from ikservo.ik._jit import jit, jit_inline
+from ikservo.ik._jit import jit_inline
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -94,25 +93,11 @@ class Events(NamedTuple):
     value: Array
 
 
-class Noise(NamedTuple):
-    """Sensor noise added to the measurement, each (N, R, n) [rad, rad/s] (R = 0: none)."""
+class Modes(NamedTuple):
+    """Each simulation's servo options, (N,) int64 each: anti-windup code, derivative on error."""
 
-    q: Array
-    qd: Array
-
-
-class Setpoints(NamedTuple):
-    """Servo setpoints, each (R, n): one row per tick (planned) or per simulation (online).
-
-    Attributes:
-        q: position setpoints [rad].
-        qd: setpoint rates, the D term's reference [rad/s].
-        tau_ff: feedforward torques [N·m] (the measured-state bias is added in the loop).
-    """
-
-    q: Array
-    qd: Array
-    tau_ff: Array
+    anti_windup: Index
+    on_error: Index
 
 
 class Status(NamedTuple):
@@ -136,6 +121,27 @@ class Status(NamedTuple):
     alive: npt.NDArray[np.uint8]
 
 
+class Setpoints(NamedTuple):
+    """Servo setpoints, each (R, n): one row per tick (planned) or per simulation (online).
+
+    Attributes:
+        q: position setpoints [rad].
+        qd: setpoint rates, the D term's reference [rad/s].
+        tau_ff: feedforward torques [N·m] (the measured-state bias is added in the loop).
+    """
+
+    q: Array
+    qd: Array
+    tau_ff: Array
+
+
+class Noise(NamedTuple):
+    """Sensor noise added to the measurement, each (N, R, n) [rad, rad/s] (R = 0: none)."""
+
+    q: Array
+    qd: Array
+
+
 class Trace(NamedTuple):
     """The true joint state at each tick, each (N, R, n) [rad, rad/s]."""
 
@@ -143,169 +149,210 @@ class Trace(NamedTuple):
     qd: Array
 
 
-class Loop(NamedTuple):
-    """Everything about the N simulations that a call of the kernel reads (not the setpoints)."""
+class Span(NamedTuple):
+    """Which ticks a call runs from its first tick k0, and how it reads its setpoints.
+
+    Attributes:
+        ticks: ticks per call (k1 = min(k0 + ticks, end)).
+        end: no tick at or past this one.
+        last: no physics step after this tick (a planned run ends on a measurement).
+        per_sim: 1: setpoint row b for simulation b, trace rows from k0 (online); 0: the tick's
+            rows (planned).
+        hold: online, the first-order hold's time step [s] (0: hold the setpoint as given).
+        bound: the joint speed past which a simulation has diverged [rad/s].
+    """
+
+    ticks: int
+    end: int
+    last: int
+    per_sim: int
+    hold: float
+    bound: float
+
+
+class Call(NamedTuple):
+    """Everything a kernel call reads and writes: the N simulations and the call's buffers.
+
+    Attributes:
+        fn: MuJoCo's functions.
+        dims: the sizes.
+        span: the ticks it runs.
+        plant: each simulation's MuJoCo structs.
+        wiring: the chain's joints in them.
+        events: the disturbances.
+        params: the servo's parameters, (N, n) each.
+        state: the servo's state, (N, n) each.
+        modes: the servo's options per simulation.
+        status: the divergence status.
+        setpoints: the setpoints (see :class:`Setpoints`).
+        noise: the sensor noise, read.
+        trace: the true state each tick began with, written.
+        terms: the servo's torque and terms per tick, (N, R, n) each, written.
+        now: the state after the call, (N, 1, n) each (N = 0: not written).
+    """
 
     fn: MjFunctions
-    plant: Plant
     dims: Dims
+    span: Span
+    plant: Plant
     wiring: Wiring
     events: Events
     params: ServoParams
     state: ServoState
+    modes: Modes
     status: Status
-    modes: Index  # (N, 2): each simulation's anti-windup code and derivative on error (0/1)
-    bound: float  # joint speed past which a simulation has diverged [rad/s]
+    setpoints: Setpoints
+    noise: Noise
+    trace: Trace
+    terms: ServoTerms
+    now: Trace
 
 
-@jit
-def _warning_count(addr: int) -> int:
-    counters = ints(addr, 2 * WARNINGS - 1)
-    total = 0
-    for i in range(WARNINGS):
-        total += counters[2 * i]
-    return total
+class Measured(NamedTuple):
+    """The joint state the servo sees at a tick, the noise added, (n,) each [rad, rad/s]."""
+
+    q: Array
+    qd: Array
 
 
-@jit
-def _first_warning(addr: int) -> int:
-    """The index of the first warning that has been raised (−1: none), in MuJoCo's order."""
-    counters = ints(addr, 2 * WARNINGS - 1)
-    for i in range(WARNINGS):
-        if counters[2 * i] > 0:
-            return i
-    return -1
+class Sim(NamedTuple):
+    """Simulation b's MuJoCo structs (addresses) and the views of its arrays a tick uses."""
+
+    model: int
+    data: int
+    qpos: Array
+    qvel: Array
+    ctrl: Array
+    warning: int
+    nominal_qpos: Array  # (0,) without the measured-state bias, as the next two
+    nominal_qvel: Array
+    bias: Array
 
 
-@jit
-def _apply_events(loop: Loop, b: int, k: int) -> None:
+@jit_inline
+def sim_of(c: Call, b: int) -> Sim:
+    """Simulation b's structs and array views."""
+    p, d = c.plant, c.dims
+    nq, nv = (d.nq, d.nv) if d.nominal > 0 else (0, 0)
+    return Sim(
+        p.model[b], p.data[b], floats(p.qpos[b], d.nq), floats(p.qvel[b], d.nv),
+        floats(p.ctrl[b], d.nu), p.warning[b], floats(p.nominal_qpos[b], nq),
+        floats(p.nominal_qvel[b], nv), floats(p.nominal_bias[b], nv),
+    )  # fmt: skip
+
+
+@jit_inline
+def apply_events(c: Call, b: int, k: int) -> None:
     """Apply simulation b's events due at or before tick k."""
-    ev, p, st = loop.events, loop.plant, loop.status
+    ev, p, st, nbody = c.events, c.plant, c.status, c.dims.nbody
     while st.cursor[b] < ev.tick.shape[0] and ev.tick[st.cursor[b]] <= k:
         e = st.cursor[b]
         body = ev.body[e]
         if ev.kind[e] == WRENCH:
-            xfrc = floats(p.xfrc[b], 6 * loop.dims.nbody)
-            for c in range(6):
-                xfrc[6 * body + c] = ev.value[e, c]
+            xfrc = floats(p.xfrc[b], 6 * nbody)
+            for i in range(6):
+                xfrc[6 * body + i] = ev.value[e, i]
         else:
-            mass = floats(p.body_mass[b], loop.dims.nbody)
-            inertia = floats(p.body_inertia[b], 3 * loop.dims.nbody)
+            mass, inertia = floats(p.body_mass[b], nbody), floats(p.body_inertia[b], 3 * nbody)
             mass[body] = ev.value[e, 0]
-            for c in range(3):
-                inertia[3 * body + c] = ev.value[e, 1]
-            call(loop.fn.set_const, p.model[b], p.scratch[b])
+            for i in range(3):
+                inertia[3 * body + i] = ev.value[e, 1]
+            call(c.fn.set_const, p.model[b], p.scratch[b])
         st.cursor[b] = e + 1
 
 
-class Span(NamedTuple):
-    """Which ticks a kernel call runs, and how it reads its setpoints.
-
-    Attributes:
-        k0: the first tick.
-        k1: one past the last tick.
-        last: no physics step after this tick (a planned run ends on a measurement).
-        per_sim: setpoint row b for simulation b (online); else the tick's row (planned).
-        hold: online, the first-order hold's time step [s] (0: hold the setpoint as given).
-        offset: trace, terms and noise rows are tick − offset.
-    """
-
-    k0: int
-    k1: int
-    last: int
-    per_sim: bool
-    hold: float
-    offset: int
+@jit_inline
+def measure(c: Call, sim: Sim, b: int, row: int, x: Measured) -> None:
+    """The true joint state into the trace's row, and with the noise into ``x``."""
+    w, noise, trace = c.wiring, c.noise, c.trace
+    noisy = noise.q.shape[1] > 0
+    for j in range(w.qpos_adr.shape[0]):
+        q, qd = sim.qpos[w.qpos_adr[j]], sim.qvel[w.dof_adr[j]]
+        trace.q[b, row, j], trace.qd[b, row, j] = q, qd
+        if noisy:
+            q += noise.q[b, row, j]
+            qd += noise.qd[b, row, j]
+        x.q[j], x.qd[j] = q, qd
 
 
 @jit_inline
-def run_one(
-    loop: Loop, b: int, span: Span, sp: Setpoints, noise: Noise, trace: Trace,
-    terms: ServoTerms, now: Trace,
-) -> None:  # fmt: skip
-    """Run the span's ticks of simulation b; ``now`` (N, 1, n) gets the state after them.
+def bias_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
+    """The nominal model's bias forces at the measured state, into ``sim.bias``."""
+    w, p = c.wiring, c.plant
+    for j in range(w.qpos_adr.shape[0]):
+        sim.nominal_qpos[w.qpos_adr[j]], sim.nominal_qvel[w.dof_adr[j]] = x.q[j], x.qd[j]
+    call(c.fn.fwd_position, p.nominal_model[b], p.nominal_data[b])
+    call(c.fn.fwd_velocity, p.nominal_model[b], p.nominal_data[b])
 
-    Each tick: the events due, the measurement (true state into the trace, noisy into the servo),
-    the bias at the measured state on the nominal model when asked, the servo per joint, the
-    torques, and the physics substeps with the divergence checks. Every array is taken out of
-    the records once, before the loop: taking one out of a record inside it costs numba a
-    reference count each time, which cost more than the servo.
-    """
-    pl, d, w, st, fn = loop.plant, loop.dims, loop.wiring, loop.status, loop.fn
-    qpos_adr, dof_adr, actuator = w.qpos_adr, w.dof_adr, w.actuator
-    kp, ki_dt, kd, tau_max, i_max, dt_tt, slew_dt, alpha, inv_dt = loop.params
-    integral, d_filtered, setpoint = loop.state
-    tq, tqd = trace
-    tau_o, p_o, i_o, d_o, ff_o, sat_o = terms
-    noise_q, noise_qd = noise
-    sp_q, sp_qd, sp_ff = sp
-    model, data, warning = pl.model[b], pl.data[b], pl.warning[b]
-    qpos, qvel, ctrl = floats(pl.qpos[b], d.nq), floats(pl.qvel[b], d.nv), floats(pl.ctrl[b], d.nu)
-    nominal = d.nominal > 0
-    nominal_model, nominal_data = pl.nominal_model[b], pl.nominal_data[b]
-    nominal_qpos = floats(pl.nominal_qpos[b], d.nq if nominal else 0)
-    nominal_qvel = floats(pl.nominal_qvel[b], d.nv if nominal else 0)
-    bias = floats(pl.nominal_bias[b], d.nv if nominal else 0)
-    aw, on_error = loop.modes[b, 0], loop.modes[b, 1] > 0
-    n, noisy, events = qpos_adr.shape[0], noise_q.shape[1] > 0, loop.events.tick
-    xq, xqd = np.empty(n), np.empty(n)
-    for k in range(span.k0, span.k1):
+
+@jit_inline
+def run_servo(c: Call, sim: Sim, b: int, k: int, k0: int, row: int, x: Measured) -> None:
+    """The servo per joint: its torques into MuJoCo's controls and its terms into the row."""
+    w, sp, out, span = c.wiring, c.setpoints, c.terms, c.span
+    s = b if span.per_sim > 0 else k
+    hold = span.hold * (k - k0)  # online: the first-order hold's time [s]
+    aw, on_error = c.modes.anti_windup[b], c.modes.on_error[b] > 0
+    for j in range(w.qpos_adr.shape[0]):
+        ff = sp.tau_ff[s, j] + sim.bias[w.dof_adr[j]] if c.dims.nominal > 0 else sp.tau_ff[s, j]
+        q_des = sp.q[s, j] + sp.qd[s, j] * hold if hold > 0.0 else sp.q[s, j]
+        given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], ff)
+        t = servo.law(c.params, c.state, b, j, given, aw, on_error)
+        sim.ctrl[w.actuator[j]] = t.tau
+        out.tau[b, row, j], out.p[b, row, j], out.i[b, row, j] = t.tau, t.p, t.i
+        out.d[b, row, j], out.ff[b, row, j], out.saturated[b, row, j] = t.d, t.ff, t.saturated
+
+
+@jit_inline
+def step_physics(c: Call, sim: Sim) -> None:
+    """MuJoCo's ``substeps`` steps of the tick."""
+    for _ in range(c.dims.substeps):
+        call(c.fn.step, sim.model, sim.data)
+
+
+@jit_inline
+def check(c: Call, sim: Sim, b: int, k: int) -> None:
+    """Mark simulation b diverged at tick k + 1 if MuJoCo warned or a joint is too fast."""
+    st = c.status
+    counters = ints(sim.warning, 2 * WARNINGS - 1)  # mjData.warning[i].number, every 2 ints
+    count, first = 0, -1
+    for i in range(WARNINGS):
+        count += counters[2 * i]
+        if first < 0 and counters[2 * i] > 0:
+            first = i
+    if count > st.warnings[b]:
+        st.diverged[b], st.code[b], st.detail[b] = k + 1, MUJOCO_WARNING, first
+        st.warnings[b] = count
+        return
+    for v in range(c.dims.nv):
+        speed = abs(sim.qvel[v])
+        if not speed <= c.span.bound:  # NaN too
+            st.diverged[b], st.code[b], st.detail[b] = k + 1, TOO_FAST, speed
+            return
+
+
+@jit_inline
+def run_one(c: Call, b: int, k0: int) -> None:
+    """Run the call's ticks of simulation b from tick k0; ``c.now`` gets the state after them."""
+    span, st, w = c.span, c.status, c.wiring
+    sim = sim_of(c, b)
+    n = w.qpos_adr.shape[0]
+    x = Measured(np.empty(n), np.empty(n))
+    offset = k0 if span.per_sim > 0 else 0  # trace, terms and noise rows are k − offset
+    for k in range(k0, min(k0 + span.ticks, span.end)):
         if st.diverged[b] >= 0:
             break
-        row = k - span.offset
-        if st.cursor[b] < events.shape[0] and events[st.cursor[b]] <= k:
-            _apply_events(loop, b, k)
-        for j in range(n):  # measure
-            q, qd = qpos[qpos_adr[j]], qvel[dof_adr[j]]
-            tq[b, row, j], tqd[b, row, j] = q, qd
-            if noisy:
-                q += noise_q[b, row, j]
-                qd += noise_qd[b, row, j]
-            xq[j], xqd[j] = q, qd
-        if nominal:  # the bias at the measured state, on the controller's model
-            for j in range(n):
-                nominal_qpos[qpos_adr[j]], nominal_qvel[dof_adr[j]] = xq[j], xqd[j]
-            call(fn.fwd_position, nominal_model, nominal_data)
-            call(fn.fwd_velocity, nominal_model, nominal_data)
-        s = b if span.per_sim else k
-        hold = span.hold * (k - span.k0)  # online: the first-order hold's time [s]
-        for j in range(n):  # the servo
-            ff = sp_ff[s, j] + bias[dof_adr[j]] if nominal else sp_ff[s, j]
-            q_des = sp_q[s, j] + sp_qd[s, j] * hold if hold > 0.0 else sp_q[s, j]
-            out = servo.law(
-                kp[b, j], ki_dt[b, j], kd[b, j], tau_max[b, j], i_max[b, j], dt_tt[b, j],
-                slew_dt[b, j], alpha[b, j], inv_dt[b, j], integral[b, j], d_filtered[b, j],
-                setpoint[b, j], q_des, xq[j], xqd[j], sp_qd[s, j], ff, aw, on_error,
-            )  # fmt: skip
-            integral[b, j], d_filtered[b, j], setpoint[b, j] = out[6], out[3], out[7]
-            ctrl[actuator[j]] = out[0]
-            tau_o[b, row, j], p_o[b, row, j], i_o[b, row, j] = out[0], out[1], out[2]
-            d_o[b, row, j], ff_o[b, row, j], sat_o[b, row, j] = out[3], out[4], out[5]
+        row = k - offset
+        if st.cursor[b] < c.events.tick.shape[0] and c.events.tick[st.cursor[b]] <= k:
+            apply_events(c, b, k)
+        measure(c, sim, b, row, x)
+        if c.dims.nominal > 0:
+            bias_at(c, sim, b, x)
+        run_servo(c, sim, b, k, k0, row, x)
         if k >= span.last:
             continue
-        for _ in range(d.substeps):  # the physics, then its checks
-            call(fn.step, model, data)
-        count = _warning_count(warning)
-        if count > st.warnings[b]:
-            st.diverged[b], st.code[b] = k + 1, MUJOCO_WARNING
-            st.detail[b], st.warnings[b] = _first_warning(warning), count
-            continue
-        for v in range(d.nv):
-            speed = abs(qvel[v])
-            if not speed <= loop.bound:  # NaN too
-                st.diverged[b], st.code[b], st.detail[b] = k + 1, TOO_FAST, speed
-                break
+        step_physics(c, sim)
+        check(c, sim, b, k)
     st.alive[b] = 1 if st.diverged[b] < 0 else 0
-    if now.q.shape[0] > 0:
+    if c.now.q.shape[0] > 0:
         for j in range(n):
-            now.q[b, 0, j], now.qd[b, 0, j] = qpos[qpos_adr[j]], qvel[dof_adr[j]]
-
-
-@jit_inline
-def run_block(
-    loop: Loop, b0: int, b1: int, span: Span, sp: Setpoints, noise: Noise, trace: Trace,
-    terms: ServoTerms, now: Trace,
-) -> None:  # fmt: skip
-    """:func:`run_one` for simulations b0..b1−1 (threads run disjoint blocks: no GIL held)."""
-    for b in range(b0, b1):
-        run_one(loop, b, span, sp, noise, trace, terms, now)
+            c.now.q[b, 0, j], c.now.qd[b, 0, j] = sim.qpos[w.qpos_adr[j]], sim.qvel[w.dof_adr[j]]

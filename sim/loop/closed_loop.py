@@ -31,13 +31,12 @@ import numpy.typing as npt
 from ikservo.controllers._mujoco_c import FUNCTIONS
 from ikservo.controllers.gains import PIDGains
 from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
+from ikservo.ik._jit import use_threads
 from ikservo.models.errors import ConfigError
 from ikservo.sim.loop import _tick as tick
+from ikservo.sim.loop import _tick_call as kernel
 from ikservo.sim.loop import simulations as sims
-from ikservo.sim.loop import threads
-from ikservo.sim.loop._tick import Noise, Setpoints, Span, Trace
-from ikservo.sim.loop._tick_step import step_args, step_entry
-from ikservo.sim.loop._tick_table import Table, entry, open_claims, pack
+from ikservo.sim.loop._tick import Call, Noise, Setpoints, Span, Trace
 from ikservo.sim.loop.records import LoopSpec, LoopState, PlannedRun, PreparedStep, copy_setpoints
 
 __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
@@ -45,12 +44,29 @@ __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
 Array = npt.NDArray[np.float64]
 Progress = Callable[[float], None]
 _new_tuple = tuple.__new__
+ARRAY = np.ndarray
 _CHUNK_STEPS = 50_000  # simulation-ticks per compiled call of the fast path (≈ 0.3 s of work)
 
 
 def _floats(x: Array) -> Array:
     """X as C-contiguous float64 (no copy when it is already)."""
     return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _taken(T: tick.Index, k0: int, setpoints: Setpoints, threads: bool) -> bool:
+    """Whether the compiled step took the setpoints (C-ordered float64 (N, n)) and ran.
+
+    Three 2-D ndarrays go to the kernel, which refuses another dtype or order (TypeError, in
+    ~0.2 ms); anything else is left to :func:`copy_setpoints` at once.
+    """
+    try:
+        q, qd, tau_ff = setpoints
+        arrays = q.__class__ is qd.__class__ is tau_ff.__class__ is ARRAY
+        if kernel.step is None or not arrays:
+            return False
+        return q.ndim == qd.ndim == tau_ff.ndim == 2 and kernel.step(T, k0, q, qd, tau_ff, threads)
+    except (TypeError, ValueError):  # not three arrays of its types: copy_setpoints says why
+        return False
 
 
 class ClosedLoop:
@@ -84,29 +100,26 @@ class ClosedLoop:
             chain.qpos_adr.astype(np.int64), chain.dof_adr.astype(np.int64),
             np.asarray(spec.actuators, dtype=np.int64),
         )  # fmt: skip
-        m = spec.plant
-        dims = tick.Dims(m.nq, m.nv, m.nu, m.nbody, spec.substeps, int(spec.nominal is not None))
-        st = tick.Status(
+        m, nominal = spec.plant, int(spec.nominal is not None)
+        self.dims = tick.Dims(m.nq, m.nv, m.nu, m.nbody, spec.substeps, nominal)
+        self.status = tick.Status(
             diverged=np.full(nsim, -1, np.int64), code=np.zeros(nsim, np.int64),
             detail=np.zeros(nsim), cursor=np.zeros(nsim, np.int64),
             warnings=np.zeros(nsim, np.int64), alive=np.ones(nsim, np.uint8),
         )  # fmt: skip
-        modes = np.tile([self.servo.anti_windup_code, int(self.servo.on_error)], (nsim, 1))
-        plant = sims.plant_of(
+        self.modes = tick.Modes(
+            np.full(nsim, self.servo.anti_windup_code, np.int64),
+            np.full(nsim, int(self.servo.on_error), np.int64),
+        )
+        self.plant = sims.plant_of(
             models, self.datas, self._scratch or self.datas, spec.nominal, self._nominal
         )
-        self.loop = tick.Loop(
-            FUNCTIONS, plant, dims, self.wiring, spec.events, self.servo.params,
-            self.servo.state, st, modes.astype(np.int64), float(spec.max_joint_speed),
-        )  # fmt: skip
         self._rngs = [np.random.default_rng(i) for i in range(nsim)]
-        self._threads, self._chunk = threads.count(nsim), threads.chunk(nsim)
-        self._clock = np.zeros(1, np.int64)
+        self._threads = nsim > 1  # numba's threads, one per core (while use_threads() allows)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
         self._steps: dict[int, PreparedStep] = {}
-        self._entry: Any = entry()
-        self._alive = st.alive.view(np.bool_)
+        self._alive = self.status.alive.view(np.bool_)
         self.tick = 0
 
     def reset(
@@ -173,7 +186,7 @@ class ClosedLoop:
             self.tick = 0
         else:
             self.servo.reset(start, rows)
-        status: tuple[npt.NDArray[Any], ...] = self.loop.status
+        status: tuple[npt.NDArray[Any], ...] = self.status
         for field_, value in zip(status, (-1, 0, 0, 0, 0, 1), strict=True):
             field_[rows] = value  # diverged, code, detail, cursor, warnings, alive
         for i, s in zip(rows, seed_list, strict=True):
@@ -192,7 +205,7 @@ class ClosedLoop:
 
     def _set_anti_windup(self, modes: Sequence[AntiWindup | str] | None) -> None:
         """Each simulation's anti-windup mode (the compiled tick reads it per simulation)."""
-        codes = self.loop.modes[:, 0]
+        codes = self.modes.anti_windup
         codes[:] = self.servo.anti_windup_code
         if modes is None:
             return
@@ -216,13 +229,15 @@ class ClosedLoop:
             out = Noise(np.zeros((self.nsim, rows, n)), np.zeros((self.nsim, rows, n)))
         return sims.draw_noise(self._rngs, self.spec.noise, out)
 
-    def _call(self, table: Table) -> None:
-        """Run the kernel over every simulation: in this thread, or in one per core."""
-        if self._threads == 1:
-            open_claims(table.ints)
-            self._entry(table.rows, table.ints, table.reals, 0)
-        else:
-            threads.run_threads(table, self._threads)
+    def _table(
+        self, sp: Setpoints, noise: Noise, out: tuple[Trace, ServoTerms, Trace], span: Span
+    ) -> kernel.Table:
+        """The kernel's table for calls of the span's ticks, on these buffers."""
+        spec = self.spec
+        return kernel.pack(Call(
+            FUNCTIONS, self.dims, span, self.plant, self.wiring, spec.events, self.servo.params,
+            self.servo.state, self.modes, self.status, sp, noise, *out,
+        ))  # fmt: skip
 
     def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:
         """The fast path: run the K planned ticks of ``setpoints`` (K, n) from the reset state.
@@ -234,28 +249,17 @@ class ClosedLoop:
             raise ConfigError("run() starts from a reset loop; call reset() first")
         K, n = setpoints.q.shape
         trace, terms = sims.outputs(self.nsim, K, n)
-        noise = self._noise(K)
         none = Trace(np.zeros((0, 1, n)), np.zeros((0, 1, n)))
         sp = Setpoints(*(_floats(x) for x in setpoints))
         chunk = max(1, _CHUNK_STEPS // self.nsim)
-        span = Span(0, K, K - 1, False, 0.0, 0)
-        table = self._pack(sp, noise, (trace, terms, none), span, chunk, K)
+        span = Span(chunk, K, K - 1, 0, 0.0, self.spec.max_joint_speed)
+        table = self._table(sp, self._noise(K), (trace, terms, none), span)
         for k0 in range(0, K, chunk):
-            self._clock[0] = k0
-            self._call(table)
+            kernel.run(table.rows, k0, self._threads and use_threads())
             if progress is not None:
                 progress(min(k0 + chunk, K) / K)
         self.tick = K
         return PlannedRun(trace, terms)
-
-    def _pack(
-        self, sp: Setpoints, noise: Noise, out: tuple[Trace, ServoTerms, Trace], span: Span,
-        ticks: int, end: int,
-    ) -> Table:  # fmt: skip
-        """The kernel's table for calls of ``ticks`` ticks (each from the clock's tick)."""
-        return pack(
-            self.loop, sp, noise, *out, self._clock, span, self._threads, self._chunk, ticks, end
-        )
 
     def step(self, setpoints: Setpoints, ticks: int = 1) -> LoopState:
         """Run ``ticks`` servo ticks with one setpoint per simulation; return the state after.
@@ -264,10 +268,9 @@ class ClosedLoop:
             setpoints: q, q̇ (the D reference) and τ_ff per simulation, each (N, n), or (n,) for
                 every simulation; over several ticks the position is held to first order,
                 q_des = q + q̇·(t − t_0). They are copied into :attr:`inputs` (which a caller
-                may also fill in place and pass). Fastest as a tuple or :class:`Setpoints` of
-                C-ordered float64 arrays (N, n): the compiled call checks and copies those
-                itself (see :mod:`ikservo.sim.loop._tick_arrays`), in one thread or several; other
-                forms are copied first, as ``np.copyto`` takes them.
+                may also fill in place and pass). Fastest as C-ordered float64 arrays (N, n):
+                the compiled call copies those itself; other forms are copied first, as
+                ``np.copyto`` takes them.
             ticks: servo ticks to run (each followed by its physics substeps).
 
         Returns:
@@ -280,48 +283,33 @@ class ClosedLoop:
         step = self._steps.get(ticks) or self._prepare(ticks)
         if step.noise is not None:
             self._noise(ticks, step.noise)
-        # the kernel checks and copies a tuple of float64 arrays of the shape
-        if step.workers:
-            done = threads.step(step, self.tick, id(setpoints))
-        else:
-            done = step.call is not None and step.call(step.args, self.tick, id(setpoints))
-        if not done:
-            self._clock[0] = self.tick
+        threads = self._threads and use_threads()
+        if setpoints is self.inputs or not _taken(step.table.rows, self.tick, setpoints, threads):
             if setpoints is not self.inputs:
                 copy_setpoints(self.inputs, setpoints)
-            self._call(step.table)
+            kernel.run(step.table.rows, self.tick, threads)
         self.tick += ticks
         # tuple.__new__ skips the NamedTuple's own __new__ in Python (a third of its cost)
         return _new_tuple(LoopState, (*step.state, self.tick))
 
     def _prepare(self, ticks: int) -> PreparedStep:
-        """What a step of ``ticks`` ticks calls: its buffers, the kernel's table and entry."""
+        """What a step of ``ticks`` ticks calls: its buffers and the kernel's table."""
         if not isinstance(ticks, int | np.integer) or ticks < 1:
             raise ConfigError(f"step: ticks must be an integer >= 1, got {ticks!r}")
         buf = sims.buffers(self.nsim, int(ticks), self.spec.chain.n, bool(self.spec.noise))
-        span = Span(0, 0, sims.NEVER, True, self.spec.servo.dt, 0)
-        table = self._pack(self.inputs, buf.noise, buf.out, span, int(ticks), sims.NEVER)
-        workers: tuple[object, ...] = ()
-        if self._threads == 1:  # the entries are compiled or loaded on first use
-            call, args = step_entry(), step_args(table)
-        else:
-            call, (args, workers) = threads.step_entry(), threads.step_args(table, self._threads)
+        spec = self.spec
+        span = Span(int(ticks), sims.NEVER, sims.NEVER, 1, spec.servo.dt, spec.max_joint_speed)
         step = PreparedStep(
-            table._replace(keep=(*table.keep, args)), call, args.ctypes.data,
+            self._table(self.inputs, buf.noise, buf.out, span),
             buf.noise if self.spec.noise else None,
-            (buf.q, buf.qd, buf.terms, buf.trace, self._alive), workers,
-        )  # fmt: skip
+            (buf.q, buf.qd, buf.terms, buf.trace, self._alive),
+        )
         self._steps[ticks] = step
         return step
 
-    @property
-    def status(self) -> tick.Status:
-        """Each simulation's divergence tick, reason code and detail (see :mod:`sim.loop._tick`)."""
-        return self.loop.status
-
     def reason(self, i: int) -> str:
         """Why simulation i stopped, in words ("" while it runs)."""
-        st = self.loop.status
+        st = self.status
         k = int(st.diverged[i])
         if k < 0:
             return ""

@@ -21,7 +21,7 @@ from ikservo.ik.chain import Chain
 from ikservo.models.errors import ConfigError
 from ikservo.sim.loop import _tick as tick
 from ikservo.sim.loop._tick import Events, Noise, Setpoints, Trace
-from ikservo.sim.loop._tick_table import Table
+from ikservo.sim.loop._tick_call import Table
 
 Array = npt.NDArray[np.float64]
 NO_EVENTS = Events(
@@ -92,23 +92,13 @@ class PreparedStep(NamedTuple):
 
     Attributes:
         table: the kernel's table (its arrays kept alive with it).
-        call: the compiled step, which takes ``args``:
-            :func:`ikservo.sim.loop._tick_step.step_entry` for one thread,
-            :func:`ikservo.sim.loop.threads.step_entry` for several (None: none in             this
-            process).
-        args: the address of the call's vector (:func:`ikservo.sim.loop._tick_step.step_args`, and
-            for several threads :func:`ikservo.sim.loop.threads.step_args`).
         noise: the buffers of the step's sensor noise (None: no noise).
         state: the :class:`LoopState`'s fields but the tick (this step's buffers).
-        workers: for several threads, the worker threads ``args`` names (empty: one thread).
     """
 
     table: Table
-    call: Any
-    args: int
     noise: Noise | None
     state: tuple[Any, ...]
-    workers: tuple[Any, ...]
 
 
 class PlannedRun(NamedTuple):
@@ -121,8 +111,8 @@ class PlannedRun(NamedTuple):
 def copy_setpoints(into: Setpoints, given: Setpoints) -> None:
     """Copy a step's setpoints into the loop's own (each (N, n); given: (N, n) or (n,) each).
 
-    ``np.copyto`` refuses what cannot be cast to real numbers safely. (One simulation's kernel
-    copies exact float64 arrays itself: see :mod:`ikservo.sim.loop._tick_arrays`.)
+    ``np.copyto`` refuses what cannot be cast to real numbers safely. (The compiled step copies
+    C-ordered float64 arrays (N, n) itself: see :func:`ikservo.sim.loop._tick_call.step`.)
 
     Raises:
         ConfigError: not three arrays, or one of another shape or not real.

@@ -2,8 +2,7 @@
 
 Helpers of :class:`ikservo.sim.loop.closed_loop.ClosedLoop` that know MuJoCo's structs and the
 kernel's records (:mod:`ikservo.sim.loop._tick`): the address table of N simulations, the per-step
-output buffers, per-simulation payload masses, and sensor noise draws. The threads that run blocks
-of simulations are :mod:`ikservo.sim.loop.threads`.
+output buffers, per-simulation payload masses, and sensor noise draws.
 """
 
 from __future__ import annotations

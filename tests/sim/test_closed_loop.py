@@ -11,9 +11,7 @@ import pytest
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import load
-from ikservo.sim.loop import _tick_arrays as tick_arrays
-from ikservo.sim.loop import simulations as sims
-from ikservo.sim.loop._tick import Setpoints, Span
+from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.planned import loop_spec
 from ikservo.sim.planning.plan import Plan, make_plan
@@ -208,14 +206,12 @@ def test_setpoints_in_every_form_give_the_same_bits(nsim: int) -> None:
         assert np.array_equal(q, results["in place"]), how
 
 
-def test_one_simulation_s_kernel_copies_exact_float64_arrays_and_nothing_else(
-    monkeypatch: pytest.MonkeyPatch,
+@pytest.mark.parametrize("nsim", [1, 3])
+def test_the_compiled_step_takes_c_ordered_float64_arrays_and_copy_setpoints_the_rest(
+    nsim: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The kernel reads the setpoints' objects (ikservo.sim.loop._tick_arrays): what it takes, it
-    copies itself; anything else goes to copy_setpoints."""
     from ikservo.sim.loop.records import copy_setpoints
 
-    assert tick_arrays.layout_holds()
     copied: list[object] = []
 
     def counted(into: Setpoints, given: Setpoints) -> None:
@@ -224,10 +220,10 @@ def test_one_simulation_s_kernel_copies_exact_float64_arrays_and_nothing_else(
 
     monkeypatch.setattr("ikservo.sim.loop.closed_loop.copy_setpoints", counted)
     plan = _plan("circle")
-    loop = ClosedLoop(loop_spec(plan), 1)
+    loop = ClosedLoop(loop_spec(plan), nsim)
     loop.reset(plan.q0)
-    taken = {"Setpoints", "tuple", "read-only"}
-    for how, given in _kinds_of_setpoints(_rows(plan, 0, 1)).items():
+    taken = {"Setpoints", "tuple", "list", "read-only", "a Setpoints subclass"}
+    for how, given in _kinds_of_setpoints(_rows(plan, 0, nsim)).items():
         copied.clear()
         loop.step(given)  # type: ignore[arg-type]
         assert (not copied) == (how in taken), how
@@ -264,7 +260,7 @@ def test_a_step_refuses_setpoints_of_another_shape(
      (np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6), complex)), (np.zeros(7),) * 3],
 )  # fmt: skip
 def test_one_simulation_refuses_what_is_not_its_setpoints(given: object) -> None:
-    """Objects the kernel reads by address (loop._tick_arrays) and refuses, then copy_setpoints."""
+    """What neither the compiled step nor copy_setpoints takes: refused, and nothing run."""
     plan = _plan("circle")
     loop = ClosedLoop(loop_spec(plan), 1)
     loop.reset(plan.q0)
@@ -277,16 +273,3 @@ def _fresh_step(plan: Plan) -> np.ndarray:
     loop = ClosedLoop(loop_spec(plan), 1)
     loop.reset(plan.q0)
     return loop.step(loop.inputs).q.copy()
-
-
-def test_the_kernel_table_refuses_an_array_of_another_layout() -> None:
-    from ikservo.sim.loop._tick_table import pack
-
-    plan = _plan("circle")
-    loop = ClosedLoop(loop_spec(plan), 2)
-    buf, table = sims.buffers(2, 1, plan.chain.n, False), loop._prepare(1).table
-    assert table.rows.shape == (57, 4)
-    transposed = Setpoints(loop.inputs.q.T, loop.inputs.qd, loop.inputs.tau_ff)
-    span = Span(0, 0, 0, True, 0.0, 0)
-    with pytest.raises(TypeError, match="table row 41"):
-        pack(loop.loop, transposed, buf.noise, *buf.out, loop._clock, span, 1, 2, 1, 1)
