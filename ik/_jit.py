@@ -14,9 +14,9 @@ ctypes when uncompiled: a scenario runs at Python's speed to the same results wi
 
 from __future__ import annotations
 
+import ast
 import json
 import os
-import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -25,8 +25,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 COMPILED = os.environ.get("IKSERVO_JIT", "1") != "0"
 ROOT = Path(__file__).parents[1]  # the ikservo package: the folder holding ik/, controllers/, sim/
 _STAMP = "ik/__pycache__/kernel-sources.stamp"
-# A kernel source is a module that compiles kernels: it imports this module's decorators.
-_USES_JIT = re.compile(rb"^\s*from ikservo\.ik(\._jit import| import .*\b_jit\b)", re.MULTILINE)
+_DECORATORS = {"jit", "jit_inline", "jit_parallel"}
+Facts = tuple[bool, list[str]]  # a module's: whether it compiles kernels, the modules it imports
 
 
 def _sources(root: Path) -> dict[str, tuple[int, int]]:
@@ -39,32 +39,77 @@ def _sources(root: Path) -> dict[str, tuple[int, int]]:
     return out
 
 
+def _facts(root: Path, rel: str) -> Facts:
+    """Whether module ``rel`` compiles kernels, and the package modules it imports (paths).
+
+    It compiles kernels when it imports this module's decorators (or this module) or numba.
+    """
+    try:
+        tree = ast.parse((root / rel).read_bytes())
+    except SyntaxError:  # not importable as it is; once it is, its change is seen again
+        return False, []
+    compiles, names = False, set[str]()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            modules = [a.name for a in node.names]
+            compiles |= any(m.split(".")[0] == "numba" for m in modules)
+            names.update(m for m in modules if m.startswith("ikservo."))
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            given = {a.name for a in node.names}
+            compiles |= node.module.split(".")[0] == "numba"
+            compiles |= node.module == "ikservo.ik._jit" and bool(given & _DECORATORS)
+            compiles |= node.module == "ikservo.ik" and "_jit" in given
+            if node.module.startswith("ikservo."):
+                names.add(node.module)
+                names.update(f"{node.module}.{name}" for name in given)  # submodules too
+    paths = [f"{base}{end}" for m in names for base in ["/".join(m.split(".")[1:])]
+             for end in (".py", "/__init__.py")]  # fmt: skip
+    return compiles, sorted(p for p in paths if (root / p).is_file())
+
+
+def _reached(facts: dict[str, Facts]) -> set[str]:
+    """The modules that compile kernels and every package module they import, at any depth."""
+    todo = [rel for rel, (compiles, _) in facts.items() if compiles]
+    reached = set(todo)
+    while todo:
+        for imported in facts.get(todo.pop(), (False, []))[1]:
+            if imported not in reached:
+                reached.add(imported)
+                todo.append(imported)
+    return reached
+
+
 def drop_stale_caches(root: Path = ROOT) -> bool:
-    """Remove numba's cached kernels when any kernel source changed; return whether it did.
+    """Remove numba's cached kernels when a source of compiled code changed; return whether it did.
 
     numba checks a cached kernel against its own file only: a kernel whose callee in another
-    file changed (an edit, an upgrade over an old install) would run the old compiled callee.
-    Which modules are kernel sources is derived, not listed: those that import :func:`jit` and
-    its kind (:data:`_USES_JIT`). The stamp keeps every module's size and modification time and
-    whether it is one; a module whose stat changed is read again to tell, and when a kernel source
-    appeared, changed or went, every cached kernel goes. An unchanged tree costs one ``stat`` per
-    module (~0.5 ms per import). A cache that cannot be written is left to numba (it compiles in
-    memory then).
+    file changed (an edit, an upgrade over an old install), or a constant or record it reads
+    from one, would run the old compiled code. The sources of compiled code are derived, not
+    listed: the modules that compile kernels (they import :func:`jit` and its kinds, or numba)
+    and every package module they import, directly or through others (:func:`_facts`,
+    :func:`_reached`), in the tree as it is and as the stamp knew it. The stamp keeps every
+    module's size, modification time and facts; only a module whose stat changed is read
+    again, and when a source appeared, changed or went, every cached kernel goes. An unchanged
+    tree costs one ``stat`` per module (~0.5 ms per import). A cache that cannot be written is
+    left to numba (it compiles in memory then).
     """
     now = _sources(root)
     try:
         before = {k: tuple(v) for k, v in json.loads((root / _STAMP).read_text()).items()}
     except (OSError, ValueError, AttributeError):
         before = {}
-    kernel = {
-        rel: bool(old[2]) if (old := before.get(rel)) and old[:2] == stat else _uses_jit(root / rel)
+    facts: dict[str, Facts] = {
+        rel: (bool(old[2]), list(old[3]))
+        if (old := before.get(rel)) and len(old) == 4 and old[:2] == stat
+        else _facts(root, rel)
         for rel, stat in now.items()
     }
     moved = {rel for rel, stat in now.items() if before.get(rel, ())[:2] != stat}
     moved |= before.keys() - now.keys()
     if before and not moved:
         return False
-    stale = not before or any(kernel.get(rel) or before.get(rel, (0, 0, False))[2] for rel in moved)
+    known = {rel: (bool(v[2]), list(v[3])) for rel, v in before.items() if len(v) == 4}
+    stale = not known or bool(moved & (_reached(facts) | _reached(known)))
     try:
         if stale:
             for folder in {(root / rel).parent / "__pycache__" for rel in now}:
@@ -72,14 +117,11 @@ def drop_stale_caches(root: Path = ROOT) -> bool:
                     cached.unlink(missing_ok=True)
         stamp = root / _STAMP
         stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(json.dumps({rel: [*st, kernel[rel]] for rel, st in sorted(now.items())}))
+        rows = {rel: [*now[rel], *facts[rel]] for rel in sorted(now)}
+        stamp.write_text(json.dumps(rows))
     except OSError:
         return False
     return stale
-
-
-def _uses_jit(path: Path) -> bool:
-    return _USES_JIT.search(path.read_bytes()) is not None
 
 
 if COMPILED:
@@ -101,7 +143,7 @@ def jit(fn: F) -> F:
 def jit_inline(fn: F) -> F:
     """As :func:`jit`, and inlined into each compiled caller (numba's ``inline="always"``).
 
-    For functions that take or build records of many arrays (:mod:`ikservo.sim.loop._tick_table`):
+    For functions that take or build records of many arrays (:mod:`ikservo.sim.loop._tick`):
     across a call numba counts a reference per array going in and out of a record (two calls into
     its runtime each), about 300 such calls per servo-loop call, 0.8 µs, a third of a servo tick.
     Inlined, the calls fall in one function and numba's reference-count pruning removes them.

@@ -1,6 +1,7 @@
-"""numba's cached kernels are dropped when any kernel source changes (not only their own).
+"""numba's cached kernels are dropped when any source of compiled code changes (not only theirs).
 
-Which modules are kernel sources is derived from what they import, not listed by hand.
+Which modules are such sources is derived from what they import, not listed by hand: the modules
+that compile kernels and every package module they import.
 """
 
 from __future__ import annotations
@@ -69,16 +70,39 @@ def test_a_module_that_becomes_or_stops_being_a_kernel_source_counts(tmp_path: P
     assert not drop_stale_caches(tmp_path)
 
 
-def test_every_kernel_module_of_the_package_is_found() -> None:
-    """The derived set holds the modules that compile kernels: the tick, the servo law, the IK."""
-    kernels = {rel for rel in _jit._sources(_jit.ROOT) if _jit._uses_jit(_jit.ROOT / rel)}
+def test_a_module_that_kernels_import_counts_though_it_compiles_nothing(tmp_path: Path) -> None:
+    cached = _tree(tmp_path)
+    tick = tmp_path / "sim" / "loop" / "_tick.py"
+    tick.write_text(KERNEL + "from ikservo.controllers.pid import ServoTerms\n")
+    (tmp_path / "controllers" / "pid.py").write_text("from ikservo.controllers import gains\n")
+    (tmp_path / "controllers" / "gains.py").write_text("KP = 1.0\n")
+    drop_stale_caches(tmp_path)
+    _fill(cached)
+    (tmp_path / "controllers" / "gains.py").write_text("KP = 2.0\n")  # imported through pid
+    assert drop_stale_caches(tmp_path) and not any(p.exists() for p in cached)
+    _fill(cached)
+    tick.write_text(KERNEL)  # the tick no longer imports pid: pid's edits no longer count
+    assert drop_stale_caches(tmp_path)
+    _fill(cached)
+    (tmp_path / "controllers" / "gains.py").write_text("KP = 3.0\n")
+    assert not drop_stale_caches(tmp_path) and all(p.exists() for p in cached)
+
+
+def test_the_package_s_sources_of_compiled_code_are_found() -> None:
+    """The tick, the servo law and the IK kernels; what they read though it compiles nothing."""
+    facts = {rel: _jit._facts(_jit.ROOT, rel) for rel in _jit._sources(_jit.ROOT)}
+    compiles = {rel for rel, (yes, _) in facts.items() if yes}
     for module in (
         "sim/loop/_tick.py",
+        "sim/loop/_tick_call.py",
         "controllers/_servo_kernel.py",
         "ik/closed_form/_puma_kernel.py",
     ):
-        assert module in kernels
-    assert "sim/cli/main.py" not in kernels
+        assert module in compiles
+    reached = _jit._reached(facts)
+    assert {"controllers/pid.py", "ik/tolerances.py"} <= reached - compiles  # a record, constants
+    for module in ("sim/cli/main.py", "sim/loop/closed_loop.py", "sim/loop/records.py"):
+        assert module not in reached  # Python that calls kernels: their edits keep the cache
 
 
 def test_an_unwritable_cache_is_left_to_numba(tmp_path: Path) -> None:
