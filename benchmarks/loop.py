@@ -6,6 +6,9 @@ spread (min-max) of 5 repeats, so that a change can be told from the machine's n
 
 1. The fast path (``ClosedLoop.run``: K planned ticks per compiled call), the shipped ``circle``:
    closed-form IK at 1 kHz planned before, the servo at 1 kHz with inverse-dynamics feedforward.
+   Beside it, the same ticks on MuJoCo's own ``mujoco.batch``: ``Batch.step`` per tick with the
+   compiled PID (``controllers._servo_kernel.update``) over every simulation between the steps,
+   driven from Python (the same bits: checked here); the loop's compiled tick replaces it.
 2. The step API (``ClosedLoop.step``), per servo tick against the fast path per tick timed right
    before it, with 1, 4 and 40 ticks per call (40 is the reach env's 0.04 s control period).
    The setpoints are new arrays each call, which ``step`` copies; with one tick per call also
@@ -37,6 +40,8 @@ import numpy as np
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks._timing import per_call_seconds
+from ikservo.controllers import _servo_kernel as servo
+from ikservo.controllers.pid import ServoTerms
 from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.planned import loop_spec, run
@@ -66,6 +71,43 @@ def _fast_path(plan: Plan, nsim: int) -> float:
     loop.run(plan.setpoints)  # warm up
     loop.reset(plan.q0)
     return _timed(lambda: loop.run(plan.setpoints)) / int(plan.setpoints.q.shape[0])
+
+
+def _batch_pid(plan: Plan, nsim: int) -> float:
+    """Seconds per servo tick of ``Batch.step`` + the compiled PID between steps, from Python.
+
+    The planned setpoints and feedforward of every tick, no events, noise or measured bias (the
+    shipped circle has none); the servo is the closed loop's, reset. The result is checked
+    against the fast path's, bit for bit.
+    """
+    loop = ClosedLoop(loop_spec(plan), nsim)
+    loop.reset(plan.q0)
+    K, n = plan.setpoints.q.shape
+    batch = mujoco.batch.Batch(loop._shared, nsim, nthread=0)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    adr, dof, act = plan.chain.qpos_adr, plan.chain.dof_adr, np.asarray(plan.actuators)
+    qpos[:, adr] = plan.q0
+    substeps = plan.timeline.rates.substeps
+    x = servo.ServoInput(*(np.zeros((nsim, n)) for _ in servo.ServoInput._fields))
+    out = ServoTerms(*(np.zeros((nsim, n)) for _ in ServoTerms._fields))
+    s = loop.servo
+    last = np.zeros((nsim, n))
+
+    def ticks() -> None:
+        for k in range(K):
+            x.q_des[:], x.qd_ref[:], x.tau_ff[:] = (y[k] for y in plan.setpoints)
+            x.q[:], x.qd[:] = qpos[:, adr], qvel[:, dof]
+            servo.update(s.params, s.state, x, out, s.anti_windup_code, s.on_error)
+            if k == K - 1:  # the fast path ends on a measurement
+                last[:] = x.q
+                break
+            ctrl[:, act] = out.tau
+            batch.step(nstep=substeps)
+
+    seconds = _timed(ticks)
+    loop.reset(plan.q0)
+    assert np.array_equal(last, loop.run(plan.setpoints).trace.q[:, -1]), "Batch + PID differs"
+    return seconds / int(K)
 
 
 def _step_api(plan: Plan, nsim: int, ticks: int, feed: str = "new") -> float:
@@ -164,6 +206,11 @@ def main() -> None:
             ("64 sims, bias at the measured state", measured, 64, b64),
         ):
             rows.setdefault(label, []).append(ref / _fast_path(plan, nsim))
+        for label, nsim, ref in (
+            ("1 sim, Batch.step + compiled PID (shipped circle)", 1, b1),
+            ("64 sims, Batch.step + compiled PID (shipped circle)", 64, b64),
+        ):
+            rows.setdefault(label, []).append(ref / _batch_pid(base, nsim))
         for nsim in (1, 64):
             for ticks, feed in ((1, "new"), (1, "written"), (1, "held"), (4, "new"), (40, "new")):
                 how = {"new": "", "written": ", written into loop.inputs",
