@@ -8,15 +8,12 @@ of a batch, a joint's inputs and terms, and the anti-windup codes the kernel bra
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from ikservo.ik._jit import jit, jit_inline
-
-if TYPE_CHECKING:
-    from ikservo.controllers.pid import ServoTerms
 
 Array = npt.NDArray[np.float64]
 
@@ -48,6 +45,27 @@ class ServoParams(NamedTuple):
     slew_dt: Array
     alpha: Array
     inv_dt: Array
+
+
+class ServoTerms(NamedTuple):
+    """The servo's output and its parts, for one update (B, n) or a run (N, K, n).
+
+    Attributes:
+        tau: the torque applied, after saturation [N·m].
+        p: the proportional term kp·e [N·m].
+        i: the integral term [N·m] (the integral is kept in torque units).
+        d: the derivative term, filtered when a filter is set [N·m].
+        ff: the feedforward torque [N·m].
+        saturated: 1.0 where the torque was clipped at its limit, else 0.0 (NaN after a
+            divergence, in a run's trace).
+    """
+
+    tau: Array
+    p: Array
+    i: Array
+    d: Array
+    ff: Array
+    saturated: Array
 
 
 class ServoState(NamedTuple):

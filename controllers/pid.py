@@ -36,13 +36,14 @@ import inspect
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers import _servo_kernel as kernel
 from ikservo.controllers._servo_kernel import ServoInput, ServoParams, ServoState
+from ikservo.controllers._servo_kernel import ServoTerms as ServoTerms  # the outputs, public here
 from ikservo.controllers.gains import PIDGains, gain_vector
 from ikservo.models.errors import ConfigError
 
@@ -71,27 +72,6 @@ ANTI_WINDUP_CODES = {
     AntiWindup.CONDITIONAL: kernel.CONDITIONAL,
     AntiWindup.BACK_CALCULATION: kernel.BACK_CALCULATION,
 }
-
-
-class ServoTerms(NamedTuple):
-    """The servo's output and its parts, for one update (B, n) or a run (N, K, n).
-
-    Attributes:
-        tau: the torque applied, after saturation [N·m].
-        p: the proportional term kp·e [N·m].
-        i: the integral term [N·m] (the integral is kept in torque units).
-        d: the derivative term, filtered when a filter is set [N·m].
-        ff: the feedforward torque [N·m].
-        saturated: 1.0 where the torque was clipped at its limit, else 0.0 (NaN after a
-            divergence, in a run's trace).
-    """
-
-    tau: Array
-    p: Array
-    i: Array
-    d: Array
-    ff: Array
-    saturated: Array
 
 
 @dataclass(frozen=True, eq=False, init=False)
