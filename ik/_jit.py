@@ -125,6 +125,11 @@ def drop_stale_caches(root: Path = ROOT) -> bool:
 
 
 if COMPILED:
+    # numba's OpenMP threads wait between parallel calls by sleeping, not by spinning (unless the
+    # environment says otherwise; read when the threads start). On a shared machine a spinning
+    # thread takes the core its partner needs: a one-tick step of 64 simulations under load ran
+    # 20x its fast path per tick, against 1.4x asleep (1.3x against 1.5x on a quiet machine).
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     import numba
 
     drop_stale_caches()
@@ -156,7 +161,8 @@ def jit_inline(fn: F) -> F:
 def jit_parallel(fn: F) -> F:
     """As :func:`jit`, with ``numba.prange`` loops spread over the cores (``NUMBA_NUM_THREADS``).
 
-    Call such a kernel only where :func:`use_threads` says so.
+    Call such a kernel only where :func:`use_threads` says so. The iterations are split in equal
+    blocks, one per thread (numba's OpenMP layer schedules them statically).
     """
     if not COMPILED:
         return fn
