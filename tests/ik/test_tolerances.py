@@ -6,21 +6,9 @@
 from __future__ import annotations
 
 import ast
-from pathlib import Path
 
 from ikservo.ik import tolerances
-
-IK = Path(tolerances.__file__).resolve().parent  # the ik/ folder
-
-
-def _modules() -> dict[str, Path]:
-    """Every module of ikservo.ik by its dotted name (a package by its __init__.py)."""
-    out = {}
-    for path in IK.rglob("*.py"):
-        parts = path.relative_to(IK).with_suffix("").parts
-        name = ".".join(("ikservo", "ik", *parts[: -1 if parts[-1] == "__init__" else None]))
-        out[name] = path
-    return out
+from tests.test_imports import modules
 
 
 def test_the_closed_form_tolerances_are_the_values_the_golden_runs_were_recorded_with() -> None:
@@ -34,7 +22,9 @@ def test_no_module_of_ik_spells_a_closed_form_tolerance_as_a_literal() -> None:
     """1e-9 (GEOMETRY, PARALLEL, LIMIT …) is a name from ik/tolerances.py, never a number."""
     names = ("GEOMETRY", "CLOSED_FORM_ROTATION", "PARALLEL", "LIMIT", "DUPLICATE", "ORTHONORMAL")
     values = {getattr(tolerances, name) for name in names}
-    for name, path in _modules().items():
+    for name, path in modules().items():
+        if not name.startswith("ikservo.ik."):
+            continue
         if path.name == "tolerances.py":
             continue
         literals = {
