@@ -170,6 +170,17 @@ class Span(NamedTuple):
     bound: float
 
 
+class Measured(NamedTuple):
+    """The joint state the servo sees at a tick, the noise added, (N, n) each [rad, rad/s].
+
+    A tick's scratch, row b simulation b's: views of the loop's own memory, which numba counts no
+    references of (a fresh array per call was counted at each step it was passed to, every tick).
+    """
+
+    q: Array
+    qd: Array
+
+
 class Call(NamedTuple):
     """Everything a kernel call reads and writes: the N simulations and the call's buffers.
 
@@ -189,6 +200,7 @@ class Call(NamedTuple):
         trace: the true state each tick began with, written.
         terms: the servo's torque and terms per tick, (N, R, n) each, written.
         now: the state after the call, (N, 1, n) each (N = 0: not written).
+        measured: the measured state of each simulation's tick, scratch.
     """
 
     fn: MjFunctions
@@ -206,17 +218,15 @@ class Call(NamedTuple):
     trace: Trace
     terms: ServoTerms
     now: Trace
-
-
-class Measured(NamedTuple):
-    """The joint state the servo sees at a tick, the noise added, (n,) each [rad, rad/s]."""
-
-    q: Array
-    qd: Array
+    measured: Measured
 
 
 class Sim(NamedTuple):
-    """Simulation b's MuJoCo structs (addresses) and the views of its arrays a tick uses."""
+    """Simulation b as a tick uses it: its MuJoCo structs (addresses), array views, servo modes.
+
+    Read once per call: the modes, held in registers, let the compiler drop the servo's branches
+    that do not apply.
+    """
 
     model: int
     data: int
@@ -227,17 +237,20 @@ class Sim(NamedTuple):
     nominal_qpos: Array  # (0,) without the measured-state bias, as the next two
     nominal_qvel: Array
     bias: Array
+    anti_windup: int
+    on_error: bool
 
 
 @jit_inline
 def sim_of(c: Call, b: int) -> Sim:
-    """Simulation b's structs and array views."""
+    """Simulation b's structs, array views and servo modes."""
     p, d = c.plant, c.dims
     nq, nv = (d.nq, d.nv) if d.nominal > 0 else (0, 0)
     return Sim(
         p.model[b], p.data[b], floats(p.qpos[b], d.nq), floats(p.qvel[b], d.nv),
         floats(p.ctrl[b], d.nu), p.warning[b], floats(p.nominal_qpos[b], nq),
         floats(p.nominal_qvel[b], nv), floats(p.nominal_bias[b], nv),
+        c.modes.anti_windup[b], c.modes.on_error[b] > 0,
     )  # fmt: skip
 
 
@@ -291,12 +304,11 @@ def run_servo(c: Call, sim: Sim, b: int, k: int, k0: int, row: int, x: Measured)
     w, sp, out, span = c.wiring, c.setpoints, c.terms, c.span
     s = b if span.per_sim > 0 else k
     hold = span.hold * (k - k0)  # online: the first-order hold's time [s]
-    aw, on_error = c.modes.anti_windup[b], c.modes.on_error[b] > 0
     for j in range(w.qpos_adr.shape[0]):
         ff = sp.tau_ff[s, j] + sim.bias[w.dof_adr[j]] if c.dims.nominal > 0 else sp.tau_ff[s, j]
         q_des = sp.q[s, j] + sp.qd[s, j] * hold if hold > 0.0 else sp.q[s, j]
         given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], ff)
-        t = servo.law(c.params, c.state, b, j, given, aw, on_error)
+        t = servo.law(c.params, c.state, b, j, given, sim.anti_windup, sim.on_error)
         sim.ctrl[w.actuator[j]] = t.tau
         out.tau[b, row, j], out.p[b, row, j], out.i[b, row, j] = t.tau, t.p, t.i
         out.d[b, row, j], out.ff[b, row, j], out.saturated[b, row, j] = t.d, t.ff, t.saturated
@@ -336,7 +348,7 @@ def run_one(c: Call, b: int, k0: int) -> None:
     span, st, w = c.span, c.status, c.wiring
     sim = sim_of(c, b)
     n = w.qpos_adr.shape[0]
-    x = Measured(np.empty(n), np.empty(n))
+    x = Measured(c.measured.q[b], c.measured.qd[b])
     offset = k0 if span.per_sim > 0 else 0  # trace, terms and noise rows are k − offset
     for k in range(k0, min(k0 + span.ticks, span.end)):
         if st.diverged[b] >= 0:

@@ -59,6 +59,7 @@ LAYOUT: dict[type[tuple[Any, ...]], tuple[Any, ...]] = {
     tick.Noise: _all("f3", tick.Noise),
     tick.Trace: _all("f3", tick.Trace),
     ServoTerms: _all("f3", ServoTerms),
+    tick.Measured: _all("f2", tick.Measured),
     Call: tuple(typing.get_type_hints(Call, vars(tick)).values()),
 }
 DTYPES = {"i": np.int64, "f": np.float64, "u": np.uint8}

@@ -118,6 +118,7 @@ class ClosedLoop:
         self._threads = nsim > 1  # numba's threads, one per core (while use_threads() allows)
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
+        self._measured = tick.Measured(np.zeros((nsim, n)), np.zeros((nsim, n)))  # the tick's
         self._steps: dict[int, PreparedStep] = {}
         self._alive = self.status.alive.view(np.bool_)
         self.tick = 0
@@ -236,7 +237,7 @@ class ClosedLoop:
         spec = self.spec
         return kernel.pack(Call(
             FUNCTIONS, self.dims, span, self.plant, self.wiring, spec.events, self.servo.params,
-            self.servo.state, self.modes, self.status, sp, noise, *out,
+            self.servo.state, self.modes, self.status, sp, noise, *out, self._measured,
         ))  # fmt: skip
 
     def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:
