@@ -47,9 +47,10 @@ def _library() -> ctypes.CDLL:
 
 
 class MjFunctions(NamedTuple):
-    """Addresses of the MuJoCo functions the kernels call, each ``f(const mjModel*, mjData*)``.
+    """Addresses of the MuJoCo functions the kernels call.
 
-    Call them in compiled code with :func:`call`.
+    Each but ``mul_m`` is ``f(const mjModel*, mjData*)``, called with :func:`call`; ``mul_m`` is
+    ``mj_mulM(m, d, res, vec)`` (res = M(q)·vec, both (nv,)), called with :func:`call_mul`.
     """
 
     step: int
@@ -57,11 +58,12 @@ class MjFunctions(NamedTuple):
     fwd_velocity: int
     set_const: int
     inverse: int
+    mul_m: int
 
 
 def _functions() -> MjFunctions:
     lib = _library()
-    names = ("mj_step", "mj_fwdPosition", "mj_fwdVelocity", "mj_setConst", "mj_inverse")
+    names = ("mj_step", "mj_fwdPosition", "mj_fwdVelocity", "mj_setConst", "mj_inverse", "mj_mulM")
     addresses = [ctypes.cast(getattr(lib, name), ctypes.c_void_p).value for name in names]
     return MjFunctions(*(int(a or 0) for a in addresses))
 
@@ -110,6 +112,22 @@ if COMPILED:
 
     call: Any = intrinsic(_call_model_data)  # call(f, model, data) in compiled code: f(model, data)
 
+    def _call_model_data_out_in(
+        typingctx: Any, fn: Any, model: Any, data: Any, res: Any, vec: Any
+    ) -> Any:
+        """Call ``void fn(const mjModel*, const mjData*, mjtNum*, const mjtNum*)`` (addresses)."""
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            byte_pointer = ir.IntType(8).as_pointer()
+            function = ir.FunctionType(ir.VoidType(), [byte_pointer] * 4)
+            target = builder.inttoptr(args[0], function.as_pointer())
+            builder.call(target, [builder.inttoptr(a, byte_pointer) for a in args[1:]])
+            return context.get_dummy_value()
+
+        return types.void(*[types.int64] * 5), codegen
+
+    call_mul: Any = intrinsic(_call_model_data_out_in)  # call_mul(f, m, d, res, vec) = f(m, d, ...)
+
     @jit
     def floats(addr: int, shape: int | tuple[int, ...]) -> npt.NDArray[np.float64]:
         """A C-ordered float64 view of ``shape`` at ``addr`` (inside compiled code only)."""
@@ -136,10 +154,15 @@ if COMPILED:
 
 else:  # uncompiled (IKSERVO_JIT=0): the same views and calls through ctypes, at Python's speed
     _CALL = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+    _CALL_MUL = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 4)
 
     def call(fn: int, model: int, data: int) -> None:
         """``fn(model, data)``, all three given as addresses."""
         _CALL(int(fn))(int(model), int(data))
+
+    def call_mul(fn: int, model: int, data: int, res: int, vec: int) -> None:
+        """``fn(model, data, res, vec)``, all five given as addresses."""
+        _CALL_MUL(int(fn))(int(model), int(data), int(res), int(vec))
 
     def _view(kind: Any, addr: int, shape: int | tuple[int, ...]) -> Any:
         size = int(np.prod(shape))

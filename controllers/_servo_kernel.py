@@ -58,6 +58,8 @@ class ServoTerms(NamedTuple):
         ff: the feedforward torque [N·m].
         saturated: 1.0 where the torque was clipped at its limit, else 0.0 (NaN after a
             divergence, in a run's trace).
+        observer: the disturbance observer's compensation τ̂ [N·m] (0 without one); the torque
+            before saturation is p + i + d + ff + observer.
     """
 
     tau: Array
@@ -66,6 +68,7 @@ class ServoTerms(NamedTuple):
     d: Array
     ff: Array
     saturated: Array
+    observer: Array
 
 
 class ServoState(NamedTuple):

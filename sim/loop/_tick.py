@@ -1,8 +1,9 @@
 """The compiled tick: what one servo tick of one simulation does, step by step.
 
 A tick of simulation b: apply the disturbance events that are due, measure (the true state into
-the trace, the noisy one into the servo), compute the bias on the nominal model at the measured
-state when asked, run the servo joint by joint and write the torques, step the physics
+the trace, the noisy one into the servo), run the nominal model at the measured state when asked
+(for its bias, or for the disturbance observer, :mod:`ikservo.controllers.observer`), update the
+observer, run the servo joint by joint and write the torques, step the physics
 ``substeps`` times, and check the new state (MuJoCo's warning counters, which rise when it resets
 a simulation that blew up, and the joint speeds). :func:`run_one` runs a call's ticks of one
 simulation; simulations are independent, so a simulation gives the same bits alone or in a batch,
@@ -21,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers import _servo_kernel as servo
-from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, floats, ints
+from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, call_mul, floats, ints
 from ikservo.controllers._servo_kernel import JointInput, ServoParams, ServoState
 from ikservo.controllers.pid import ServoTerms
 from ikservo.ik._jit import jit_inline
@@ -55,6 +56,7 @@ class Plant(NamedTuple):
     nominal_qpos: Index
     nominal_qvel: Index
     nominal_bias: Index
+    nominal_passive: Index
 
 
 class Dims(NamedTuple):
@@ -65,7 +67,9 @@ class Dims(NamedTuple):
     nu: int
     nbody: int
     substeps: int
-    nominal: int  # 1: add the bias at the measured state, from the nominal model
+    nominal: int  # 1: run the nominal model at the measured state (for bias or observer)
+    bias: int  # 1: add the nominal model's bias at the measured state to the feedforward
+    observer: int  # 1: run the disturbance observer and add its compensation
 
 
 class Wiring(NamedTuple):
@@ -98,6 +102,44 @@ class Modes(NamedTuple):
 
     anti_windup: Index
     on_error: Index
+
+
+class ObserverParams(NamedTuple):
+    """The disturbance observer's parameters (:mod:`ikservo.controllers.observer`).
+
+    Attributes:
+        gain: K_O = 2π·bandwidth per simulation, (N,) [1/s].
+        limit: the bound on |τ̂| per simulation and joint, (N, n) [N·m].
+        dt: the servo period h [s].
+    """
+
+    gain: Array
+    limit: Array
+    dt: float
+
+
+class ObserverState(NamedTuple):
+    """The observer's memory per simulation over the model's dofs, (N, nv) each.
+
+    Attributes:
+        momentum: p_{k−1} = M(q_{k−1}) q̇_{k−1} [kg·m²/s].
+        velocity: q̇_{k−1}, the measured velocity [rad/s].
+        drift: (τ_pass − c)_{k−1}, passive minus bias forces [N·m].
+        torque: τ_{k−1}, the torque applied over the last period [N·m].
+        integral: S_{k−1} [N·m·s].
+        residual: r_{k−1}, the estimate of τ_ext before its bound [N·m].
+        product: scratch for M(q_k)·v.
+        ticks: updates since the reset, (N,) (0: the next tick primes the observer).
+    """
+
+    momentum: Array
+    velocity: Array
+    drift: Array
+    torque: Array
+    integral: Array
+    residual: Array
+    product: Array
+    ticks: Index
 
 
 class Status(NamedTuple):
@@ -199,6 +241,8 @@ class Call(NamedTuple):
         noise: the sensor noise, read.
         trace: the true state each tick began with, written.
         terms: the servo's torque and terms per tick, (N, R, n) each, written.
+        observer_params: the disturbance observer's parameters.
+        observer: its state.
         now: the state after the call, (N, 1, n) each (N = 0: not written).
         measured: the measured state of each simulation's tick, scratch.
     """
@@ -217,6 +261,8 @@ class Call(NamedTuple):
     noise: Noise
     trace: Trace
     terms: ServoTerms
+    observer_params: ObserverParams
+    observer: ObserverState
     now: Trace
     measured: Measured
 
@@ -234,9 +280,10 @@ class Sim(NamedTuple):
     qvel: Array
     ctrl: Array
     warning: int
-    nominal_qpos: Array  # (0,) without the measured-state bias, as the next two
+    nominal_qpos: Array  # (0,) without the nominal model, as the next three
     nominal_qvel: Array
     bias: Array
+    passive: Array
     anti_windup: int
     on_error: bool
 
@@ -250,7 +297,7 @@ def sim_of(c: Call, b: int) -> Sim:
         p.model[b], p.data[b], floats(p.qpos[b], d.nq), floats(p.qvel[b], d.nv),
         floats(p.ctrl[b], d.nu), p.warning[b], floats(p.nominal_qpos[b], nq),
         floats(p.nominal_qvel[b], nv), floats(p.nominal_bias[b], nv),
-        c.modes.anti_windup[b], c.modes.on_error[b] > 0,
+        floats(p.nominal_passive[b], nv), c.modes.anti_windup[b], c.modes.on_error[b] > 0,
     )  # fmt: skip
 
 
@@ -289,13 +336,42 @@ def measure(c: Call, sim: Sim, b: int, row: int, x: Measured) -> None:
 
 
 @jit_inline
-def bias_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
-    """The nominal model's bias forces at the measured state, into ``sim.bias``."""
+def nominal_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
+    """The nominal model at the measured state: its inertia, bias and passive forces."""
     w, p = c.wiring, c.plant
     for j in range(w.qpos_adr.shape[0]):
         sim.nominal_qpos[w.qpos_adr[j]], sim.nominal_qvel[w.dof_adr[j]] = x.q[j], x.qd[j]
     call(c.fn.fwd_position, p.nominal_model[b], p.nominal_data[b])
     call(c.fn.fwd_velocity, p.nominal_model[b], p.nominal_data[b])
+
+
+@jit_inline
+def observe(c: Call, sim: Sim, b: int) -> None:
+    """One update of the momentum observer (its discrete law: :mod:`ikservo.controllers.observer`).
+
+    Reads the nominal model at the measured state (:func:`nominal_at`) and the torque applied over
+    the last period; leaves r_k in ``c.observer.residual[b]``.
+    """
+    o, op, p, nv = c.observer, c.observer_params, c.plant, c.dims.nv
+    model, data = p.nominal_model[b], p.nominal_data[b]
+    product, velocity = o.product[b], o.velocity[b]
+    primed = o.ticks[b] > 0
+    if primed:  # M_k q̇_{k−1}, for Ṁ q̇ h ≈ M_k q̇_{k−1} − p_{k−1}
+        call_mul(c.fn.mul_m, model, data, product.ctypes.data, velocity.ctypes.data)
+        for v in range(nv):
+            o.integral[b, v] += (
+                product[v]
+                - o.momentum[b, v]
+                + op.dt * (o.torque[b, v] + o.drift[b, v] + o.residual[b, v])
+            )
+    call_mul(c.fn.mul_m, model, data, product.ctypes.data, p.nominal_qvel[b])  # p_k = M_k q̇_k
+    for v in range(nv):
+        if not primed:
+            o.integral[b, v] = product[v]
+        o.residual[b, v] = op.gain[b] * (product[v] - o.integral[b, v])
+        o.momentum[b, v], velocity[v] = product[v], sim.nominal_qvel[v]
+        o.drift[b, v] = sim.passive[v] - sim.bias[v]
+    o.ticks[b] += 1
 
 
 @jit_inline
@@ -305,13 +381,21 @@ def run_servo(c: Call, sim: Sim, b: int, k: int, k0: int, row: int, x: Measured)
     s = b if span.per_sim > 0 else k
     hold = span.hold * (k - k0)  # online: the first-order hold's time [s]
     for j in range(w.qpos_adr.shape[0]):
-        ff = sp.tau_ff[s, j] + sim.bias[w.dof_adr[j]] if c.dims.nominal > 0 else sp.tau_ff[s, j]
+        v = w.dof_adr[j]
+        ff = sp.tau_ff[s, j] + sim.bias[v] if c.dims.bias > 0 else sp.tau_ff[s, j]
+        compensation = 0.0  # τ̂ = −r_k, bounded
+        if c.dims.observer > 0:
+            bound = c.observer_params.limit[b, j]
+            compensation = min(max(-c.observer.residual[b, v], -bound), bound)
         q_des = sp.q[s, j] + sp.qd[s, j] * hold if hold > 0.0 else sp.q[s, j]
-        given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], ff)
+        given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], ff + compensation)
         t = servo.law(c.params, c.state, b, j, given, sim.anti_windup, sim.on_error)
         sim.ctrl[w.actuator[j]] = t.tau
+        if c.dims.observer > 0:
+            c.observer.torque[b, v] = t.tau
         out.tau[b, row, j], out.p[b, row, j], out.i[b, row, j] = t.tau, t.p, t.i
-        out.d[b, row, j], out.ff[b, row, j], out.saturated[b, row, j] = t.d, t.ff, t.saturated
+        out.d[b, row, j], out.ff[b, row, j] = t.d, t.ff - compensation
+        out.saturated[b, row, j], out.observer[b, row, j] = t.saturated, compensation
 
 
 @jit_inline
@@ -358,7 +442,9 @@ def run_one(c: Call, b: int, k0: int) -> None:
             apply_events(c, b, k)
         measure(c, sim, b, row, x)
         if c.dims.nominal > 0:
-            bias_at(c, sim, b, x)
+            nominal_at(c, sim, b, x)
+        if c.dims.observer > 0:
+            observe(c, sim, b)
         run_servo(c, sim, b, k, k0, row, x)
         if k >= span.last:
             continue

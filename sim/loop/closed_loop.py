@@ -30,6 +30,7 @@ import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import FUNCTIONS
 from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.observer import observer_gain, observer_limit
 from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
 from ikservo.ik._jit import use_threads
 from ikservo.models.errors import ConfigError
@@ -100,8 +101,16 @@ class ClosedLoop:
             chain.qpos_adr.astype(np.int64), chain.dof_adr.astype(np.int64),
             np.asarray(spec.actuators, dtype=np.int64),
         )  # fmt: skip
-        m, nominal = spec.plant, int(spec.nominal is not None)
-        self.dims = tick.Dims(m.nq, m.nv, m.nu, m.nbody, spec.substeps, nominal)
+        m, nominal, observer = spec.plant, int(spec.nominal is not None), int(spec.observer.on)
+        bias = nominal * int(spec.measured_bias)
+        self.dims = tick.Dims(m.nq, m.nv, m.nu, m.nbody, spec.substeps, nominal, bias, observer)
+        self.observer_params = tick.ObserverParams(
+            np.zeros(nsim), np.zeros((nsim, chain.n)), spec.servo.dt
+        )
+        nv = m.nv if observer else 0
+        self.observer = tick.ObserverState(
+            *(np.zeros((nsim, nv)) for _ in range(7)), np.zeros(nsim, np.int64)
+        )
         self.status = tick.Status(
             diverged=np.full(nsim, -1, np.int64), code=np.zeros(nsim, np.int64),
             detail=np.zeros(nsim), cursor=np.zeros(nsim, np.int64),
@@ -132,6 +141,7 @@ class ClosedLoop:
         payload_kg: npt.ArrayLike | None = None,
         filter_tau: npt.ArrayLike | None = None,
         anti_windup: Sequence[AntiWindup | str] | None = None,
+        observer_bandwidth: npt.ArrayLike | None = None,
         only: npt.ArrayLike | None = None,
     ) -> None:
         """Put every piece of state back to a defined start, per simulation.
@@ -151,13 +161,15 @@ class ClosedLoop:
                 a scalar; default the servo configuration's.
             anti_windup: the anti-windup mode per simulation, N names; default the servo
                 configuration's.
+            observer_bandwidth: the disturbance observer's bandwidth [Hz] per simulation, (N,)
+                or a scalar; default the spec's (ignored without an observer).
             only: reset just these simulations (indices (R,)), the others running on (a vector
                 env's autoreset); gains, filter, modes and the tick count (events' clock) stay.
         """
         rows = (
             np.arange(self.nsim)
             if only is None
-            else self._rows(only, gains, filter_tau, anti_windup)
+            else self._rows(only, gains, filter_tau, anti_windup, observer_bandwidth)
         )
         start = np.broadcast_to(np.asarray(q0, dtype=np.float64), (rows.size, self.spec.chain.n))
         if not np.all(np.isfinite(start)):
@@ -183,10 +195,13 @@ class ClosedLoop:
             self.servo.set_gains(self.spec.gains if gains is None else gains)
             self.servo.set_filter(self.spec.servo.filter_tau if filter_tau is None else filter_tau)
             self._set_anti_windup(anti_windup)
+            self._set_observer(observer_bandwidth)
             self.servo.reset(start)
             self.tick = 0
         else:
             self.servo.reset(start, rows)
+        self.observer.ticks[rows] = 0
+        self.observer.torque[rows] = 0.0
         status: tuple[npt.NDArray[Any], ...] = self.status
         for field_, value in zip(status, (-1, 0, 0, 0, 0, 1), strict=True):
             field_[rows] = value  # diverged, code, detail, cursor, warnings, alive
@@ -200,7 +215,8 @@ class ClosedLoop:
             raise ConfigError(f"reset: only must name distinct simulations 0..{self.nsim - 1}")
         if any(x is not None for x in settings) or self.spec.events.tick.size:
             raise ConfigError(
-                "reset: a partial reset (only) takes no gains, filter_tau, anti_windup or events"
+                "reset: a partial reset (only) takes no gains, filter_tau, anti_windup, "
+                "observer_bandwidth or events"
             )
         return rows
 
@@ -217,6 +233,18 @@ class ClosedLoop:
         except ValueError:
             allowed = ", ".join(m.value for m in AntiWindup)
             raise ConfigError(f"reset: anti_windup {list(modes)}: allowed {allowed}") from None
+
+    def _set_observer(self, bandwidth: npt.ArrayLike | None) -> None:
+        """Each simulation's observer gain, and its bound per joint."""
+        spec = self.spec
+        if not spec.observer.on:
+            return
+        hz = spec.observer.bandwidth if bandwidth is None else bandwidth
+        gain = observer_gain(hz, spec.servo.dt)
+        if gain.size not in (1, self.nsim):
+            raise ConfigError(f"reset: give {self.nsim} observer bandwidths, got {gain.size}")
+        self.observer_params.gain[:] = gain
+        self.observer_params.limit[:] = observer_limit(spec.observer, spec.servo.torque_limit)
 
     def _model(self, i: int) -> mujoco.MjModel:
         return self.models[i] if self.models else self._shared
@@ -237,7 +265,8 @@ class ClosedLoop:
         spec = self.spec
         return kernel.pack(Call(
             FUNCTIONS, self.dims, span, self.plant, self.wiring, spec.events, self.servo.params,
-            self.servo.state, self.modes, self.status, sp, noise, *out, self._measured,
+            self.servo.state, self.modes, self.status, sp, noise, out[0], out[1],
+            self.observer_params, self.observer, out[2], self._measured,
         ))  # fmt: skip
 
     def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:

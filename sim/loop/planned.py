@@ -110,9 +110,10 @@ def loop_spec(plan: Plan) -> LoopSpec:
     noise = tuple(
         (d.position_std, d.velocity_std) for d in s.disturbances if d.type == "sensor_noise"
     )
+    observer = s.servo.observer.config(plan.chain.n)
     return LoopSpec(
         plant=plan.loaded.model,
-        nominal=plan.nominal if s.servo.bias == "measured" else None,
+        nominal=plan.nominal if s.servo.bias == "measured" or observer.on else None,
         chain=plan.chain,
         actuators=np.asarray(plan.actuators, dtype=np.int64),
         gains=plan.gains,
@@ -121,6 +122,8 @@ def loop_spec(plan: Plan) -> LoopSpec:
         max_joint_speed=s.max_joint_speed,
         events=events_of(plan),
         noise=noise,
+        observer=observer,
+        measured_bias=s.servo.bias == "measured",
     )
 
 

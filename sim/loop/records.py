@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.observer import ObserverConfig
 from ikservo.controllers.pid import ServoConfig, ServoTerms
 from ikservo.ik.chain import Chain
 from ikservo.models.errors import ConfigError
@@ -35,7 +36,8 @@ class LoopSpec:
 
     Attributes:
         plant: the simulated model (it may carry what the controller does not know).
-        nominal: the controller's model, for the bias at the measured state; None: no such bias.
+        nominal: the controller's model, for the bias at the measured state and the disturbance
+            observer; None: neither.
         chain: the arm's chain.
         actuators: the actuator of each chain joint, shape (n,).
         gains: the default gains (``reset`` may give others per simulation).
@@ -46,6 +48,8 @@ class LoopSpec:
         noise: (position std [rad], velocity std [rad/s]) of each sensor-noise source.
         own_models: give each simulation its own model copy even without payload events (for a
             payload that differs per simulation: ``reset(..., payload_kg=...)``).
+        observer: the servo's disturbance observer (it needs ``nominal``).
+        measured_bias: with ``nominal``, add its bias at the measured state to the feedforward.
     """
 
     plant: mujoco.MjModel
@@ -59,6 +63,13 @@ class LoopSpec:
     events: Events = NO_EVENTS
     noise: tuple[tuple[float, float], ...] = field(default=())
     own_models: bool = False
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    measured_bias: bool = True
+
+    def __post_init__(self) -> None:
+        """An observer needs the controller's model."""
+        if self.observer.on and self.nominal is None:
+            raise ConfigError("a disturbance observer needs the controller's nominal model")
 
     @property
     def changes_model(self) -> bool:

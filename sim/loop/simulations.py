@@ -54,6 +54,7 @@ def plant_of(
         nominal_qpos=column([address(x.qpos) for x in nom] if nom else none),
         nominal_qvel=column([address(x.qvel) for x in nom] if nom else none),
         nominal_bias=column([address(x.qfrc_bias) for x in nom] if nom else none),
+        nominal_passive=column([address(x.qfrc_passive) for x in nom] if nom else none),
     )
 
 
@@ -81,8 +82,8 @@ class Buffers(NamedTuple):
 
 def outputs(nsim: int, rows: int, n: int) -> tuple[Trace, ServoTerms]:
     """A trace and servo terms of ``rows`` ticks for every simulation, (N, rows, n) each."""
-    q, qd, tau, p, i, d, ff, sat = (np.empty((nsim, rows, n)) for _ in range(8))
-    return Trace(q, qd), ServoTerms(tau, p, i, d, ff, sat)
+    q, qd = np.empty((nsim, rows, n)), np.empty((nsim, rows, n))
+    return Trace(q, qd), ServoTerms(*(np.empty((nsim, rows, n)) for _ in ServoTerms._fields))
 
 
 def buffers(nsim: int, ticks: int, n: int, noisy: bool) -> Buffers:

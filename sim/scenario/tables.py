@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ikservo.controllers.feedforward import BIAS_MODES
+from ikservo.controllers.observer import KINDS, ObserverConfig
 from ikservo.controllers.pid import AntiWindup, Derivative, servo_default
 from ikservo.models.errors import ConfigError, UnknownNameError, path_problem, shown_path
 from ikservo.models.loader import available, check_mjcf
@@ -102,6 +103,24 @@ class DesignSpec(Record):
 
 
 @dataclass(frozen=True)
+class ObserverSpec(Record):
+    """``[servo.observer]``: the disturbance observer (:mod:`ikservo.controllers.observer`)."""
+
+    type: str = key(ObserverConfig.kind, choices=KINDS)
+    bandwidth: float = key(ObserverConfig.bandwidth, unit="Hz", gt=0.0)
+    limit: float | list[float] | None = key(None, unit="N·m", ge=0.0)
+
+    def config(self, n: int) -> ObserverConfig:
+        """The observer of an arm of n joints (a single limit applies to every joint)."""
+        limit = self.limit
+        if isinstance(limit, float):
+            limit = [limit] * n
+        elif limit is not None and len(limit) != n:
+            raise FieldError("limit", f"give one value or {n} (one per joint), got {len(limit)}")
+        return ObserverConfig(self.type, self.bandwidth, None if limit is None else tuple(limit))
+
+
+@dataclass(frozen=True)
 class ServoSpec(Record):
     """``[servo]``: gains (or a design request) and options, defaulting as the servo does.
 
@@ -124,6 +143,7 @@ class ServoSpec(Record):
     velocity_reference: bool = key(True)
     bias: str = key("desired", path="feedforward.bias", choices=BIAS_MODES)
     inverse_dynamics: bool = key(True, path="feedforward.inverse_dynamics")
+    observer: ObserverSpec = key(ObserverSpec)
 
 
 @dataclass(frozen=True)

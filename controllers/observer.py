@@ -1,0 +1,101 @@
+"""A generalized-momentum disturbance observer for the servo (De Luca & Mattone, ICRA 2005).
+
+The arm's dynamics with an unmodelled joint torque τ_ext (a payload the controller does not know,
+a push, friction) are M(q) q̈ + c(q, q̇) = τ + τ_pass + τ_ext, with c the bias (Coriolis,
+centrifugal, gravity) and τ_pass MuJoCo's passive forces (joint damping, springs). The momentum
+p = M(q) q̇ obeys ṗ = τ + τ_pass − c + Ṁ q̇ + τ_ext, so the residual
+
+    r = K_O (p(t) − p(0) − ∫ (τ + τ_pass − c + Ṁ q̇ + r) ds)
+
+obeys ṙ = K_O (τ_ext − r): a first-order low-pass estimate of τ_ext with pole K_O = 2π·bandwidth,
+from τ, q and q̇ alone (no q̈). Every model term comes from the controller's **nominal** model
+(never the plant's), at the measured state. The servo adds the compensation τ̂ = −r, bounded per
+joint, to its feedforward: τ = PID + τ_ff + τ̂ (so the anti-windup sees the total).
+
+Discrete form, at servo tick k with period h (:func:`ikservo.sim.loop._tick.observe`):
+
+    p_k = M_k q̇_k,     Ṁ q̇ h ≈ M_k q̇_{k−1} − p_{k−1}   (two ``mj_mulM`` products, no dense M)
+    S_k = S_{k−1} + h (τ_{k−1} + τ_pass,k−1 − c_{k−1} + r_{k−1}) + (M_k q̇_{k−1} − p_{k−1})
+    r_k = K_O (p_k − S_k),   S_0 = p_0 (r_0 = 0)
+
+τ_{k−1} is the torque applied over the last period (after saturation). The loop is stable for
+K_O h < 1; :func:`observer_gain` refuses a bandwidth past half of that.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ikservo.models.errors import ConfigError
+
+Array = npt.NDArray[np.float64]
+
+KINDS = ("none", "momentum")
+LIMIT_FRACTION = 0.5  # default bound on |τ̂|: this share of each joint's torque limit
+MAX_GAIN_DT = 0.5  # K_O·h at most this (the discrete filter's pole stays well inside the circle)
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The disturbance observer of a servo.
+
+    Attributes:
+        kind: ``"none"`` (no observer) or ``"momentum"``.
+        bandwidth: the observer's first-order pole [Hz], > 0.
+        limit: bound on |τ̂| per joint [N·m], shape (n,); None: ``LIMIT_FRACTION`` of each
+            joint's torque limit.
+    """
+
+    kind: str = "none"
+    bandwidth: float = 20.0
+    limit: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        """Check the kind, the bandwidth and the limit."""
+        if self.kind not in KINDS:
+            raise ConfigError(f"observer type {self.kind!r}: allowed {', '.join(KINDS)}")
+        if not (math.isfinite(self.bandwidth) and self.bandwidth > 0):
+            raise ConfigError(f"observer bandwidth must be > 0 Hz, got {self.bandwidth}")
+        if self.limit is not None and not all(math.isfinite(x) and x >= 0 for x in self.limit):
+            raise ConfigError(f"observer limit must be finite and >= 0 N·m, got {self.limit}")
+
+    @property
+    def on(self) -> bool:
+        """Whether the servo runs an observer."""
+        return self.kind != "none"
+
+
+def observer_gain(bandwidth: float | Array, dt: float) -> Array:
+    """The observer gain K_O = 2π·bandwidth [1/s], checked against the servo period.
+
+    Args:
+        bandwidth: the pole [Hz], a scalar or one per simulation (N,).
+        dt: servo period [s].
+
+    Raises:
+        ConfigError: a bandwidth with K_O·dt > ``MAX_GAIN_DT`` (the discrete observer would ring
+            or diverge), or not > 0.
+    """
+    hz = np.atleast_1d(np.asarray(bandwidth, dtype=np.float64))
+    top = MAX_GAIN_DT / (2 * math.pi * dt)
+    bad = ~(np.isfinite(hz) & (hz > 0) & (hz <= top))
+    if np.any(bad):
+        raise ConfigError(
+            f"observer bandwidth {hz[bad][0]:g} Hz: allowed > 0 and <= {top:.3g} Hz at a servo "
+            f"period of {dt:g} s (2π·bandwidth·dt <= {MAX_GAIN_DT})"
+        )
+    return 2 * math.pi * hz
+
+
+def observer_limit(config: ObserverConfig, tau_max: Array) -> Array:
+    """The bound on |τ̂| per joint [N·m], shape (n,), from the torque limits ``tau_max`` (n,)."""
+    if config.limit is None:
+        return LIMIT_FRACTION * np.asarray(tau_max, dtype=np.float64)
+    limit = np.asarray(config.limit, dtype=np.float64)
+    if limit.shape != np.shape(tau_max):
+        raise ConfigError(f"observer limit: give {np.size(tau_max)} values, got {limit.size}")
+    return limit
