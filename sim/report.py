@@ -29,7 +29,7 @@ from ikservo.sim.recording import LIMITS_SHOWN_FROM, Recorded
 
 Array = npt.NDArray[np.float64]
 _PREFIXES = ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"))
-_TERMS = ("torque", "P", "I", "D", "feedforward")  # the columns of joints/<j>/torque
+_TERMS = ("torque", "P", "I", "D", "feedforward", "observer")  # columns of joints/<j>/torque
 
 
 @dataclass(frozen=True)
@@ -298,17 +298,18 @@ def _torques(plt: Any, rec: Recorded, run: _Run) -> Any:
 
 
 def _torque_terms(plt: Any, rec: Recorded, run: _Run) -> Any:
-    """The worst joint's torque: total and feedforward above, the P, I and D terms below."""
+    """The worst joint's torque: total, feedforward and the observer's τ̂ above; P, I, D below."""
     j = worst_joint(rec)
-    terms = rec.series[f"/joints/{j}/torque"]
+    terms = rec.series[f"/joints/{j}/torque"]  # a sixth column: the observer's, when it ran
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for ax, columns in ((top, [0, 4]), (bottom, [1, 2, 3])):
+    for ax, columns in ((top, [0, 4, 5][: terms.shape[1] - 3]), (bottom, [1, 2, 3])):
         factor, unit = scaled(terms[:, columns], "N·m")
         for c in columns:
             ax.plot(run.t, terms[:, c] * factor, lw=1.2 if c == 0 else 0.9, label=_TERMS[c])
         ax.set_ylabel(f"[{unit}]")
         ax.legend(loc="best", ncol=len(columns), fontsize=8)
-    what = f"{j} torque and its P, I, D and feedforward terms\n({j}: the largest RMS error over the"
+    kinds = "P, I, D, feedforward and observer" if terms.shape[1] > 5 else "P, I, D and feedforward"
+    what = f"{j} torque and its {kinds} terms\n({j}: the largest RMS error over the"
     top.set_title(run.title(f"{what} path window)", run.whole_run))
     _over_time(run, (top, bottom))
     return fig

@@ -109,8 +109,10 @@ class ClosedLoop:
         )
         nv = m.nv if observer else 0
         self.observer = tick.ObserverState(
-            *(np.zeros((nsim, nv)) for _ in range(7)), np.zeros(nsim, np.int64)
-        )
+            np.zeros((nsim, nv)), np.zeros((nsim, nv)), np.zeros((nsim, nv)),
+            np.zeros((nsim, nv)), np.zeros((nsim, nv)), np.zeros((nsim, nv)),
+            np.zeros((nsim, nv)), np.zeros(nsim, np.int64),
+        )  # fmt: skip
         self.status = tick.Status(
             diverged=np.full(nsim, -1, np.int64), code=np.zeros(nsim, np.int64),
             detail=np.zeros(nsim), cursor=np.zeros(nsim, np.int64),
@@ -240,7 +242,7 @@ class ClosedLoop:
         if not spec.observer.on:
             return
         hz = spec.observer.bandwidth if bandwidth is None else bandwidth
-        gain = observer_gain(hz, spec.servo.dt)
+        gain = observer_gain(np.asarray(hz, dtype=np.float64), spec.servo.dt)
         if gain.size not in (1, self.nsim):
             raise ConfigError(f"reset: give {self.nsim} observer bandwidths, got {gain.size}")
         self.observer_params.gain[:] = gain

@@ -110,7 +110,7 @@ def loop_spec(plan: Plan) -> LoopSpec:
     noise = tuple(
         (d.position_std, d.velocity_std) for d in s.disturbances if d.type == "sensor_noise"
     )
-    observer = s.servo.observer.config(plan.chain.n)
+    observer = plan.observer
     return LoopSpec(
         plant=plan.loaded.model,
         nominal=plan.nominal if s.servo.bias == "measured" or observer.on else None,

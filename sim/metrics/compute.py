@@ -38,6 +38,7 @@ import numpy.typing as npt
 from ikservo.ik.kinematics_many import fk_many
 from ikservo.ik.result import pose_errors_many
 from ikservo.sim.loop.planned import RunData
+from ikservo.sim.metrics.observer import observer_figures
 from ikservo.sim.metrics.run_warnings import across_seed_warnings, plan_warnings, seed_warnings
 from ikservo.sim.metrics.schema import strict_json
 from ikservo.sim.metrics.seed_stats import across_seeds
@@ -193,6 +194,9 @@ def _compute(data: RunData, ee: EETrack | None) -> list[dict[str, Any]]:
         recovery = _recoveries(data, ee.position[i])
         if recovery:
             m["disturbances"] = recovery
+        observer = observer_figures(data, i)
+        if observer is not None:
+            m["observer"] = observer
         m = strict_json(m)
         m["warnings"] = notes + seed_warnings(plan, m)
         out.append(m)

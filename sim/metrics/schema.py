@@ -1,11 +1,11 @@
 """What every key of ``metrics.json`` means: its unit, its window and how seeds combine it.
 
 Keys are paths: ``a.b`` is key ``b`` of the record ``a``; ``a[].b`` is key ``b`` of every entry of
-the list ``a``. Units: ``m``, ``rad``, ``s``, ``m/s``; ``1`` a fraction of ticks in [0, 1];
-``ticks`` and ``iterations`` counts. Per-joint values are lists in the order of ``joints``.
-Windows are the plan's timeline windows (:class:`ikservo.sim.planning.timeline.Timeline`):
-``tracking`` is the path and the hold (t ≥ approach time), ``whole_run`` every tick, approach
-included.
+the list ``a``. Units: ``m``, ``rad``, ``s``, ``m/s``, ``N·m``, ``Hz``; ``1`` a fraction of ticks
+in [0, 1]; ``ticks`` and ``iterations`` counts. Per-joint values are lists in the order of
+``joints``. Windows are the plan's timeline windows
+(:class:`ikservo.sim.planning.timeline.Timeline`): ``tracking`` is the path and the hold
+(t ≥ approach time), ``whole_run`` every tick, approach included.
 
 How a key combines across seeds (``kind``):
 
@@ -140,6 +140,17 @@ FIELDS: tuple[Field, ...] = (
           "0.1 mm); 0 if it never left that band, null if it never settles"),
     Field("disturbances[].steady_state_error_m", "figure", "m", "last 10 % of the run",
           "mean end-effector position error"),
+    Field("observer", "record", "", "", "with a [servo.observer]: its compensation τ̂ against the "
+          "torque the nominal model misses (absent without an observer)"),
+    Field("observer.type", "fact", "", "", "the observer's type (momentum)"),
+    Field("observer.bandwidth_hz", "fact", "Hz", "", "its first-order pole"),
+    Field("observer.rms_nm", "figure", "N·m", "whole_run", "per joint: RMS of τ̂"),
+    Field("observer.peak_nm", "figure", "N·m", "whole_run", "per joint: largest |τ̂|"),
+    Field("observer.true_rms_nm", "figure", "N·m", "whole_run", "per joint: RMS of the torque "
+          "that cancels what the nominal model misses (payload, wrench; ikservo.sim.metrics."
+          "observer)"),
+    Field("observer.error_rms_nm", "figure", "N·m", "whole_run", "per joint: RMS of τ̂ minus "
+          "that torque (the observer's lag, and the sensor noise it passes)"),
     Field("warnings", "seed", "", "", "one line per trouble found (saturation, joint "
           "limits, IK damping at its cap, IK failures, divergence); on the top level, all of them"),
 )  # fmt: skip

@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig, combine
 from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.observer import ObserverConfig, observer_gain
 from ikservo.controllers.pid import ServoConfig
 from ikservo.controllers.placement import joint_plants, place_all
 from ikservo.ik.chain import Chain
@@ -62,6 +63,7 @@ class Plan:
             the feedforward.
         gains: the servo gains.
         servo: the servo configuration.
+        observer: the servo's disturbance observer (checked against the servo period).
         actuators: actuator id of each chain joint.
         task: what the IK tracks of each target pose: ``pose``, ``position`` or
             ``position+approach`` (:data:`ikservo.ik.tracking.trajectory.TASKS`).
@@ -79,6 +81,7 @@ class Plan:
     setpoints: Setpoints
     gains: PIDGains
     servo: ServoConfig
+    observer: ObserverConfig
     actuators: list[int]
     task: TaskKind
 
@@ -144,6 +147,19 @@ def _servo(
     return config, _gains(s, nominal, chain, q0, dt), actuators
 
 
+def _observer(s: Scenario, chain: Chain, dt: float) -> ObserverConfig:
+    """``[servo.observer]`` for this arm, its bandwidth checked against the servo period."""
+    try:
+        observer = s.servo.observer.config(chain.n)
+        if observer.on:
+            observer_gain(observer.bandwidth, dt)
+    except FieldError as exc:
+        raise s.error(f"servo.observer.{exc.key}", exc.message) from None
+    except ConfigError as exc:
+        raise s.error("servo.observer.bandwidth", exc) from None
+    return observer
+
+
 def make_plan(s: Scenario) -> Plan:
     """Build the models, check the rates, and compute every setpoint.
 
@@ -173,7 +189,8 @@ def make_plan(s: Scenario) -> Plan:
         scenario=s, loaded=plant, nominal=nominal.model, chain=chain, timeline=timeline, q0=q0,
         tracking=tracking, path=path, tau_ff=tau_ff,
         setpoints=servo_setpoints(timeline, tracking, tau_ff, s.servo.velocity_reference),
-        gains=gains, servo=servo, actuators=actuators, task=options.task_of(chain),
+        gains=gains, servo=servo, observer=_observer(s, chain, rates.servo_dt),
+        actuators=actuators, task=options.task_of(chain),
     )  # fmt: skip
 
 

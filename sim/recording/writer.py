@@ -188,9 +188,12 @@ class StreamWriter:
         # joint-major copies, one per quantity: each joint's block is then contiguous
         position = np.ascontiguousarray(np.stack([q_des.T, q.T], axis=2))  # (n, K, 2)
         error = np.ascontiguousarray((q - q_des).T)  # (n, K)
-        torque = np.ascontiguousarray(
-            np.stack([sv.tau[i], sv.p[i], sv.i[i], sv.d[i], sv.ff[i]], axis=2).transpose(1, 0, 2)
-        )  # (n, K, 5)
+        names = ["torque", "P", "I", "D", "feedforward"]
+        parts = [sv.tau[i], sv.p[i], sv.i[i], sv.d[i], sv.ff[i]]
+        if d.plan.observer.on:  # its compensation τ̂, a series of its own
+            names.append("observer")
+            parts.append(sv.observer[i])
+        torque = np.ascontiguousarray(np.stack(parts, axis=2).transpose(1, 0, 2))  # (n, K, terms)
         for j, (name, u) in enumerate(zip(d.plan.chain.joint_names, self.units, strict=True)):
             base = f"/joints/{name}"
             x, f = u.position, u.effort
@@ -199,7 +202,7 @@ class StreamWriter:
                 nulls,
             )  # fmt: skip
             self._scalars(batch, f"{base}/error", error[j], [f"error [{x}]"], nulls)
-            terms = [f"{term} [{f}]" for term in ("torque", "P", "I", "D", "feedforward")]
+            terms = [f"{term} [{f}]" for term in names]
             self._scalars(batch, f"{base}/torque", torque[j], terms, nulls)
         self._send(batch)
 

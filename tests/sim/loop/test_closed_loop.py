@@ -33,6 +33,7 @@ def _rows(plan: Plan, k: int, nsim: int) -> Setpoints:
         ("circle", ['disturbance=[{type="wrench", time=0.4, duration=0.1, force=[0, 0, 80.0]}]']),
         ("payload_step", ["duration=1.6"]),  # the model changes mid-run
         ("circle", ['servo.feedforward.bias="measured"']),  # the nominal model per tick
+        ("payload_step", ["duration=1.6", 'servo.observer.type="momentum"']),  # and the observer
     ],
 )
 def test_stepping_tick_by_tick_equals_the_planned_fast_path(

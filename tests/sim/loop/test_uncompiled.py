@@ -13,7 +13,7 @@ import numpy as np
 from ikservo.sim.runs.api import run_scenario
 from tests import REPO
 
-OVERRIDES = ["duration=1.2"]
+OVERRIDES = ["duration=1.2", 'servo.observer.type="momentum"']  # every step of the tick
 SCRIPT = """
 import sys
 import numpy as np
