@@ -58,12 +58,18 @@ class MjFunctions(NamedTuple):
     fwd_velocity: int
     set_const: int
     inverse: int
+    kinematics: int
+    com_pos: int
+    make_m: int
     mul_m: int
 
 
 def _functions() -> MjFunctions:
     lib = _library()
-    names = ("mj_step", "mj_fwdPosition", "mj_fwdVelocity", "mj_setConst", "mj_inverse", "mj_mulM")
+    names = (
+        "mj_step", "mj_fwdPosition", "mj_fwdVelocity", "mj_setConst", "mj_inverse",
+        "mj_kinematics", "mj_comPos", "mj_makeM", "mj_mulM",
+    )  # fmt: skip
     addresses = [ctypes.cast(getattr(lib, name), ctypes.c_void_p).value for name in names]
     return MjFunctions(*(int(a or 0) for a in addresses))
 

@@ -341,8 +341,11 @@ def nominal_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
     w, p = c.wiring, c.plant
     for j in range(w.qpos_adr.shape[0]):
         sim.nominal_qpos[w.qpos_adr[j]], sim.nominal_qvel[w.dof_adr[j]] = x.q[j], x.qd[j]
-    call(c.fn.fwd_position, p.nominal_model[b], p.nominal_data[b])
-    call(c.fn.fwd_velocity, p.nominal_model[b], p.nominal_data[b])
+    model, data = p.nominal_model[b], p.nominal_data[b]
+    call(c.fn.kinematics, model, data)  # mj_fwdPosition's parts the bias and M(q) need
+    call(c.fn.com_pos, model, data)
+    call(c.fn.make_m, model, data)
+    call(c.fn.fwd_velocity, model, data)
 
 
 @jit_inline

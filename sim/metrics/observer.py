@@ -40,7 +40,7 @@ def true_compensation(run: RunData, i: int = 0) -> Array:
     plan = run.plan
     chain, dt = plan.chain, plan.timeline.rates.servo_dt
     plant, nominal = copy.deepcopy(plan.loaded.model), plan.nominal
-    datas = mujoco.MjData(plant), mujoco.MjData(nominal)
+    datas, scratch = (mujoco.MjData(plant), mujoco.MjData(nominal)), mujoco.MjData(plant)
     events = events_of(plan)
     q, qd = run.q[i], run.qd[i]
     K, n = q.shape
@@ -54,7 +54,7 @@ def true_compensation(run: RunData, i: int = 0) -> Array:
             if events.kind[e] == tick.PAYLOAD:
                 plant.body_mass[body] = events.value[e, 0]
                 plant.body_inertia[body] = events.value[e, 1]
-                mujoco.mj_setConst(plant, datas[0])
+                mujoco.mj_setConst(plant, scratch)  # it overwrites the data it is given
             else:
                 wrench = events.value[e].copy()
             cursor += 1

@@ -31,8 +31,9 @@ WRITTEN_BY_THE_RUN_COMMAND = {
 
 @pytest.fixture(scope="module")
 def batch() -> RunData:
-    """disturbance_pulse (sensor noise and a wrench) for three seeds, shortened."""
-    return run(make_plan(load_scenario("disturbance_pulse", ["duration=2.0"])), SEEDS)
+    """disturbance_pulse (sensor noise and a wrench) for three seeds, shortened, observed."""
+    observer = 'servo.observer.type="momentum"'  # its record too
+    return run(make_plan(load_scenario("disturbance_pulse", ["duration=2.0", observer])), SEEDS)
 
 
 @pytest.fixture(scope="module")
