@@ -24,7 +24,8 @@ Array = npt.NDArray[np.float64]
 
 def _inverse(model: mujoco.MjModel, data: mujoco.MjData) -> Array:
     mujoco.mj_inverse(model, data)
-    return data.qfrc_inverse.copy()
+    out: Array = data.qfrc_inverse.copy()
+    return out
 
 
 def true_compensation(run: RunData, i: int = 0) -> Array:

@@ -14,6 +14,7 @@ from ikservo.controllers.observer import MAX_GAIN_DT, ObserverConfig, observer_g
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import payload_inertia
 from ikservo.sim.loop.planned import RunData, events_of, run
+from ikservo.sim.metrics.observer import true_compensation
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.scenario import load_scenario
 from ikservo.sim.scenario.schema import ScenarioError
@@ -42,7 +43,8 @@ def _true_compensation(data: RunData, k: int) -> np.ndarray:
         d.qvel[plan.chain.dof_adr] = data.qd[0, k]
         mujoco.mj_forward(model, d)
         bias.append(d.qfrc_bias[plan.chain.dof_adr] - d.qfrc_passive[plan.chain.dof_adr])
-    return bias[0] - bias[1]
+    out: np.ndarray = bias[0] - bias[1]
+    return out
 
 
 @pytest.mark.parametrize("bandwidth", [2.0, 10.0])
@@ -52,6 +54,8 @@ def test_the_estimate_settles_on_the_unmodelled_torque(bandwidth: float) -> None
     got = data.servo.observer[0, -1]
     assert np.abs(want[:3]).max() > 1.0  # the payload loads the shoulder and elbow
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
+    # the metrics' true torque (inverse dynamics, q̈ from differences) is the same at a hold
+    np.testing.assert_allclose(true_compensation(data)[-1], want, rtol=1e-4, atol=1e-6)
 
 
 def test_it_learns_a_push_as_a_first_order_filter_of_its_bandwidth() -> None:
