@@ -23,7 +23,8 @@ and range, and :func:`load_scenario` reads, checks and (:func:`to_tables`) write
 - ``[servo]``: ``anti_windup``, ``derivative``, ``filter_tau``, ``slew_rate``, ``integral_limit``,
   ``velocity_reference``; ``[servo.gains]`` kp/ki/kd (what ``ikservo gains design`` writes) or
   ``[servo.design]`` bandwidth/damping (the default design when neither is given);
-  ``[servo.feedforward]`` ``bias``/``inverse_dynamics``;
+  ``[servo.feedforward]`` ``bias``/``inverse_dynamics``; ``[servo.observer]`` ``type`` (``none``
+  or ``momentum``), ``bandwidth`` [Hz], ``limit`` [N·m] (:mod:`ikservo.controllers.observer`);
 - ``[[disturbance]]``: ``type = "payload"`` (``time``, ``mass_kg``), ``"wrench"`` (``time``,
   ``duration``, ``force``, ``torque``, on the tool's body), ``"sensor_noise"`` (``position_std``,
   ``velocity_std``, seeded).
