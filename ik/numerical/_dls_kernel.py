@@ -1,8 +1,13 @@
 """The compiled damped-least-squares attempts of :func:`.dls.solve_dls` (see its docstring).
 
-Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e with an adaptive λ (Levenberg-Marquardt), projects q
-into the joint limits after every step, and stops converged, exhausted (iterations) or stalled (the
-cost has not halved in a window, or λ has grown past its bound). Every loop is bounded, NaN or not.
+Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e with λ = λ₀‖e‖² (Chan and Lawrence's damping: it
+vanishes with the error, so the last steps are Gauss-Newton's even beside a singularity), raised
+×5 per rejected trial step. The iterates are not confined to the joint limits: a converged q has
+its angles shifted by 2πk into the limits (nearest the attempt's start), and an attempt whose
+solution lies outside them ends OUTSIDE_LIMITS. An attempt also stops exhausted (iterations) or
+stalled (the cost has not halved in a window, or λ has grown past its bound). Whatever the ending,
+the q an attempt leaves is inside the limits and its errors are those of that q. Every loop is
+bounded, NaN or not.
 """
 
 from __future__ import annotations
@@ -11,12 +16,17 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.ik._jit import jit
+from ikservo.ik.closed_form._closed_form_kernel import wrap_joints
 from ikservo.ik.kinematics import error_twist, fk_jacobian_kernel
+from ikservo.ik.subproblems import wrap_to_pi
 
 Array = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
 
-CONVERGED, EXHAUSTED, STALLED, BAD_INPUT = 0, 1, 2, 3
-_LAMBDA_MAX = 1e8  # damping past this: the attempt has stalled
+CONVERGED, EXHAUSTED, STALLED, BAD_INPUT, OUTSIDE_LIMITS = 0, 1, 2, 3, 4
+ENDINGS = 5  # the statuses above: the length of the per-status attempt counts
+_LAMBDA_MIN, _LAMBDA_MAX = 1e-12, 1e8  # the damping's floor; past its bound: the attempt stalled
 _DAMPING_TRIALS = 64  # λ grows ×5 per trial: from 1e-12 past _LAMBDA_MAX in 29, NaN or not
 _WINDOW, _PROGRESS = 4, 0.5  # an attempt stalls when its cost has not halved in 4 iterations
 
@@ -100,18 +110,54 @@ def _damped_step(J: Array, e: Array, lam: float, dq: Array, A: Array, g: Array) 
 
 
 @jit
+def _settle(
+    S: Array,
+    M: Array,
+    lower: Array,
+    upper: Array,
+    revolute: BoolArray,
+    T_d: Array,
+    q: Array,
+    start: Array,
+    top: int,
+) -> tuple[float, float]:
+    """Bring q (n,) into the limits, in place: angles by 2πk into them nearest start (n,).
+
+    When some angle has no value inside its range, each angle is taken nearest start instead;
+    then every joint is clipped into its limits.
+
+    Returns:
+        (position error [m], rotation error [rad]) at the settled q; for a position target
+        (``top`` = 3) the rotation error is 0.
+    """
+    n = q.shape[0]
+    shifted = q.copy()
+    if wrap_joints(shifted, start, lower, upper, revolute, 0, n):
+        q[:] = shifted
+    else:
+        for i in range(n):
+            if revolute[i]:
+                q[i] = start[i] + wrap_to_pi(q[i] - start[i])
+            q[i] = min(max(q[i], lower[i]), upper[i])
+    e, no_j = np.empty(6), np.empty((0, 0))
+    pos, rot = _error(S, M, q, T_d, e, no_j)
+    return pos, (0.0 if top == 3 else rot)
+
+
+@jit
 def _attempt(
     S: Array,
     M: Array,
     lower: Array,
     upper: Array,
+    revolute: BoolArray,
     T_d: Array,
     q: Array,
     max_iterations: int,
     tol_p: float,
     tol_r: float,
     step_limit: float,
-    lam: float,
+    lam0: float,
     top: int,
     history: Array,
     h0: int,
@@ -119,9 +165,13 @@ def _attempt(
     """Run one LM attempt from q (n,), in place, recording iterates into history[h0:] if sized.
 
     ``top`` is the first row of the error that is a target: 0 for a pose, 3 for a position.
+    ``lam0`` is λ₀ in λ = λ₀‖e‖². The iterates may leave the limits (they are not projected):
+    a converged q is shifted by 2πk per angle into them, and iterations that follow such a shift
+    (its rounding may have cost the tolerance) are projected into the limits.
 
     Returns:
-        (iterations, status CONVERGED/EXHAUSTED/STALLED, position error [m], rotation error [rad]).
+        (iterations, status CONVERGED/EXHAUSTED/STALLED/OUTSIDE_LIMITS, position error [m],
+        rotation error [rad]); q is left inside the limits, the errors are those of that q.
     """
     n = q.shape[0]
     e, e_new, dq, q_new = np.empty(6), np.empty(6), np.empty(n), np.empty(n)
@@ -129,24 +179,43 @@ def _attempt(
     N, g = np.empty((n, n)), np.empty(n)
     for i in range(n):
         q[i] = min(max(q[i], lower[i]), upper[i])
+    start = q.copy()
     pos, rot = _error(S, M, q, T_d, e, J)
     if top == 3:
         _drop_rotation(e, J)
     cost = _sq(e)
-    lam = max(lam * cost, 1e-12)  # scaled by the error (Sugihara): near a solution, Gauss-Newton
     record = history.shape[0] > 0
+    project = False  # after a shift into the limits, the iterates stay inside them
     recent = np.full(_WINDOW, np.inf)  # cost over the last iterations, for the progress test
+    status, it = EXHAUSTED, 0
     for it in range(max_iterations + 1):
         if record:
             history[h0 + it] = q
         if pos < tol_p and (rot < tol_r or top == 3):
-            return it, CONVERGED, pos, rot
+            q_new[:] = q
+            if not wrap_joints(q_new, start, lower, upper, revolute, 0, n):
+                status = OUTSIDE_LIMITS
+                break
+            same = True
+            for i in range(n):
+                same = same and q_new[i] == q[i]
+            if same:
+                return it, CONVERGED, pos, rot
+            q[:] = q_new  # shifted by 2πk or onto a limit: the error again, at the new q
+            pos, rot = _error(S, M, q, T_d, e, J)
+            if top == 3:
+                _drop_rotation(e, J)
+            cost, project = _sq(e), True
+            if pos < tol_p and (rot < tol_r or top == 3):
+                return it, CONVERGED, pos, rot
         if it == max_iterations:
             break
         if cost > _PROGRESS * recent[it % _WINDOW]:  # not halved in _WINDOW iterations: restart
-            return it, STALLED, pos, rot
+            status = STALLED
+            break
         recent[it % _WINDOW] = cost
         accepted = False
+        lam = max(lam0 * cost, _LAMBDA_MIN)  # NaN fails every comparison below
         for _ in range(_DAMPING_TRIALS):
             _damped_step(J, e, lam, dq, N, g)
             big = 0.0
@@ -154,33 +223,38 @@ def _attempt(
                 big = max(big, abs(dq[i]))
             shrink = step_limit / big if big > step_limit else 1.0
             for i in range(n):
-                q_new[i] = min(max(q[i] + shrink * dq[i], lower[i]), upper[i])
+                q_new[i] = q[i] + shrink * dq[i]
+                if project:
+                    q_new[i] = min(max(q_new[i], lower[i]), upper[i])
             pos_new, rot_new = _error(S, M, q_new, T_d, e_new, no_j)
             if top == 3:
                 _drop_rotation(e_new, no_j)
             cost_new = _sq(e_new)
             if cost_new < cost:
-                lam = max(lam * 0.3, 1e-12)
                 accepted = True
                 break
             lam *= 5.0
             if not lam <= _LAMBDA_MAX:  # NaN fails this test too
                 break
         if not accepted:
-            return it, STALLED, pos, rot
+            status = STALLED
+            break
         q[:] = q_new
         e[:] = e_new
         pos, rot, cost = pos_new, rot_new, cost_new
         fk_jacobian_kernel(S, M, q, J)
         if top == 3:
             _drop_rotation(e, J)
-    return max_iterations, EXHAUSTED, pos, rot
+    its = max_iterations if status == EXHAUSTED else it
+    pos, rot = _settle(S, M, lower, upper, revolute, T_d, q, start, top)
+    return its, status, pos, rot
 
 
 @jit
 def attempts_kernel(
     P: Array,
     M: Array,
+    revolute: BoolArray,
     T_d: Array,
     q: Array,
     first: int,
@@ -190,13 +264,15 @@ def attempts_kernel(
     settings: Array,
     top: int,
     history: Array,
+    endings: IntArray,
 ) -> tuple[int, int, int, float, float]:
     """Run attempts first..first+attempts−1; attempt k > 0 starts at a uniform draw in the box.
 
-    P (10, n) packs S_space (rows 0-5), the limits (6, 7) and the restart box (8, 9); settings are
-    (position tolerance, rotation tolerance, step limit, initial damping); ``top`` is 0 for a pose
-    target, 3 for a position. q (n,) holds the start of attempt 0 (when first is 0) and receives
-    the best q found.
+    P (10, n) packs S_space (rows 0-5), the limits (6, 7) and the restart box (8, 9); revolute
+    (n,) marks the angles; settings are (position tolerance, rotation tolerance, step limit,
+    λ₀); ``top`` is 0 for a pose target, 3 for a position. q (n,) holds the start of attempt 0
+    (when first is 0) and receives the best q found. endings (ENDINGS,) counts the attempts run
+    by status (added to, not reset).
 
     Returns:
         (iterations, attempts run, status of the last, position error, rotation error) of the best;
@@ -207,7 +283,7 @@ def attempts_kernel(
         return 0, 0, BAD_INPUT, np.nan, np.nan
     n = q.shape[0]
     S, lower, upper, box_lo, box_hi = P[:6], P[6], P[7], P[8], P[9]
-    tol_p, tol_r, step_limit, lam = settings[0], settings[1], settings[2], settings[3]
+    tol_p, tol_r, step_limit, lam0 = settings[0], settings[1], settings[2], settings[3]
     start, best = q.copy(), q.copy()
     best_pos, best_rot, total, status = np.inf, np.inf, 0, EXHAUSTED
     h0, seeded = 0, False
@@ -223,19 +299,21 @@ def attempts_kernel(
             M,
             lower,
             upper,
+            revolute,
             T_d,
             start,
             max_iterations,
             tol_p,
             tol_r,
             step_limit,
-            lam,
+            lam0,
             top,
             history,
             h0,
         )
         total += its
         h0 += its + 1
+        endings[status] += 1
         if top == 3:
             rot = 0.0  # not a target
         if pos + rot < best_pos + best_rot:

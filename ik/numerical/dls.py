@@ -2,14 +2,21 @@
 
 Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e, with e = (ω_err, p_d − p): ω_err = log(R_d Rᵀ) and the
 position error, both in the world frame, and J the world-frame geometric Jacobian of the tool point
-(J_s with its linear rows moved to the tool point). λ adapts (Levenberg-Marquardt): a step that
-lowers ½‖e‖² is kept and λ shrinks, one that does not is undone and λ grows. Steps are limited to
-``step_limit`` [rad or m] and q is projected into the joint limits after every step, so a solution
-is always inside them. An attempt that stalls is restarted from a uniformly random q inside the
-limits, within a restart and a time budget. Success is strict: position and rotation errors below
-their tolerances (1e-10 m and 1e-10 rad by default). A position-only target zeroes the rotation
-rows of e and J. Every loop is bounded (iterations, damping trials, attempts), and NaN or ±inf in
-the target or the start is refused before any of them runs.
+(J_s with its linear rows moved to the tool point). The damping follows the error, λ = λ₀‖e‖²
+(Chan and Lawrence): a trial step that does not lower ½‖e‖² is undone and λ grows ×5, and as the
+error vanishes so does λ, so the last steps are Gauss-Newton's, also beside a wrist singularity
+(where a slowly shrinking λ used to stall attempts a few micrometres from the target). Steps are
+limited to ``step_limit`` [rad or m]. The iterates are free to leave the joint limits on their way:
+a converged q has each angle shifted by 2πk into the limits (nearest the attempt's start), and one
+that no shift brings inside ends the attempt. (Projecting every iterate into the limits pinned
+most attempts on a limit short of a solution near one: per attempt 1-7 % of random starts reached
+such targets, and 51 attempts missed about 1 target in 1000.) An attempt that stalls, or whose
+solution is outside the limits, is restarted from a uniformly random q inside the limits, within a
+restart and a time budget. Success is strict: position and rotation errors below their
+tolerances (1e-10 m and 1e-10 rad by default) at a q inside the limits; a failure's q is inside
+them too. A position-only target zeroes the rotation rows of e and J. Every loop is bounded
+(iterations, damping trials, attempts), and NaN or ±inf in the target or the start is refused
+before any of them runs.
 """
 
 from __future__ import annotations
@@ -26,7 +33,15 @@ import numpy.typing as npt
 from ikservo.ik.chain import Chain
 from ikservo.ik.kinematics import fk_kernel
 from ikservo.ik.lie import inv_se3, log_se3
-from ikservo.ik.numerical._dls_kernel import BAD_INPUT, CONVERGED, EXHAUSTED, attempts_kernel
+from ikservo.ik.numerical._dls_kernel import (
+    BAD_INPUT,
+    CONVERGED,
+    ENDINGS,
+    EXHAUSTED,
+    OUTSIDE_LIMITS,
+    STALLED,
+    attempts_kernel,
+)
 from ikservo.ik.result import IKResult, Iterate, TargetKind, closest, require_target_kind
 from ikservo.ik.tolerances import STRICT
 from ikservo.models.errors import ConfigError
@@ -34,6 +49,12 @@ from ikservo.models.errors import ConfigError
 Array = npt.NDArray[np.float64]
 
 _TOP_ROW = {"pose": 0, "position": 3}  # the first row of the error that is a target
+# how attempts that did not converge ended, in the order the reason lists them
+_ENDED = (
+    (STALLED, "stalled"),
+    (OUTSIDE_LIMITS, "converged outside the joint limits"),
+    (EXHAUSTED, "ran out of iterations"),
+)
 
 
 @dataclass(frozen=True)
@@ -47,7 +68,8 @@ class DLSOptions:
         max_restarts: random restarts after the first attempt.
         time_budget: wall-clock limit over all attempts [s]; None for no limit.
         step_limit: largest joint change per iteration [rad or m].
-        initial_damping: λ at the start of each attempt.
+        initial_damping: λ₀ of the damping λ = λ₀‖e‖² at every iteration (e stacking [rad] and
+            [m], as the cost ½‖e‖² does), before any growth for rejected trial steps.
         seed: seed of the restart draws (the same seed gives the same result).
     """
 
@@ -138,6 +160,7 @@ def solve_dls(
     total_attempts = opt.max_restarts + 1
     chunk = total_attempts if deadline is None else _CHUNK
     history: list[Iterate] = []
+    endings = np.zeros(ENDINGS, dtype=np.int64)
     iterations, used, status, pos, rot = 0, 0, EXHAUSTED, np.inf, np.inf
     best_q = q
     while used < total_attempts:
@@ -147,6 +170,7 @@ def solve_dls(
         its, ran, status, p_err, r_err = attempts_kernel(
             P,
             chain.M,
+            chain.revolute,
             T_d,
             q_chunk,
             used,
@@ -156,6 +180,7 @@ def solve_dls(
             opt.settings,
             top,
             buffer,
+            endings,
         )
         if status == BAD_INPUT:  # nothing ran
             _refuse(T_d, q, chain.n)
@@ -175,6 +200,7 @@ def solve_dls(
             break
     else:
         reason = f"not converged within {opt.max_restarts} restarts"
+    reason += f" ({_endings(endings)})"
     reason += "; " + closest(pos, _rotation(rot, top), "closest pose found")
     return IKResult(
         best_q, False, iterations, used - 1, pos, _rotation(rot, top), reason, tuple(history)
@@ -189,6 +215,17 @@ def _refuse(T_d: Array, q: Array, n: int) -> NoReturn:
         )
     name = "T_sd" if not np.isfinite(T_d).all() else "q0"
     raise ConfigError(f"solve_dls: {name} holds a non-finite number (NaN or inf)")
+
+
+def _endings(endings: npt.NDArray[np.int64]) -> str:
+    """How the attempts ended, e.g. ``51 attempts: 12 stalled, 39 converged outside the ...``.
+
+    Args:
+        endings: attempts by kernel status, shape (ENDINGS,).
+    """
+    parts = [f"{endings[status]} {words}" for status, words in _ENDED if endings[status]]
+    total = int(endings.sum())
+    return f"{total} attempt{'s' if total != 1 else ''}: {', '.join(parts)}"
 
 
 def _rotation(rot: float, top: int) -> float:

@@ -123,9 +123,9 @@ def test_the_damping_loop_is_bounded_even_for_nan(puma_chain: Chain) -> None:
     # the kernel itself, past the edge check: a NaN target must end the attempt, not spin
     T = np.full((4, 4), np.nan)
     q = np.zeros(6)
-    S, lo, hi = puma_chain.S_space, puma_chain.q_lower, puma_chain.q_upper
+    S, lo, hi, rev = puma_chain.S_space, puma_chain.q_lower, puma_chain.q_upper, puma_chain.revolute
     its, status, _, _ = _attempt(
-        S, puma_chain.M, lo, hi, T, q, 100, 1e-10, 1e-10, 1.0, 0.1, 0, np.empty((0, 0)), 0
+        S, puma_chain.M, lo, hi, rev, T, q, 100, 1e-10, 1e-10, 1.0, 0.1, 0, np.empty((0, 0)), 0
     )
     assert status == STALLED and its == 0
 
