@@ -20,7 +20,15 @@ solvers: median and p95 over the targets). Rows:
 - the PUMA's arrays-only and batched calls; DLS/LM warm and random; Newton-Raphson warm (the body
   form for six joints; the 4-DOF and planar arms have no body-twist NR row).
 
-Run: ``.venv/bin/python benchmarks/ik.py`` (``--n 200`` for a quicker run, ``--arm stanford``).
+Below each table, DLS/LM's robustness from random starts at the package's own strict tolerance:
+``--starts`` (10,000) reachable targets (FK of uniform joint vectors inside the limits), each
+solved once from its own uniform start inside the limits (both drawn from ``--seed``, printed).
+Success = ``success`` and, by this project's FK, position < 1e-10 m and rotation < 1e-10 rad
+(:data:`ikservo.ik.tolerances.STRICT`) at a q inside the limits; the failures are counted by
+reason (the reason up to its parenthesis) and the first few printed with their target and start.
+
+Run: ``.venv/bin/python benchmarks/ik.py`` (``--n 200 --starts 1000`` for a quicker run,
+``--arm stanford``).
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -46,7 +55,8 @@ from ikservo.ik.closed_form.stanford import StanfordIK
 from ikservo.ik.kinematics import fk
 from ikservo.ik.numerical.dls import solve_dls
 from ikservo.ik.numerical.newton import newton_body
-from ikservo.ik.result import ClosedFormResult, IKResult
+from ikservo.ik.result import ClosedFormResult, IKResult, pose_errors
+from ikservo.ik.tolerances import STRICT
 from ikservo.ik.tracking.online import TickIK
 from ikservo.ik.tracking.trajectory import TrackOptions
 from ikservo.models.loader import load
@@ -188,8 +198,52 @@ def _puma_rows(puma: PumaIK, T: np.ndarray, Q: np.ndarray) -> list[Row]:
     return rows
 
 
-def arm(name: str, n: int) -> None:
-    """Print one arm's table."""
+def random_starts(chain: Chain, n: int, seed: int, base: float) -> None:
+    """Print DLS/LM's strict success from n random starts on n reachable targets, by reason.
+
+    Args:
+        chain: the arm.
+        n: targets, one random start each.
+        seed: seed of the targets' joint vectors and of the starts (drawn after them).
+        base: the baseline's time per call [s], for the ratios.
+    """
+    rng = np.random.default_rng(seed)
+    lower, upper = chain.sample_box
+    Q = rng.uniform(lower, upper, (n, chain.n))
+    starts = rng.uniform(lower, upper, (n, chain.n))
+    T = np.array([fk(chain, q) for q in Q])
+    solve_dls(chain, T[0], starts[0])  # compile
+    times, restarts = np.empty(n), 0
+    failures: list[tuple[int, IKResult]] = []
+    for i in range(n):
+        start = time.perf_counter()
+        r = solve_dls(chain, T[i], starts[i])
+        times[i] = time.perf_counter() - start
+        restarts += r.restarts
+        position, rotation = pose_errors(chain, r.q, T[i])
+        if not (r.success and position < STRICT and rotation < STRICT and chain.within_limits(r.q)):
+            failures.append((i, r))
+    med, p95 = float(np.median(times)), float(np.percentile(times, 95))
+    print(
+        f"DLS/LM from random starts, strict ({STRICT:g} m, {STRICT:g} rad, inside the limits): "
+        f"{n} reachable targets and one uniform start each (seed {seed})"
+    )
+    print(
+        f"  success {n - len(failures)}/{n} ({(n - len(failures)) / n:.2%}); median "
+        f"{med * 1e6:.2f} us ({med / base:.2f}x base), p95 {p95 * 1e6:.2f} us, restarts/solve "
+        f"{restarts / n:.2f}"
+    )
+    reasons = Counter(r.reason.split(" (")[0].split(";")[0] for _, r in failures)
+    print("  failures by reason:" + (" none" if not reasons else ""))
+    for reason, count in reasons.most_common():
+        print(f"  {count:6d}  {reason}")
+    for i, r in failures[:5]:
+        print(f"  target {i}: {r.reason}\n    q_target {np.round(Q[i], 4).tolist()}")
+        print(f"    q_start {np.round(starts[i], 4).tolist()}")
+
+
+def arm(name: str, n: int, n_starts: int, seed: int) -> None:
+    """Print one arm's table, then DLS/LM's success from ``n_starts`` random starts (``seed``)."""
     model = load(name).model
     chain = Chain.from_model(model)
     data = mujoco.MjData(model)
@@ -243,7 +297,9 @@ def arm(name: str, n: int) -> None:
     print(f"{'method':<52} {'success':>8} {'median us':>10} {'p95 us':>9} {'x base':>8}")
     for label, rate, med, p95 in rows:
         print(f"{label:<52} {rate:8.1%} {med * 1e6:10.2f} {p95 * 1e6:9.2f} {med / base:8.2f}")
-    print(_quality(results, Q) + "\n")
+    print(_quality(results, Q))
+    random_starts(chain, n_starts, seed, base)
+    print()
 
 
 def main() -> None:
@@ -251,9 +307,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1000, help="targets per arm (default 1000)")
     parser.add_argument("--arm", choices=ARMS, action="append", help="only these arms")
+    parser.add_argument(
+        "--starts", type=int, default=10_000, help="DLS/LM random starts per arm (default 10000)"
+    )
+    parser.add_argument("--seed", type=int, default=1, help="seed of those starts (default 1)")
     args = parser.parse_args()
     for name in args.arm or ARMS:
-        arm(name, args.n)
+        arm(name, args.n, args.starts, args.seed)
 
 
 if __name__ == "__main__":
