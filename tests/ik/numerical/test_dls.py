@@ -60,7 +60,10 @@ def test_target_outside_limits_is_not_a_success(puma_chain: Chain) -> None:
     result = solve_dls(limited, T, np.zeros(6), DLSOptions(max_restarts=5))
     assert not result.success and result.restarts == 5
     assert limited.within_limits(result.q)
-    assert "restarts" in result.reason
+    # the reason counts how the attempts ended; the errors are those of the q returned
+    assert "6 attempts: " in result.reason and "converged outside the joint limits" in result.reason
+    position, rotation = pose_errors(limited, result.q, T)
+    assert position == result.position_error and rotation == result.rotation_error
 
 
 def test_unreachable_fails_with_reason_and_no_nan(puma_chain: Chain) -> None:
