@@ -3,11 +3,13 @@
 Each attempt iterates Δq = (JᵀJ + λI)⁻¹ Jᵀ e with λ = λ₀‖e‖² (Chan and Lawrence's damping: it
 vanishes with the error, so the last steps are Gauss-Newton's even beside a singularity), raised
 ×5 per rejected trial step. The iterates are not confined to the joint limits: a converged q has
-its angles shifted by 2πk into the limits (nearest the attempt's start), and an attempt whose
-solution lies outside them ends OUTSIDE_LIMITS. An attempt also stops exhausted (iterations) or
-stalled (the cost has not halved in a window, or λ has grown past its bound). Whatever the ending,
-the q an attempt leaves is inside the limits and its errors are those of that q. Every loop is
-bounded, NaN or not.
+its angles shifted by 2πk into the limits (nearest the attempt's start). A solution outside them
+ends the attempt OUTSIDE_LIMITS when the target has as many rows as there are joints or more (a
+pose: isolated solutions); a redundant target's (fewer rows, e.g. a position) goes on from q
+clipped into the limits, its iterates then projected into them, along which its solutions may
+go on. An attempt also stops exhausted (iterations) or stalled (the cost has not halved in a
+window, or λ has grown past its bound). Whatever the ending, the q an attempt leaves is inside the
+limits and its errors are those of that q. Every loop is bounded, NaN or not.
 """
 
 from __future__ import annotations
@@ -110,38 +112,20 @@ def _damped_step(J: Array, e: Array, lam: float, dq: Array, A: Array, g: Array) 
 
 
 @jit
-def _settle(
-    S: Array,
-    M: Array,
-    lower: Array,
-    upper: Array,
-    revolute: BoolArray,
-    T_d: Array,
-    q: Array,
-    start: Array,
-    top: int,
-) -> tuple[float, float]:
-    """Bring q (n,) into the limits, in place: angles by 2πk into them nearest start (n,).
+def _into_limits(q: Array, start: Array, lower: Array, upper: Array, revolute: BoolArray) -> bool:
+    """Bring q (n,) into the limits, in place; return whether it was inside them up to 2πk shifts.
 
-    When some angle has no value inside its range, each angle is taken nearest start instead;
-    then every joint is clipped into its limits.
-
-    Returns:
-        (position error [m], rotation error [rad]) at the settled q; for a position target
-        (``top`` = 3) the rotation error is 0.
+    Each angle is shifted by 2πk into its limits nearest start (n,) (within LIMIT of a limit:
+    onto it); an angle no shift brings inside is taken nearest start and clipped, a slide clipped.
     """
-    n = q.shape[0]
-    shifted = q.copy()
-    if wrap_joints(shifted, start, lower, upper, revolute, 0, n):
-        q[:] = shifted
-    else:
-        for i in range(n):
+    inside = True
+    for i in range(q.shape[0]):
+        if not wrap_joints(q, start, lower, upper, revolute, i, i + 1):  # q[i] left as it was
+            inside = False
             if revolute[i]:
                 q[i] = start[i] + wrap_to_pi(q[i] - start[i])
             q[i] = min(max(q[i], lower[i]), upper[i])
-    e, no_j = np.empty(6), np.empty((0, 0))
-    pos, rot = _error(S, M, q, T_d, e, no_j)
-    return pos, (0.0 if top == 3 else rot)
+    return inside
 
 
 @jit
@@ -166,8 +150,9 @@ def _attempt(
 
     ``top`` is the first row of the error that is a target: 0 for a pose, 3 for a position.
     ``lam0`` is λ₀ in λ = λ₀‖e‖². The iterates may leave the limits (they are not projected):
-    a converged q is shifted by 2πk per angle into them, and iterations that follow such a shift
-    (its rounding may have cost the tolerance) are projected into the limits.
+    a converged q is shifted by 2πk per angle into them, or, outside them, ends the attempt (a
+    redundant target's is clipped into them); iterations that follow a shift (its rounding may
+    have cost the tolerance) or a clip are projected into the limits.
 
     Returns:
         (iterations, status CONVERGED/EXHAUSTED/STALLED/OUTSIDE_LIMITS, position error [m],
@@ -185,7 +170,9 @@ def _attempt(
         _drop_rotation(e, J)
     cost = _sq(e)
     record = history.shape[0] > 0
-    project = False  # after a shift into the limits, the iterates stay inside them
+    project = False  # after a shift or a clip into the limits, the iterates stay inside them
+    outside = False  # it converged outside the limits once (and goes on from a clipped q)
+    redundant = 6 - top < n  # fewer target rows than joints: solutions come in families
     recent = np.full(_WINDOW, np.inf)  # cost over the last iterations, for the progress test
     status, it = EXHAUSTED, 0
     for it in range(max_iterations + 1):
@@ -193,25 +180,30 @@ def _attempt(
             history[h0 + it] = q
         if pos < tol_p and (rot < tol_r or top == 3):
             q_new[:] = q
-            if not wrap_joints(q_new, start, lower, upper, revolute, 0, n):
-                status = OUTSIDE_LIMITS
-                break
+            if not _into_limits(q_new, start, lower, upper, revolute):
+                outside = True
+                if not redundant:  # its solutions are isolated: none nearer inside the limits
+                    status = OUTSIDE_LIMITS
+                    break
             same = True
             for i in range(n):
                 same = same and q_new[i] == q[i]
             if same:
                 return it, CONVERGED, pos, rot
-            q[:] = q_new  # shifted by 2πk or onto a limit: the error again, at the new q
+            # shifted by 2πk, or (redundant) clipped: from here on the iterates stay inside the
+            # limits, where a redundant target's solutions may go on along them
+            q[:] = q_new
             pos, rot = _error(S, M, q, T_d, e, J)
             if top == 3:
                 _drop_rotation(e, J)
             cost, project = _sq(e), True
+            recent[:] = np.inf
             if pos < tol_p and (rot < tol_r or top == 3):
                 return it, CONVERGED, pos, rot
         if it == max_iterations:
             break
         if cost > _PROGRESS * recent[it % _WINDOW]:  # not halved in _WINDOW iterations: restart
-            status = STALLED
+            status = OUTSIDE_LIMITS if outside else STALLED
             break
         recent[it % _WINDOW] = cost
         accepted = False
@@ -237,7 +229,7 @@ def _attempt(
             if not lam <= _LAMBDA_MAX:  # NaN fails this test too
                 break
         if not accepted:
-            status = STALLED
+            status = OUTSIDE_LIMITS if outside else STALLED
             break
         q[:] = q_new
         e[:] = e_new
@@ -246,8 +238,9 @@ def _attempt(
         if top == 3:
             _drop_rotation(e, J)
     its = max_iterations if status == EXHAUSTED else it
-    pos, rot = _settle(S, M, lower, upper, revolute, T_d, q, start, top)
-    return its, status, pos, rot
+    _into_limits(q, start, lower, upper, revolute)
+    pos, rot = _error(S, M, q, T_d, e, no_j)
+    return its, status, pos, (0.0 if top == 3 else rot)
 
 
 @jit

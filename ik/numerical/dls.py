@@ -8,15 +8,17 @@ error vanishes so does λ, so the last steps are Gauss-Newton's, also beside a w
 (where a slowly shrinking λ used to stall attempts a few micrometres from the target). Steps are
 limited to ``step_limit`` [rad or m]. The iterates are free to leave the joint limits on their way:
 a converged q has each angle shifted by 2πk into the limits (nearest the attempt's start), and one
-that no shift brings inside ends the attempt. (Projecting every iterate into the limits pinned
-most attempts on a limit short of a solution near one: per attempt 1-7 % of random starts reached
-such targets, and 51 attempts missed about 1 target in 1000.) An attempt that stalls, or whose
-solution is outside the limits, is restarted from a uniformly random q inside the limits, within a
-restart and a time budget. Success is strict: position and rotation errors below their
-tolerances (1e-10 m and 1e-10 rad by default) at a q inside the limits; a failure's q is inside
-them too. A position-only target zeroes the rotation rows of e and J. Every loop is bounded
-(iterations, damping trials, attempts), and NaN or ±inf in the target or the start is refused
-before any of them runs.
+that no shift brings inside ends the attempt, unless the target is redundant (a position: fewer
+rows than joints), whose solutions come in families that may go on inside the limits: the attempt
+then goes on from q clipped into the limits, projected into them. (Projecting every iterate into
+the limits pinned most attempts on a limit short of a pose solution near one: per attempt 1-7 %
+of random starts reached such targets, and 51 attempts missed about 1 target in 1000.) An attempt
+that stalls, or whose solution is outside the limits, is restarted from a uniformly random q
+inside the limits, within a restart and a time budget. Success is strict: position and rotation
+errors below their tolerances (1e-10 m and 1e-10 rad by default) at a q inside the limits; a
+failure's q is inside them too. A position-only target zeroes the rotation rows of e and J. Every
+loop is bounded (iterations, damping trials, attempts), and NaN or ±inf in the target or the
+start is refused before any of them runs.
 """
 
 from __future__ import annotations

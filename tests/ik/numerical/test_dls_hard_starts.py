@@ -115,3 +115,17 @@ def test_a_converged_angle_is_shifted_by_two_pi_into_the_limits(puma_chain: Chai
     result = solve_dls(puma_chain, fk(puma_chain, q), start)
     assert result.success and result.restarts == 0, result.reason
     np.testing.assert_allclose(result.q, q, atol=1e-8)
+
+
+def test_a_position_solved_only_along_the_limits_is_found(puma_chain: Chain) -> None:
+    # benchmarks' seed 1, position target 1795 of 3000 from its start: every free attempt converged
+    # outside the limits (51 of 51) until a redundant target's attempt went on from its clipped q
+    q = np.array([1.396229565891042, 3.667928086711, -3.918274959077318, 0.5699700828534304,
+                  -1.5280190155067452, -4.595410887908588])  # fmt: skip
+    rng = np.random.default_rng(1)
+    rng.uniform(puma_chain.q_lower, puma_chain.q_upper, (3000, 6))
+    start = rng.uniform(puma_chain.q_lower, puma_chain.q_upper, (3000, 6))[1795]
+    result = solve_dls(puma_chain, fk(puma_chain, q), start, target="position")
+    assert result.success, result.reason
+    assert puma_chain.within_limits(result.q)
+    assert np.linalg.norm(fk(puma_chain, result.q)[:3, 3] - fk(puma_chain, q)[:3, 3]) < STRICT
