@@ -60,7 +60,10 @@ def test_target_outside_limits_is_not_a_success(puma_chain: Chain) -> None:
     result = solve_dls(limited, T, np.zeros(6), DLSOptions(max_restarts=5))
     assert not result.success and result.restarts == 5
     assert limited.within_limits(result.q)
-    assert "restarts" in result.reason
+    # the reason counts how the attempts ended; the errors are those of the q returned
+    assert "6 attempts: " in result.reason and "converged outside the joint limits" in result.reason
+    position, rotation = pose_errors(limited, result.q, T)
+    assert position == result.position_error and rotation == result.rotation_error
 
 
 def test_unreachable_fails_with_reason_and_no_nan(puma_chain: Chain) -> None:
@@ -123,9 +126,9 @@ def test_the_damping_loop_is_bounded_even_for_nan(puma_chain: Chain) -> None:
     # the kernel itself, past the edge check: a NaN target must end the attempt, not spin
     T = np.full((4, 4), np.nan)
     q = np.zeros(6)
-    S, lo, hi = puma_chain.S_space, puma_chain.q_lower, puma_chain.q_upper
+    S, lo, hi, rev = puma_chain.S_space, puma_chain.q_lower, puma_chain.q_upper, puma_chain.revolute
     its, status, _, _ = _attempt(
-        S, puma_chain.M, lo, hi, T, q, 100, 1e-10, 1e-10, 1.0, 0.1, 0, np.empty((0, 0)), 0
+        S, puma_chain.M, lo, hi, rev, T, q, 100, 1e-10, 1e-10, 1.0, 0.1, 0, np.empty((0, 0)), 0
     )
     assert status == STALLED and its == 0
 
