@@ -119,7 +119,7 @@ def prepare(dest: Destination) -> list[str]:
     try:
         _check_place(dest)
         parent = dest.folder.parent
-        notes = recover(parent) if parent.is_dir() else []
+        notes = recover(parent, dest.latest) if parent.is_dir() else []
         _check_replaceable(dest)
     except ConfigError:
         raise

@@ -6,7 +6,8 @@ run it replaces is renamed to ``.<dest>.ikservo-old-<run id>`` for an instant (s
 :func:`recover` settles them: a complete new run whose destination is missing is renamed into
 place, an earlier run set aside is put back when nothing replaced it, and the rest (unfinished
 runs, replaced runs, half-made links) is deleted; it returns a line for each, with the size
-freed.
+freed. A ``latest`` link (:func:`recover`'s ``latest``) that points at nothing is removed, and said
+too.
 
 A writer holds a ``flock`` on its staging folder while it exists, and on the parent folder
 around each rename (:func:`locked`): :func:`recover` takes the parent's lock and leaves alone
@@ -34,20 +35,54 @@ def temporary(target: Path, kind: str, run_id: str) -> Path:
     return target.parent / f".{target.name}.ikservo-{kind}-{run_id}"
 
 
-def recover(parent: Path) -> list[str]:
-    """Settle the temporaries in ``parent`` that no running ikservo holds; say what was done."""
+def recover(parent: Path, latest: Path | None = None) -> list[str]:
+    """Settle the temporaries in ``parent`` that no running ikservo holds; say what was done.
+
+    Args:
+        parent: the folder holding the run folders (and their temporaries).
+        latest: the ``latest`` link there (new-folder runs), checked under the same lock: a
+            link whose run is gone is removed.
+
+    Returns:
+        one line per temporary recovered or removed, and per link removed.
+    """
     notes = []
-    with locked(parent, wait=True):
+    with locked(parent, wait=True):  # writers rename and link under this lock: none is live
         found = [(m, p) for p in parent.iterdir() if (m := TEMPORARY.match(p.name))]
         found.sort(key=lambda mp: (mp[0]["target"], mp[0]["kind"] == "old"))  # new before old
         for m, path in found:
-            if path.is_symlink():  # a `latest` link being made when its run was killed
-                path.unlink()
+            if path.is_symlink():  # a link being made when its run was killed
+                notes.append(_remove_link(path, parent / m["target"]))
             elif path.is_dir():
                 with locked(path, wait=False) as free:
                     if free:
                         notes.append(_settle(path, parent / m["target"], m["kind"]))
+        if latest is not None and latest.is_symlink() and not latest.exists():
+            notes.append(_remove_link(latest, None))
     return notes
+
+
+def _remove_link(link: Path, target: Path | None) -> str:
+    """Remove a half-made link (``target``: the link it was to replace) or a dangling one."""
+    points = os.readlink(link)
+    try:
+        link.unlink()
+    except OSError as exc:
+        return f"could not remove the link {link} (to {points}): {exc.strerror}"
+    if target is None:
+        return (
+            f"removed {link}: it pointed at {points}, which does not exist (the next complete "
+            "run points it anew)"
+        )
+    now = (
+        f"{target.name} still points at {os.readlink(target)}"
+        if target.is_symlink()
+        else (f"there is no {target.name} yet")
+    )
+    return (
+        f"removed {link} (a link to {points}): {target.name} was being pointed at it when its run "
+        f"was interrupted; {now}"
+    )
 
 
 def _settle(temp: Path, target: Path, kind: str) -> str:

@@ -228,7 +228,7 @@ KILLS = {
     ("runs", "written"): (None, 1),
     ("runs", "manifest"): (NEW, 1),  # complete and nothing in its place: renamed into place
     ("runs", "swapped"): (NEW, 0),
-    ("runs", "linked"): (NEW, 0),  # the half-made link is removed; latest is the earlier run
+    ("runs", "linked"): (NEW, 1),  # the half-made link is removed, said; latest: the earlier run
 }
 
 
@@ -255,7 +255,7 @@ def test_a_kill_at_any_step_loses_nothing_and_the_next_run_recovers(
     expected, count = KILLS[policy, step]
     assert _temporaries(parent) == [] and _run_id(new_place) == expected
     assert len(notes) == count, notes
-    assert all("MB)" in n or n.startswith("recovered") for n in notes)
+    assert all("MB)" in n or n.startswith("recovered") or "latest" in n for n in notes)
     if policy == "runs":
         assert _run_id(dest.folder) == OLD and _run_id(parent / output.LATEST) in (OLD, NEW)
     assert output.prepare(dest if policy == "out" else _new(tmp_path, "c" * 32)) == []
