@@ -172,9 +172,11 @@ class ReachCore:
         self.ik_failures[rows], self.clipped_actions[rows] = 0, 0
 
     def step(self, action: Array) -> Outcome:
-        """Run one control step of every simulation with actions (N, action_size) in [−1, 1]."""
-        if not np.isfinite(action).all():
-            raise ConfigError(f"{ENV_ID}: the action must be finite, got {action.tolist()}")
+        """Run one control step of every simulation with actions (N, action_size).
+
+        The actions are finite float64 (the envs check them: :mod:`ikservo.sim.env.inputs`);
+        values outside [−1, 1] are clipped and counted.
+        """
         clipped = np.any(np.abs(action) > 1.0, axis=1)
         a = np.minimum(np.maximum(action, -1.0), 1.0)
         failed, zero = np.zeros(self.nsim, dtype=bool), np.zeros_like(self.q)

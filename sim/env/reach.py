@@ -28,10 +28,11 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
+from ikservo.sim.env import inputs
 from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
 from ikservo.sim.env.core import Outcome, ReachCore
 from ikservo.sim.env.rendering import SceneRenderer, check_display
-from ikservo.sim.env.task import Info, compute_reward, info_arrays, info_row
+from ikservo.sim.env.task import compute_reward, distance, info_arrays, info_row, reward_of
 
 Array = npt.NDArray[np.float64]
 Obs = dict[str, Array]
@@ -85,14 +86,23 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
             self._log = EpisodeLog(Path(self.config.record_dir), self.core)
 
     def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+        self, *, seed: int | np.integer[Any] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Obs, dict[str, Any]]:
         """Start an episode: home pose (plus ``reset_noise_scale``), a new goal and payload.
 
         Every piece of state starts anew: MuJoCo's data, the servo's integrator and filter, the
         IK's warm start, the commanded pose, the payload, the noise generators.
+
+        Args:
+            seed: None (fresh entropy the first time, else the generator goes on) or an
+                integer >= 0.
+            options: None or ``{}``: the single env reads no options.
+
+        Raises:
+            ConfigError: (a ValueError) a bad seed or an option, naming it.
         """
-        super().reset(seed=seed)
+        inputs.options(options, ())
+        super().reset(seed=inputs.seed(seed))
         self.core.reset(np.zeros(1, dtype=np.int64), [self.np_random])
         obs = self._get_obs()
         info = info_row(info_arrays(self.core, None), 0)
@@ -105,12 +115,14 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
     def step(self, action: npt.ArrayLike) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
         """Run one control step (``control_dt``) of the closed loop.
 
+        Args:
+            action: ``action_space.shape`` real numbers, finite (outside [−1, 1]: clipped).
+
         Raises:
-            ConfigError: an action of the wrong shape or with NaN or inf in it.
+            ConfigError: (a ValueError) an action that is not that, naming its type, shape and
+                dtype.
         """
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action: expected shape {self.action_space.shape}, got {a.shape}")
+        a = inputs.action(action, (self.core.action_size,))
         outcome = self.core.step(a[None])
         obs = self._get_obs()
         reward, info = self._get_rew(obs, outcome)
@@ -127,21 +139,22 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
 
     def _get_rew(self, obs: Obs, outcome: Outcome) -> tuple[float, dict[str, Any]]:
         info = info_row(info_arrays(self.core, outcome), 0)
-        reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        gap = distance(obs["achieved_goal"], obs["desired_goal"])
+        reward = reward_of(self.config, gap, info["control_cost"])
         return float(reward), info
 
-    def compute_reward(
-        self, achieved_goal: npt.ArrayLike, desired_goal: npt.ArrayLike, info: Any
-    ) -> Array:
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Array:
         """The reward for goals (3,) or batches (B, 3) (hindsight relabelling); () or (B,).
 
         Args:
-            achieved_goal: tool points [m].
-            desired_goal: goals [m].
-            info: the step's info dict, or a sequence of them for a batch.
+            achieved_goal: tool points [m], (3,) or (B, 3).
+            desired_goal: goals [m], the same shape.
+            info: None, the step's info dict, or a sequence of B of them for a batch.
+
+        Raises:
+            ConfigError: (a ValueError) naming the argument, what it got and what is allowed.
         """
-        infos: Info | None = info
-        return compute_reward(self.config, achieved_goal, desired_goal, infos)
+        return compute_reward(self.config, achieved_goal, desired_goal, info)
 
     def render(self) -> npt.NDArray[Any] | None:
         """The arm and its goal: an image (``rgb_array``, ``depth_array``) or a window frame."""

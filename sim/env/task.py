@@ -22,12 +22,13 @@ The info of every step and reset has the same keys:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from ikservo.sim.env import inputs
 from ikservo.sim.env.config import ReachConfig
 from ikservo.sim.env.core import Outcome, ReachCore
 
@@ -43,31 +44,40 @@ def distance(achieved_goal: npt.ArrayLike, desired_goal: npt.ArrayLike) -> Array
 
 
 def compute_reward(
-    config: ReachConfig, achieved_goal: npt.ArrayLike, desired_goal: npt.ArrayLike,
-    info: Info | Sequence[Info] | npt.NDArray[Any] | None,
+    config: ReachConfig, achieved_goal: Any, desired_goal: Any, info: Any
 ) -> Array:  # fmt: skip
     """The reward of reaching achieved_goal for desired_goal (3,) or (B, 3); shape () or (B,).
+
+    Every argument is checked first (:mod:`ikservo.sim.env.inputs`): a mistake is one
+    ``ValueError`` naming it.
 
     Args:
         config: the env's configuration (reward type, threshold, weights).
         achieved_goal: tool points [m], (3,) or (B, 3).
         desired_goal: goals [m], same shape.
-        info: the step's info, or a sequence of B infos; read only for ``control_cost`` when
-            ``reward_control_weight`` > 0.
+        info: None, the step's info, or a sequence of B infos; read only for ``control_cost``
+            when ``reward_control_weight`` > 0.
     """
-    d = distance(achieved_goal, desired_goal)
+    a, d = inputs.goals(achieved_goal, desired_goal)
+    checked = inputs.infos(info, a.shape)
+    cost = inputs.control_costs(checked, a.shape) if config.reward_control_weight > 0 else 0.0
+    return reward_of(config, distance(a, d), cost)
+
+
+def reward_of(config: ReachConfig, gap: Array, cost: Array | float) -> Array:
+    """The reward for distances ``gap`` [m] (shape () or (B,)) and their control costs (same).
+
+    Args:
+        config: the env's configuration (reward type, threshold, weights).
+        gap: ‖achieved − desired‖ [m].
+        cost: ‖action‖² per goal (read when ``reward_control_weight`` > 0).
+    """
     if config.reward_type == "sparse":
-        reward: Array = (d < config.distance_threshold).astype(np.float64) - 1.0
+        reward: Array = (gap < config.distance_threshold).astype(np.float64) - 1.0
     else:
-        reward = -config.reward_dist_weight * d
+        reward = -config.reward_dist_weight * gap
     if config.reward_control_weight > 0:
-        if info is None:
-            raise ValueError("compute_reward: reward_control_weight > 0 needs the info")
-        if isinstance(info, Mapping):
-            cost = np.asarray(info["control_cost"], dtype=np.float64)
-        else:
-            cost = np.array([i["control_cost"] for i in info], dtype=np.float64)
-        reward = reward - config.reward_control_weight * cost.reshape(d.shape)
+        reward = reward - config.reward_control_weight * cost
     return reward
 
 

@@ -23,12 +23,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ikservo.sim.env import ENV_ID
+from ikservo.sim.env import ENV_ID, inputs
 from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
 from ikservo.sim.env.core import ReachCore
 from ikservo.sim.env.reach import spaces_of
 from ikservo.sim.env.rendering import SceneRenderer
-from ikservo.sim.env.task import compute_reward, info_arrays, info_row
+from ikservo.sim.env.task import compute_reward, distance, info_arrays, info_row, reward_of
 
 Array = npt.NDArray[np.float64]
 Obs = dict[str, Array]
@@ -61,10 +61,9 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
                 f"{ENV_ID}: render_mode: a vector env renders 'rgb_array' or 'depth_array' "
                 "(one image per sub-env), not 'human'"
             )
-        if not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
-        if max_episode_steps is not None and not max_episode_steps >= 1:
-            raise ValueError(f"max_episode_steps: must be None or >= 1, got {max_episode_steps}")
+        inputs.count("num_envs", num_envs)
+        if max_episode_steps is not None:
+            inputs.count("max_episode_steps", max_episode_steps)
         self.config = read_config(kwargs)
         self.core = ReachCore(self.config, num_envs)
         self.num_envs, self.render_mode = num_envs, render_mode
@@ -85,26 +84,25 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         self._renderer: SceneRenderer | None = None
 
     def reset(
-        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+        self,
+        *,
+        seed: int | np.integer[Any] | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
     ) -> tuple[Obs, dict[str, Any]]:
         """Reset every sub-env, or those of ``options["reset_mask"]`` (bool (N,)).
 
         Args:
             seed: None (fresh entropy where a sub-env has no generator yet), an int (sub-env i
                 gets ``seed + i``) or one seed (or None) per sub-env.
-            options: ``{"reset_mask": mask}`` to reset only some sub-envs.
+            options: None, or ``{"reset_mask": mask}`` (bool (N,)) to reset only some sub-envs.
+
+        Raises:
+            ConfigError: (a ValueError) a bad seed, option or mask, naming it.
         """
         n = self.num_envs
-        seeds: list[int | None] = [None] * n
-        if isinstance(seed, int):
-            seeds = [seed + i for i in range(n)]
-        elif seed is not None:
-            seeds = list(seed)
-        if len(seeds) != n:
-            raise ValueError(f"seed: give one seed per sub-env ({n}), got {len(seeds)}")
-        mask = np.ones(n, dtype=bool) if not options else options.get("reset_mask", mask_all(n))
-        if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
-            raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},)")
+        seeds = inputs.seeds(seed, n)
+        given = inputs.options(options, ("reset_mask",))
+        mask = inputs.reset_mask(given["reset_mask"], n) if "reset_mask" in given else mask_all(n)
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
@@ -115,10 +113,16 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
     def step(
         self, actions: npt.ArrayLike
     ) -> tuple[Obs, Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
-        """Step every sub-env one control step in one batch, with autoreset (module docstring)."""
-        a = np.array(actions, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"actions: expected shape {self.action_space.shape}, got {a.shape}")
+        """Step every sub-env one control step in one batch, with autoreset (module docstring).
+
+        Args:
+            actions: (N, action size) real numbers, finite (outside [−1, 1]: clipped).
+
+        Raises:
+            ConfigError: (a ValueError) actions that are not that, naming their type, shape and
+                dtype.
+        """
+        a = inputs.action(actions, (self.num_envs, self.core.action_size), "actions")
         mode, done = self.autoreset_mode, self._done
         if mode == AutoresetMode.DISABLED and done.any():
             raise ValueError(f"sub-envs {np.flatnonzero(done).tolist()} ended: reset them first")
@@ -129,9 +133,8 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         for key, value in zip(self._obs, (obs, achieved, desired), strict=True):
             self._obs[key][stepped] = value
         arrays = info_arrays(self.core, outcome)
-        rewards = compute_reward(
-            self.config, self._obs["achieved_goal"], self._obs["desired_goal"], arrays
-        )
+        gaps = distance(self._obs["achieved_goal"], self._obs["desired_goal"])
+        rewards = reward_of(self.config, gaps, arrays["control_cost"])
         self._elapsed[stepped] += 1
         terminated = arrays["diverged"].copy()
         limit = self.max_episode_steps
@@ -196,10 +199,12 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
             out[key], out[f"_{key}"] = column, present.copy()
         return out
 
-    def compute_reward(
-        self, achieved_goal: npt.ArrayLike, desired_goal: npt.ArrayLike, info: Any
-    ) -> Array:
-        """As the single env's: batches of goals (B, 3) with their B infos."""
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Array:
+        """As the single env's: goals (3,) or batches (B, 3) with their info or B infos.
+
+        Raises:
+            ConfigError: (a ValueError) naming the argument, what it got and what is allowed.
+        """
         return compute_reward(self.config, achieved_goal, desired_goal, info)
 
     def render(self) -> tuple[npt.NDArray[Any], ...] | None:

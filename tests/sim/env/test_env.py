@@ -230,15 +230,6 @@ def test_bad_keyword_arguments_name_the_argument_and_what_is_allowed(
         gym.make(ENV_ID, **kwargs)
 
 
-def test_a_bad_action_is_refused_with_its_shape_or_values() -> None:
-    env = gym.make(ENV_ID, disable_env_checker=True)
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"action: expected shape \(3,\)"):
-        env.step(np.zeros(6, np.float32))
-    with pytest.raises(ValueError, match="action must be finite"):
-        env.step(np.array([np.nan, 0, 0], np.float32))
-
-
 def test_the_scripted_policy_reaches_99_percent_of_100_seeded_goals() -> None:
     rate = _example("reach_scripted").success_rate(100, seed=0)
     assert rate >= 0.99

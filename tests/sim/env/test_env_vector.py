@@ -108,7 +108,7 @@ def test_compute_reward_and_render_of_the_vector_env() -> None:
 
 
 def test_bad_vector_arguments_are_refused() -> None:
-    with pytest.raises(ValueError, match="num_envs: must be an integer >= 1"):
+    with pytest.raises(ValueError, match="num_envs: got 0; allowed: an integer >= 1"):
         PumaReachVectorEnv(0)
     with pytest.raises(ValueError, match="render_mode: a vector env renders"):
         PumaReachVectorEnv(2, render_mode="human")
