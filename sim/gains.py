@@ -1,6 +1,6 @@
 """The work behind ``ikservo gains``: gains files, one joint's step checked, and its plot.
 
-:func:`read_gains` reads a gains file for a chain; :func:`check_step` steps one joint in MuJoCo
+:func:`read_gains` reads a gains file for a model; :func:`check_step` steps one joint in MuJoCo
 (the others held, gravity compensated) and predicts the same step from the linear model;
 :func:`draw_step` draws the two on a matplotlib axis (the tuning run's ``step_response.png`` draws
 one per joint) and :func:`plot_step` writes one joint's PNG. Positions are in rad for a hinge and
@@ -21,7 +21,7 @@ from ikservo.controllers.placement import JointPlant, joint_plants
 from ikservo.ik.chain import Chain
 from ikservo.models.errors import UnknownNameError, shown_path
 from ikservo.models.loader import keyframe_qpos
-from ikservo.sim.scenario.scenario import read_gains_table
+from ikservo.sim.scenario.gains_file import read_gains_file
 from ikservo.sim.scenario.schema import prefix
 
 if TYPE_CHECKING:
@@ -41,15 +41,38 @@ def home_q(model: mujoco.MjModel, chain: Chain) -> Array:
         return np.asarray(model.qpos0[chain.qpos_adr], dtype=np.float64)
 
 
-def read_gains(path: str, n: int) -> PIDGains:
-    """Read a gains file (see :func:`~.scenario.read_gains_table`) for a chain of n joints.
+@dataclass(frozen=True)
+class FileGains:
+    """The gains of a gains file, checked for a model.
+
+    Attributes:
+        gains: kp, ki, kd, n each [N·m/rad, N·m/(rad·s), N·m·s/rad; slides N/m, ...].
+        options: the other ``[servo]`` keys the file sets (``anti_windup``, ...), dotted
+            within ``servo``; the step test runs the servo's defaults, not these.
+    """
+
+    gains: PIDGains
+    options: tuple[str, ...]
+
+
+def read_gains(path: str, model: str, n: int) -> FileGains:
+    """Read a gains file (:mod:`~ikservo.sim.scenario.gains_file`) for ``model``'s n joints.
+
+    Args:
+        path: the gains file.
+        model: the model the gains are for, as the command line names it (``MODEL``).
+        n: the model's joint count.
 
     Raises:
-        ConfigError: the file is unreadable, or its gains are not n numbers ≥ 0 each.
+        ConfigError: ``file: key: what is allowed``: the file is unreadable or not a gains file,
+            it was made for another model, or its gains are not n numbers ≥ 0 each.
     """
-    return PIDGains.from_mapping(
-        read_gains_table(path), n, where=prefix(shown_path(path), "servo.gains")
-    )
+    found = read_gains_file(path)
+    found.check_model(shown_path(path), model, "the MODEL argument")
+    assert found.servo.gains is not None  # GainsFile.check
+    where = prefix(shown_path(path), "servo.gains")
+    gains = PIDGains.from_mapping(found.servo.gains, n, where=where)
+    return FileGains(gains, tuple(k for k in found.present if k != "gains"))
 
 
 @dataclass(frozen=True)

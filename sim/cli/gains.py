@@ -67,7 +67,9 @@ def add_gains(sub: _SubParsers) -> None:
     s = inner.add_parser("step", help="one joint's step in MuJoCo: predicted vs simulated")
     s.add_argument("model", help="model name or MJCF path")
     s.add_argument("--joint", required=True, help="joint name")
-    s.add_argument("--gains", required=True, help="TOML file with [servo.gains]")
+    s.add_argument(
+        "--gains", required=True, help="a gains file for MODEL (as `ikservo gains design` writes)"
+    )
     s.add_argument(
         "--size",
         type=finite_float,

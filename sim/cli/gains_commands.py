@@ -25,6 +25,7 @@ from ikservo.sim.cli.args import require
 from ikservo.sim.gains import check_step, home_q, plot_step, read_gains
 from ikservo.sim.planning.timeline import whole_multiple
 from ikservo.sim.runs.files import output_file, write_text_atomic
+from ikservo.sim.scenario.gains_file import gains_file_text, gains_table
 from ikservo.sim.scenario.typed_q import q_from_typed, typed_from_q, value_from_typed
 
 if TYPE_CHECKING:
@@ -112,12 +113,15 @@ def design(args: argparse.Namespace) -> int:
         hinge, slide = (", ".join(UNITS[kind]) for kind in (True, False))
         print(f"units (J, Kp, Ki, Kd): hinges {hinge}; slides ({names}) {slide}")
     print("GM < 1 is a gain-reduction margin (the loop is only conditionally stable).")
-    text = (
+    header = (
         f"# ikservo gains design {loaded.name} --bandwidth {' '.join(map(str, args.bandwidth))}"
-        f" --damping {' '.join(map(str, args.damping))}\n" + gains.to_toml()
+        f" --damping {' '.join(map(str, args.damping))}"
     )
-    write_text_atomic(out, text)
-    print(f"wrote {out} ([servo.gains], accepted by scenario files and `ikservo gains step`)")
+    write_text_atomic(out, gains_file_text(args.model, {"gains": gains_table(gains)}, header))
+    print(
+        f"wrote {out} (gains for {loaded.name}: `ikservo run --gains` and `ikservo gains step` "
+        "take it)"
+    )
     return 0
 
 
@@ -141,13 +145,17 @@ def step(args: argparse.Namespace) -> int:
         raise UnknownNameError("joint", args.joint, list(chain.joint_names))
     k = chain.joint_names.index(args.joint)
     hinge = bool(chain.revolute[k])
-    gains = read_gains(args.gains, chain.n)
+    read = read_gains(args.gains, args.model, chain.n)
+    gains = read.gains
     q = _configuration(args, model, chain)
     typed = args.size if args.size is not None else default_step(hinge)
     size, unit = value_from_typed(typed, hinge), "deg" if hinge else "m"
     check = check_step(model, chain, gains, k, size, args.duration, q)
     predicted, sim = check.predicted, check.simulated
     print(f"{loaded.name} {args.joint}: {typed:g} {unit} step, others held, gravity compensated")
+    if read.options:
+        unused = ", ".join(f"servo.{k}" for k in read.options)
+        print(f"the step test runs the servo's default options, not the file's {unused}")
     print(f"{'metric':<22} {'predicted':>10} {'simulated':>10}")
     for label, a, b in (
         ("rise time [s]", predicted.rise_time, sim.rise_time),

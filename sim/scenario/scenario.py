@@ -34,17 +34,16 @@ records are declared in :mod:`ikservo.sim.scenario.tables`.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
 
 from ikservo.ik.result import TASKS
 from ikservo.ik.tracking.trajectory import MODES, TrackOptions
 from ikservo.models.errors import UnknownNameError, checked_path, shown_path
 from ikservo.sim.scenario.edits import Edits, read_toml
+from ikservo.sim.scenario.gains_file import read_gains_file
 from ikservo.sim.scenario.schema import (
     FieldError,
     Record,
@@ -73,7 +72,6 @@ __all__ = [
     "ServoSpec",
     "TrajectorySpec",
     "load_scenario",
-    "read_gains_table",
     "shipped",
     "to_tables",
 ]
@@ -197,36 +195,6 @@ def resolve_path(name_or_path: str) -> Path:
     return scenarios[name_or_path]
 
 
-def read_gains_table(path: str | Path) -> dict[str, Any]:
-    """Read the gains of a file, checked as a scenario's are.
-
-    The file's ``[servo.gains]`` (as ``ikservo gains design`` writes it; a scenario file works
-    too), or top-level ``kp``/``ki``/``kd``.
-
-    Raises:
-        ConfigError: ``file: key: what is allowed`` for an unreadable file or bad gains.
-    """
-    source = shown_path(path)
-    data = read_toml(checked_path(path))
-    servo: Any = data.get("servo")
-    where, table = "", cast(Any, data)  # top-level kp/ki/kd
-    if servo is not None or not {"kp", "ki", "kd"} & data.keys():
-        if not isinstance(servo, dict | None):
-            raise error_at(source, "servo", "must be a table holding [servo.gains]")
-        where, table = "servo.gains", (servo or {}).get("gains")
-        if not isinstance(table, dict):
-            raise error_at(
-                source,
-                "servo.gains",
-                "missing; a gains file holds a [servo.gains] table with kp, ki, kd (as "
-                "`ikservo gains design` writes)",
-            )
-    try:
-        return dataclasses.asdict(read_record(GainsSpec, table, where))
-    except FieldError as exc:
-        raise error_at(source, exc.key, exc.message) from None
-
-
 def load_scenario(
     name_or_path: str,
     overrides: Sequence[str] = (),
@@ -240,8 +208,11 @@ def load_scenario(
         name_or_path: a scenario file, or the name of a shipped one.
         overrides: ``KEY=VALUE`` assignments (``--set``); ``TABLE=false`` removes a table.
         unset: keys or tables to remove (``--unset``), back to their defaults.
-        gains_file: a file whose ``[servo.gains]`` replaces the scenario's gain source
-            (``[servo.gains]`` or ``[servo.design]``), so the resolved scenario records them.
+        gains_file: a gains file (:mod:`ikservo.sim.scenario.gains_file`) made for the
+            scenario's model: its ``[servo.gains]`` replaces the scenario's gain source
+            (``[servo.gains]`` or ``[servo.design]``) and each other ``[servo]`` key it sets
+            replaces the scenario's, so the resolved scenario records them; ``--set`` comes
+            after it.
 
     Raises:
         ScenarioError: ``origin: key: what is allowed``, the origin being the file or the
@@ -252,17 +223,19 @@ def load_scenario(
     source = shown_path(path)
     data = read_toml(path)
     edits = Edits(Scenario, source)
-    if gains_file is not None:
-        gains = read_gains_table(gains_file)
-        edits.replace(data, "servo.gains", gains, f"--gains {shown_path(gains_file)}")
+    gains = None if gains_file is None else read_gains_file(gains_file)
+    if gains is not None:
+        for key_path, value in gains.edits().items():
+            edits.replace(data, key_path, value, f"--gains {shown_path(gains_file or '')}")
     for assignment in overrides:
         edits.apply_set(data, assignment)
     for name in unset:
         edits.apply_unset(data, name)
     data.setdefault("name", path.stem)
     try:
-        return read_record(
-            Scenario, data, source=source, origins=tuple(sorted(edits.origins.items()))
-        )
+        s = read_record(Scenario, data, source=source, origins=tuple(sorted(edits.origins.items())))
     except FieldError as exc:
         raise error_at(edits.origin(exc.key), exc.key, exc.message) from None
+    if gains is not None:
+        gains.check_model(shown_path(gains_file or ""), s.model.name, s.where("model.name"))
+    return s

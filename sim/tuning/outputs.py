@@ -1,9 +1,9 @@
 """What a tuning run writes in its folder, and the summary it prints.
 
 - ``best_gains.toml``: the best trial's ``[servo.gains]`` (``ikservo run SCENARIO --gains FILE``
-  takes them), with its ``[servo]`` anti-windup and filter, and in its header the ``ikservo run``
-  command that reproduces the trial (``--set`` for the two servo options, which ``--gains``
-  does not carry); ``pole_placement_gains.toml`` and ``manual_gains.toml`` the same for the
+  takes them, and its ``[servo]`` anti-windup and filter), the ``[model]`` it was tuned for, and
+  in its header the ``ikservo run`` command that reproduces the trial;
+  ``pole_placement_gains.toml`` and ``manual_gains.toml`` the same for the
   baselines;
 - ``top_trials.csv``: the complete trials, best first (multi-objective: the Pareto front first),
   with their values, parameters and values per scenario; ``failed_trials.csv``: each failed trial
@@ -28,6 +28,7 @@ from ikservo.controllers.gains import PIDGains
 from ikservo.sim.metrics.schema import strict_json
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.runs.files import write_text_atomic
+from ikservo.sim.scenario.gains_file import gains_file_text, gains_table
 from ikservo.sim.tuning import plots
 from ikservo.sim.tuning.evaluate import Batch, Evaluator, KeptRun
 from ikservo.sim.tuning.space import Candidate
@@ -99,12 +100,16 @@ def gains_toml(ctx: Context, c: Candidate, label: str, path: Path) -> str:
         f"--set servo.filter_tau={c.filter_tau!r}" + (f" {sets}" if sets else "")
     )
     objectives = "; ".join(o.text for o in ctx.objectives)
-    return (
+    header = (
         f"# {label}: the servo of ikservo tune\n# objectives: {objectives}\n"
         f"# `--gains` takes [servo.gains]; reproduce the tuned run with:\n#   {command}\n"
-        f'[servo]\nanti_windup = "{c.anti_windup}"\nfilter_tau = {c.filter_tau!r}\n\n'
-        + c.gains.to_toml()
     )
+    servo = {
+        "anti_windup": c.anti_windup,
+        "filter_tau": c.filter_tau,
+        "gains": gains_table(c.gains),
+    }
+    return gains_file_text(ctx.plans[0].scenario.model.name, servo, header)  # names the model
 
 
 def _ranked(study: optuna.Study) -> list[FrozenTrial]:

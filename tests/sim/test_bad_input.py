@@ -158,7 +158,7 @@ def _files(tmp_path: Path) -> dict[str, Path]:
 def _file_cases(tmp_path: Path) -> Iterator[list[str]]:
     f = _files(tmp_path)
     gains = tmp_path / "gains_ok.toml"
-    gains.write_text(GAINS + "\n")
+    gains.write_text('[model]\nname = "puma560"\n' + GAINS + "\n")  # a gains file names its model
     step = ["gains", "step", "puma560", "--joint", "j1", "--gains", str(gains)]
     design = ["gains", "design", "puma560", "--bandwidth", "5", "--damping", "0.8"]
     for name in ("binary", "latin1", "empty", "syntax"):

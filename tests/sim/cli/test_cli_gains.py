@@ -11,6 +11,7 @@ import pytest
 from ikservo.sim.cli.main import main
 
 DESIGN = ["gains", "design", "puma560", "--bandwidth", "5", "--damping", "0.8"]
+MODEL = b'[model]\nname = "puma560"\n'
 
 
 def test_design_writes_a_snippet_that_step_reads(
@@ -20,8 +21,10 @@ def test_design_writes_a_snippet_that_step_reads(
     assert main([*DESIGN, "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "Kp" in table and "PM deg" in table and len(re.findall(r"\nj\d ", table)) == 6
-    gains = tomllib.loads(out.read_text())["servo"]["gains"]
+    written = tomllib.loads(out.read_text())
+    gains = written["servo"]["gains"]
     assert set(gains) == {"kp", "ki", "kd"} and len(gains["kp"]) == 6
+    assert written["model"] == {"name": "puma560"}  # the model it was made for
     png = tmp_path / "j6.png"
     code = main(
         ["gains", "step", "puma560", "--joint", "j6", "--gains", str(out), "--png", str(png)]
@@ -58,7 +61,7 @@ def test_bad_input_exits_2_with_one_line(
 
 def test_bad_gains_file_names_the_field(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text("[servo.gains]\nkp = [1, 2]\nki = 0\nkd = 0\n")
+    bad.write_bytes(MODEL + b"[servo.gains]\nkp = [1, 2]\nki = 0\nkd = 0\n")
     assert main(["gains", "step", "puma560", "--joint", "j1", "--gains", str(bad)]) == 2
     assert "servo.gains.kp" in capsys.readouterr().err
 
@@ -69,9 +72,22 @@ def test_bad_gains_file_names_the_field(tmp_path: Path, capsys: pytest.CaptureFi
         (b"\x00\x89PNG\xff" * 20, "not UTF-8 text"),
         (b"# caf\xe9\n[servo.gains]\nkp = 1\nki = 0\nkd = 0\n", "not UTF-8 text (byte 0xe9"),
         (b"servo = 5\n", "servo: must be a table"),
-        (b"[servo.design]\nbandwidth = 5.0\n", "servo.gains: missing"),
-        (b"[servo.gains]\nkp = nan\nki = 0\nkd = 0\n", "servo.gains.kp: must be a finite"),
-        (b"[servo.gains]\nkp = 1\nki = 0\nkd = 0\nkx = 1\n", "servo.gains.kx: unknown key"),
+        (MODEL + b"[servo.design]\nbandwidth = 5.0\n", "servo.design: not in a gains file"),
+        (MODEL + b"[servo.gains]\nkp = nan\nki = 0\nkd = 0\n", "servo.gains.kp: must be a finite"),
+        (MODEL + b"[servo.gains]\nkp = 1\nki = 0\nkd = 0\nkx = 1\n", "servo.gains.kx: unknown key"),
+        (b"[servo.gains]\nkp = 1\nki = 0\nkd = 0\n", "model.name: missing"),
+        (
+            MODEL.replace(b"puma560", b"stanford") + b"[servo.gains]\nkp = 1\nki = 0\nkd = 0\n",
+            "model.name: 'stanford': these gains were made for stanford, not for puma560",
+        ),
+        (
+            MODEL + b'[servo]\nanti_windup = "maybe"\n[servo.gains]\nkp = 1\nki = 0\nkd = 0\n',
+            "servo.anti_windup: 'maybe' is not allowed",
+        ),
+        (
+            MODEL + b"[servo.gains]\nkp = 1\nki = 0\nkd = 0\n[trajectory]\nradius = 0.1\n",
+            "trajectory: unknown key; allowed: model, servo",
+        ),
     ],
 )
 def test_a_bad_gains_file_is_one_line_naming_it(
@@ -116,7 +132,7 @@ def test_step_options_are_checked(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, message: str
 ) -> None:
     gains = tmp_path / "g.toml"
-    gains.write_text("[servo.gains]\nkp = 100\nki = 0\nkd = 10\n")
+    gains.write_bytes(MODEL + b"[servo.gains]\nkp = 100\nki = 0\nkd = 10\n")
     png = tmp_path / "p.png"
     argv = ["gains", "step", "puma560", "--joint", "j1", "--gains", str(gains), "--png", str(png)]
     assert main([*argv, option, value]) == 2
@@ -178,3 +194,17 @@ def test_a_step_plot_shows_a_hinge_in_degrees_and_a_slide_in_millimetres(
     scale = 1e3 if unit == "mm" else np.degrees(1.0)
     assert np.asarray(ax.lines[1].get_ydata())[0] == pytest.approx(0.004 * scale)
     plt.close(fig)
+
+
+def test_step_says_which_servo_options_of_the_file_it_does_not_use(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gains = tmp_path / "g.toml"
+    gains.write_bytes(
+        MODEL + b'[servo]\nanti_windup = "clamp"\n[servo.gains]\nkp = 100\nki = 0\nkd = 10\n'
+    )
+    png = tmp_path / "p.png"
+    argv = ["gains", "step", "puma560", "--joint", "j6", "--gains", str(gains), "--png", str(png)]
+    assert main([*argv, "--duration", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "the step test runs the servo's default options, not the file's servo.anti_windup" in out

@@ -14,6 +14,7 @@ import pytest
 from ikservo.models.errors import IkservoError
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.edits import Edits
+from ikservo.sim.scenario.gains_file import read_gains_file
 from ikservo.sim.scenario.scenario import (
     DesignSpec,
     Disturbance,
@@ -21,7 +22,6 @@ from ikservo.sim.scenario.scenario import (
     Scenario,
     TrajectorySpec,
     load_scenario,
-    read_gains_table,
     shipped,
     to_tables,
 )
@@ -48,7 +48,10 @@ SHIPPED = {
     "disturbance_pulse",
     "planar_2r",
 }
-GAINS = "[servo.gains]\nkp = [9, 9, 9, 9, 9, 9]\nki = 0\nkd = [1, 1, 1, 1, 1, 1]\n"
+GAINS = (
+    '[model]\nname = "puma560"\n'
+    "[servo.gains]\nkp = [9, 9, 9, 9, 9, 9]\nki = 0\nkd = [1, 1, 1, 1, 1, 1]\n"
+)
 
 
 def _write(tmp_path: Path, text: str, name: str = "s.toml") -> str:
@@ -214,16 +217,18 @@ def test_setting_gains_replaces_the_files_design_and_type_drops_the_others_keys(
 def test_a_gains_file_replaces_the_gain_source_and_is_recorded(tmp_path: Path) -> None:
     gains = _write(tmp_path, GAINS, "gains.toml")
     s = load_scenario("circle", gains_file=gains)
-    assert s.servo.design is None and s.servo.gains == read_gains_table(gains)
+    assert s.servo.design is None and s.servo.gains == read_gains_file(gains).servo.gains
     assert to_tables(s)["servo"]["gains"]["kp"] == [9.0] * 6
     resolved = _write(tmp_path, dump_toml(to_tables(s)), "resolved.toml")
     assert load_scenario(resolved).servo == s.servo
     assert s.origin("servo.gains.kp") == f"--gains {gains}"
     for text, message in (
         ("servo = 5\n", "servo: must be a table"),
-        ("name = 'x'\n", "servo.gains: missing"),
-        ("[servo.gains]\nkp = [-1]\nki = 0\nkd = 0\n", "servo.gains.kp: must be a list"),
-        ("[servo.gains]\nkp = 1\nki = 0\n", "servo.gains.kd: missing"),
+        ("name = 'x'\n", "name: unknown key"),
+        ("[model]\nname = 'puma560'\n", "servo.gains: missing"),
+        ("[servo.gains]\nkp = 1\nki = 0\nkd = 0\n", "model.name: missing"),
+        ("[model]\nname='puma560'\n[servo.gains]\nkp = [-1]\nki = 0\nkd = 0\n", "servo.gains.kp"),
+        ("[model]\nname = 'puma560'\n[servo.gains]\nkp = 1\nki = 0\n", "servo.gains.kd: missing"),
     ):
         bad = _write(tmp_path, text, "bad.toml")
         with pytest.raises(IkservoError) as err:
