@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from gymnasium.vector import AutoresetMode
 
 from ikservo.models.errors import ConfigError
 from ikservo.sim.env import ENV_ID
@@ -102,6 +103,15 @@ def count(name: str, value: Any, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise refuse(name, _shown(value), f"an integer >= {minimum}")
     return int(value)
+
+
+def autoreset_mode(value: Any) -> AutoresetMode:
+    """The vector env's ``autoreset_mode``: an ``AutoresetMode`` or its value (``"NextStep"``)."""
+    try:
+        return AutoresetMode(value)
+    except ValueError:
+        modes = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AutoresetMode)
+        raise refuse("autoreset_mode", _shown(value), modes) from None
 
 
 def seed(value: Any, name: str = "seed") -> int | None:

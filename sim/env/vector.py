@@ -23,6 +23,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ikservo.models.errors import ConfigError
 from ikservo.sim.env import ENV_ID, inputs
 from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
 from ikservo.sim.env.core import ReachCore
@@ -68,7 +69,7 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         self.core = ReachCore(self.config, num_envs)
         self.num_envs, self.render_mode = num_envs, render_mode
         self.max_episode_steps = max_episode_steps
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.autoreset_mode = inputs.autoreset_mode(autoreset_mode)
         fps = round(1.0 / self.config.control_dt)
         self.metadata = {**self.metadata, "render_fps": fps, "autoreset_mode": self.autoreset_mode}
         self.single_action_space, self.single_observation_space = spaces_of(self.core)
@@ -125,7 +126,10 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         a = inputs.action(actions, (self.num_envs, self.core.action_size), "actions")
         mode, done = self.autoreset_mode, self._done
         if mode == AutoresetMode.DISABLED and done.any():
-            raise ValueError(f"sub-envs {np.flatnonzero(done).tolist()} ended: reset them first")
+            raise ConfigError(
+                f"{ENV_ID}: step: sub-envs {np.flatnonzero(done).tolist()} ended (autoreset "
+                "disabled); allowed: reset(options={'reset_mask': mask}) first"
+            )
         a[done] = 0.0  # NEXT_STEP: these are reset below, their actions ignored
         outcome = self.core.step(a)
         stepped = np.flatnonzero(~done)
@@ -180,7 +184,7 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         for i in rows:
             rng = self._rngs[i]
             if rng is None:
-                raise ValueError("call reset() before step()")
+                raise ConfigError(f"{ENV_ID}: step: called before reset(); allowed: reset() first")
             out.append(rng)
         return out
 

@@ -214,6 +214,26 @@ def test_good_variants_are_taken(single: PumaReachEnv, vector: PumaReachVectorEn
     assert vector.compute_reward(np.zeros((N, 3)), np.zeros((N, 3)), columns).tolist() == [0, 0]
 
 
+@pytest.mark.parametrize(
+    ("kwargs", "argument"),
+    [
+        ({"num_envs": 0}, "num_envs"), ({"num_envs": 1.5}, "num_envs"),
+        ({"num_envs": True}, "num_envs"), ({"max_episode_steps": 0}, "max_episode_steps"),
+        ({"max_episode_steps": "x"}, "max_episode_steps"),
+        ({"autoreset_mode": "sometimes"}, "autoreset_mode"),
+    ],
+)  # fmt: skip
+def test_the_vector_envs_own_arguments_are_checked(kwargs: dict[str, Any], argument: str) -> None:
+    args = {"num_envs": N, **kwargs}
+    assert _refused(lambda: PumaReachVectorEnv(**args), argument) is None
+
+
+def test_step_before_reset_is_one_line_too() -> None:
+    env = PumaReachVectorEnv(N)
+    with pytest.raises(ValueError, match=r"^ikservo/PumaReach-v0: step: called before reset\(\)"):
+        env.step(np.zeros((N, env.core.action_size)))
+
+
 def test_through_gymnasium_make_the_refusal_is_the_same(single: PumaReachEnv) -> None:
     env = gym.make(ENV_ID)
     env.reset(seed=0)

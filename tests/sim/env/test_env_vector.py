@@ -72,7 +72,7 @@ def test_disabled_autoreset_takes_a_reset_mask() -> None:
     zero = np.zeros((3, 3), np.float32)
     for _ in range(2):
         _same(native.step(zero), sync.step(zero))
-    with pytest.raises(ValueError, match="reset them first"):
+    with pytest.raises(ValueError, match=r"step: sub-envs \[0, 1, 2\] ended .*reset_mask"):
         native.step(zero)
     mask = np.array([True, False, True])
     _same(native.reset(options={"reset_mask": mask}), sync.reset(options={"reset_mask": mask}))
