@@ -72,7 +72,7 @@ def test_disabled_autoreset_takes_a_reset_mask() -> None:
     zero = np.zeros((3, 3), np.float32)
     for _ in range(2):
         _same(native.step(zero), sync.step(zero))
-    with pytest.raises(ValueError, match="reset them first"):
+    with pytest.raises(ValueError, match=r"step: sub-envs \[0, 1, 2\] ended .*reset_mask"):
         native.step(zero)
     mask = np.array([True, False, True])
     _same(native.reset(options={"reset_mask": mask}), sync.reset(options={"reset_mask": mask}))
@@ -108,7 +108,7 @@ def test_compute_reward_and_render_of_the_vector_env() -> None:
 
 
 def test_bad_vector_arguments_are_refused() -> None:
-    with pytest.raises(ValueError, match="num_envs: must be an integer >= 1"):
+    with pytest.raises(ValueError, match="num_envs: got 0; allowed: an integer >= 1"):
         PumaReachVectorEnv(0)
     with pytest.raises(ValueError, match="render_mode: a vector env renders"):
         PumaReachVectorEnv(2, render_mode="human")
