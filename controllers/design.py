@@ -39,6 +39,8 @@ class LoopPrediction:
         disk_margin: balanced disk margin α.
         disk_gain_margin: disk-based gain margin (ratio).
         disk_phase_margin: disk-based phase margin [deg].
+        disturbance_peak: the largest position error after a unit step of torque at the plant
+            input [rad/(N·m)] (NaN when unstable): what the observer shrinks.
         stable: all closed-loop poles inside the unit circle.
     """
 
@@ -54,17 +56,23 @@ class LoopPrediction:
     disk_margin: float
     disk_gain_margin: float
     disk_phase_margin: float
+    disturbance_peak: float
     stable: bool
 
 
 def loops(
-    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0
-) -> tuple[control.StateSpace, control.StateSpace]:
-    """Return (L, T): the loop broken at the plant input, and the setpoint-to-position loop.
+    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0,
+    observer_hz: float = 0.0,
+) -> tuple[control.StateSpace, control.StateSpace, control.StateSpace]:  # fmt: skip
+    """Return (L, T, T_d): the loop broken at the plant input and two closed loops.
 
-    Both are built in state space (states: the plant's y, ẏ, then the servo's I and D), exactly as
-    :func:`ikservo.controllers.pid.servo_kernel` updates them: transfer-function arithmetic would
-    put nearly cancelling poles at z = 1 and lose them to round-off.
+    T: setpoint → position; T_d: a torque disturbance at the plant input → position [rad/(N·m)].
+
+    All three are built in state space (states: the plant's y, ẏ, the servo's I and D, and with
+    an observer its integral S), exactly as the compiled tick updates them: transfer-function
+    arithmetic would put nearly cancelling poles at z = 1 and lose them to round-off. With
+    ``observer_hz`` > 0 the servo runs the momentum observer (:mod:`ikservo.controllers.observer`)
+    on the joint's own model: r = K (J ẏ − S), S' = S + dt (τ − b ẏ + r), τ = servo − r.
     """
     dt = plant.dt
     alpha = dt / (filter_tau + dt)
@@ -73,35 +81,61 @@ def loops(
     sys_d = control.sample_system(continuous, dt, method="zoh")
     Ad, Bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
     k_e = kp + ki * dt  # the integral includes the current error
-    # servo: u = −k_e y − α kd ẏ + I + (1 − α) D + k_e r
+    # servo: u_s = −k_e y − α kd ẏ + I + (1 − α) D + k_e r
     #        I' = I + ki dt (r − y),  D' = (1 − α) D − α kd ẏ
     K_x = np.array([[-k_e, -alpha * kd]])
     K_s = np.array([[1.0, 1.0 - alpha]])
     A_s = np.array([[1.0, 0.0], [0.0, 1.0 - alpha]])
     B_s = np.array([[-ki * dt, 0.0], [0.0, -alpha * kd]])
-    A = np.block([[Ad + Bd @ K_x, Bd @ K_s], [B_s, A_s]])
-    B = np.vstack([Bd * k_e, [[ki * dt], [0.0]]])
-    C = np.array([[1.0, 0.0, 0.0, 0.0]])
-    T = control.ss(A, B, C, 0.0, dt)
-    # L: from the plant input u to the servo's output −u, the loop open at u
-    A_L = np.block([[Ad, np.zeros((2, 2))], [B_s, A_s]])
-    B_L = np.vstack([Bd, np.zeros((2, 1))])
-    C_L = -np.hstack([K_x, K_s])
-    L = control.ss(A_L, B_L, C_L, 0.0, dt)
-    return L, T
+    b_r = np.array([[ki * dt], [0.0]])
+    K_o = 2 * np.pi * observer_hz
+    on = observer_hz > 0
+    # the observer's residual r_o = C_o x_p − K_o S; the controller's torque u = u_s − r_o
+    C_o = np.array([[0.0, K_o * plant.inertia]])
+    friction = np.array([[0.0, plant.damping]])
+    K_u = np.hstack([K_x - C_o, K_s] + ([np.array([[K_o]])] if on else []))  # u = K_u X + k_e r
+    servo_rows = np.hstack([B_s, A_s] + ([np.zeros((2, 1))] if on else []))
+    rows = [np.hstack([Ad, np.zeros((2, K_u.shape[1] - 2))]) + Bd @ K_u, servo_rows]
+    if on:  # S' = S + dt (u_s − b ẏ)
+        u_s = np.hstack([K_x, K_s, [[0.0]]])
+        rows.append(dt * (u_s - np.hstack([friction, np.zeros((1, 3))])) + [[0, 0, 0, 0, 1.0]])
+    A = np.vstack(rows)
+    n = A.shape[0]
+    B_r = np.vstack([Bd * k_e, b_r] + ([[[dt * k_e]]] if on else []))
+    B_d = np.vstack([Bd, np.zeros((n - 2, 1))])
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    T = control.ss(A, B_r, C, 0.0, dt)
+    T_d = control.ss(A, B_d, C, 0.0, dt)
+    # L: from the plant input u to the controller's output −u, the loop open at u; the observer
+    # sees the applied u: S' = S + dt (u − b ẏ + r_o)
+    A_L = np.zeros((n, n))
+    A_L[:2, :2], A_L[2:4] = Ad, servo_rows
+    B_L = np.vstack([Bd, np.zeros((n - 2, 1))])
+    if on:
+        A_L[4, :2] = (dt * (C_o - friction))[0]
+        A_L[4, 4] = 1.0 - dt * K_o
+        B_L[4, 0] = dt
+    L = control.ss(A_L, B_L, -K_u, 0.0, dt)
+    return L, T, T_d
 
 
 def predict(
-    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0
-) -> LoopPrediction:
-    """Return the predicted step_info, margins and stability of one joint's loop."""
-    L, T = loops(plant, kp, ki, kd, filter_tau)
+    plant: JointPlant, kp: float, ki: float, kd: float, filter_tau: float = 0.0,
+    observer_hz: float = 0.0,
+) -> LoopPrediction:  # fmt: skip
+    """Return the predicted step_info, margins, disturbance peak and stability of one joint."""
+    L, T, T_d = loops(plant, kp, ki, kd, filter_tau, observer_hz)
     stable = bool(np.all(np.abs(np.linalg.eigvals(np.asarray(T.A))) < 1.0))
     info = control.step_info(T) if stable else {}
     gm, pm, *_ = control.stability_margins(L)
     omega = np.logspace(-2, np.log10(np.pi / plant.dt) - 1e-3, 2000)
     dm, dgm, dpm = control.disk_margins(L, omega)
     nan = float("nan")
+    peak = nan
+    if stable:
+        ticks = np.arange(round(3.0 / plant.dt))  # 3 s: every servo here settles in it
+        peak = float(np.abs(control.step_response(T_d, ticks * plant.dt).outputs).max())
     return LoopPrediction(
         plant.joint,
         kp,
@@ -115,6 +149,7 @@ def predict(
         float(dm),
         float(dgm),
         float(dpm),
+        peak,
         stable,
     )
 
@@ -124,6 +159,7 @@ def design(
     bandwidth_hz: npt.ArrayLike,
     damping: npt.ArrayLike,
     filter_tau: float = 0.0,
+    observer_hz: float = 0.0,
 ) -> tuple[PIDGains, list[LoopPrediction]]:
     """Place every joint's gains and predict their loops.
 
@@ -132,10 +168,13 @@ def design(
         bandwidth_hz: closed-loop bandwidth per joint (or one for all) [Hz].
         damping: damping ratio ζ per joint (or one for all).
         filter_tau: the servo's derivative filter time constant [s].
+        observer_hz: the momentum observer's bandwidth [Hz] (0: none).
     """
     gains = place_all(plants, bandwidth_hz, damping)
     predictions = [
-        predict(p, float(gains.kp[i]), float(gains.ki[i]), float(gains.kd[i]), filter_tau)
+        predict(
+            p, float(gains.kp[i]), float(gains.ki[i]), float(gains.kd[i]), filter_tau, observer_hz
+        )
         for i, p in enumerate(plants)
     ]
     return gains, predictions

@@ -120,7 +120,7 @@ def draw_step(
 
     from ikservo.controllers.design import loops
 
-    _, T = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    _, T, _ = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
     response = control.step_response(T, timepts=t)
     shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
     ax.plot(t, shown(np.squeeze(response.outputs) * size), label="predicted (python-control)")

@@ -62,6 +62,13 @@ def add_gains(sub: _SubParsers) -> None:
     d.add_argument(
         "--filter-tau", type=finite_float, default=0.0, help="derivative filter [s] (default 0)"
     )
+    d.add_argument(
+        "--observer-bandwidth",
+        type=finite_float,
+        metavar="HZ",
+        help="predict the loop with the momentum disturbance observer at this bandwidth [Hz] and "
+        "write it into the gains file ([servo.observer])",
+    )
     d.add_argument("--out", default="gains.toml", help="TOML file to write (default gains.toml)")
     d.set_defaults(func=_cmd_design)
     s = inner.add_parser("step", help="one joint's step in MuJoCo: predicted vs simulated")

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from ikservo.controllers.observer import observer_gain
 from ikservo.controllers.placement import joint_plants
 from ikservo.controllers.step_size import default_step
 from ikservo.ik.chain import Chain
@@ -77,26 +78,34 @@ def design(args: argparse.Namespace) -> int:
         for value in values:
             require(name, value, gt=0.0)
     require("--filter-tau", args.filter_tau, ge=0.0)
+    observer_hz = args.observer_bandwidth or 0.0
+    if args.observer_bandwidth is not None:
+        require("--observer-bandwidth", args.observer_bandwidth, gt=0.0)
     from ikservo.controllers.design import design  # python-control: ~1.7 s, only for these commands
 
     loaded = load(args.model)
     chain = Chain.from_model(loaded.model)
     q = _configuration(args, loaded.model, chain)
     dt = _period(args, loaded.model)
+    if observer_hz:
+        try:
+            observer_gain(observer_hz, dt)
+        except ConfigError as exc:
+            raise ConfigError(f"--observer-bandwidth: {exc}") from None
     for name, values in (("--bandwidth", args.bandwidth), ("--damping", args.damping)):
         if len(values) not in (1, chain.n):
             raise ConfigError(
                 f"{name}: give 1 value or {chain.n} (one per joint), got {len(values)}"
             )
     plants = joint_plants(loaded.model, chain, q, dt)
-    gains, predictions = design(plants, args.bandwidth, args.damping, args.filter_tau)
+    gains, predictions = design(plants, args.bandwidth, args.damping, args.filter_tau, observer_hz)
     slides = not chain.revolute.all()
     where = "q [deg, slides in m]" if slides else "q [deg]"
     print(f"{loaded.name}: pole placement at the configuration {where} = {shown_q(q, chain)}")
     print(
         f"{'joint':<6} {'J' if slides else 'J kg.m2':>8} {'Kp':>10} {'Ki':>11} {'Kd':>9} "
         f"{'overshoot%':>10} {'settle s':>8} {'GM':>7} {'PM deg':>7} {'disk a':>7} {'DGM':>6} "
-        f"{'DPM deg':>7}"
+        f"{'DPM deg':>7} {'dist urad/Nm':>12}"
     )
     for plant, p in zip(plants, predictions, strict=True):
         print(
@@ -104,7 +113,7 @@ def design(args: argparse.Namespace) -> int:
             f"{_fmt(p.overshoot, '10.1f')} {_fmt(p.settling_time, '8.3f')} "
             f"{_fmt(p.gain_margin, '7.2f')} {_fmt(p.phase_margin, '7.1f')} "
             f"{_fmt(p.disk_margin, '7.2f')} {_fmt(p.disk_gain_margin, '6.2f')} "
-            f"{_fmt(p.disk_phase_margin, '7.1f')}"
+            f"{_fmt(p.disk_phase_margin, '7.1f')} {_fmt(p.disturbance_peak * 1e6, '12.2f')}"
         )
     if slides:
         names = ", ".join(
@@ -113,11 +122,20 @@ def design(args: argparse.Namespace) -> int:
         hinge, slide = (", ".join(UNITS[kind]) for kind in (True, False))
         print(f"units (J, Kp, Ki, Kd): hinges {hinge}; slides ({names}) {slide}")
     print("GM < 1 is a gain-reduction margin (the loop is only conditionally stable).")
+    print(
+        "dist: the largest position error after a 1 N·m step of torque at the joint"
+        + (f", with the momentum observer at {observer_hz:g} Hz" if observer_hz else "")
+        + " (--observer-bandwidth HZ predicts it with the observer)" * (not observer_hz)
+    )
     header = (
         f"# ikservo gains design {loaded.name} --bandwidth {' '.join(map(str, args.bandwidth))}"
         f" --damping {' '.join(map(str, args.damping))}"
     )
-    write_text_atomic(out, gains_file_text(args.model, {"gains": gains_table(gains)}, header))
+    servo: dict[str, object] = {"gains": gains_table(gains)}
+    if observer_hz:
+        header += f" --observer-bandwidth {observer_hz:g}"
+        servo["observer"] = {"type": "momentum", "bandwidth": observer_hz}
+    write_text_atomic(out, gains_file_text(args.model, servo, header))
     print(
         f"wrote {out} (gains for {loaded.name}: `ikservo run --gains` and `ikservo gains step` "
         "take it)"

@@ -38,6 +38,7 @@ from ikservo.sim.scenario.schema import (
     error_at,
     key,
     read_record,
+    to_tables,
 )
 from ikservo.sim.scenario.tables import ServoSpec
 from ikservo.sim.scenario.toml_writer import dump_toml
@@ -101,7 +102,10 @@ class GainsFile(Record):
     def edits(self) -> dict[str, Any]:
         """What a run takes from the file: each key it sets (``servo.anti_windup``) → its value."""
         by_path = {d.path: d for d in declared(ServoSpec)}
-        return {f"servo.{p}": getattr(self.servo, by_path[p].field.name) for p in self.present}
+        values = {p: getattr(self.servo, by_path[p].field.name) for p in self.present}
+        return {  # a sub-table's record ([servo.observer]) as its TOML table
+            f"servo.{p}": to_tables(v) if isinstance(v, Record) else v for p, v in values.items()
+        }
 
     def check_model(self, source: str, model: str, whose: str) -> None:
         """Refuse gains made for another model than ``model`` (a name or an MJCF path).

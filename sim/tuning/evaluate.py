@@ -175,7 +175,7 @@ def _sampled(plant: JointPlant) -> tuple[str, Array, Array, float]:
     """The plant's zero-order-hold model (Ad, Bd) at its period, as controllers.design builds it."""
     from ikservo.controllers.design import loops
 
-    L, _ = loops(plant, 0.0, 0.0, 0.0)
+    L, _, _ = loops(plant, 0.0, 0.0, 0.0)
     A_L, B_L = np.asarray(L.A), np.asarray(L.B)
     return plant.joint, A_L[:2, :2].copy(), B_L[:2].copy(), plant.dt
 

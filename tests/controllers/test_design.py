@@ -110,3 +110,28 @@ def test_every_feedforward_mode_is_the_same_planned_and_online(
 def test_an_unknown_bias_mode_is_refused() -> None:
     with pytest.raises(ConfigError, match="bias"):
         FeedforwardConfig(bias="gravity")
+
+
+def test_the_observer_shrinks_the_disturbance_peak_and_leaves_the_setpoint_response() -> None:
+    """The linear loop with the momentum observer on the joint's own model: a torque step at the
+    plant input moves the joint less the faster the observer, the setpoint step barely changes,
+    and the loop L closes on the same poles as T."""
+    plant = JointPlant("j", 4.4, 9.5, 1e-3)
+    gains = place_gains(plant, 5.0, 0.8)
+    without = predict(plant, *gains)
+    peaks = [predict(plant, *gains, observer_hz=hz).disturbance_peak for hz in (5, 20, 40)]
+    assert without.disturbance_peak > peaks[0] > peaks[1] > peaks[2] > 0
+    assert peaks[1] < 0.25 * without.disturbance_peak
+    observed = predict(plant, *gains, observer_hz=20)
+    assert observed.stable
+    assert observed.overshoot == pytest.approx(without.overshoot, abs=0.5)
+    assert observed.disk_margin == pytest.approx(without.disk_margin, rel=0.05)
+    from ikservo.controllers.design import loops
+
+    L, T, _ = loops(plant, *gains, observer_hz=20)
+    closed = np.asarray(L.A) - np.asarray(L.B) @ np.asarray(L.C)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(closed)),
+        np.sort_complex(np.linalg.eigvals(np.asarray(T.A))),
+        atol=1e-9,
+    )

@@ -44,6 +44,9 @@ def test_design_writes_a_snippet_that_step_reads(
             "--bandwidth",
         ),
         ([*DESIGN, "--dt", "0.0015"], "--dt"),
+        ([*DESIGN, "--observer-bandwidth", "200"], "--observer-bandwidth"),
+        ([*DESIGN, "--observer-bandwidth", "0"], "--observer-bandwidth"),
+        ([*DESIGN, "--observer-bandwidth", "-5"], "--observer-bandwidth"),
         (["gains", "step", "puma560", "--joint", "j7", "--gains", "x.toml"], "unknown joint"),
         (
             ["gains", "step", "puma560", "--joint", "j1", "--gains", "/nonexistent.toml"],
@@ -208,3 +211,23 @@ def test_step_says_which_servo_options_of_the_file_it_does_not_use(
     assert main([*argv, "--duration", "0.05"]) == 0
     out = capsys.readouterr().out
     assert "the step test runs the servo's default options, not the file's servo.anti_windup" in out
+
+
+def test_design_with_the_observer_predicts_it_and_a_run_takes_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "gains.toml"
+    peaks = {}
+    for hz in ("", "20"):
+        argv = [*DESIGN, "--out", str(out)] + (["--observer-bandwidth", hz] if hz else [])
+        assert main(argv) == 0
+        rows = re.findall(r"\nj2 .* ([\d.]+)\n", capsys.readouterr().out)
+        peaks[hz] = float(rows[0])
+    assert peaks["20"] < 0.25 * peaks[""]  # the disturbance peak [µrad/(N·m)]
+    assert tomllib.loads(out.read_text())["servo"]["observer"] == {
+        "type": "momentum", "bandwidth": 20.0,
+    }  # fmt: skip
+    from ikservo.sim.runs.api import run_scenario
+
+    r = run_scenario("payload_step", ["duration=2.0"], gains=out, record=False)
+    assert r.metrics["observer"]["bandwidth_hz"] == 20.0
