@@ -61,6 +61,8 @@ class ReachConfig(Record):
         servo_bandwidth_hz: the pole-placed servo's bandwidth [Hz], by default a scenario's
             (``[servo.design]``).
         servo_damping: the pole-placed servo's damping ratio, by default a scenario's.
+        observer_bandwidth_hz: the servo's momentum disturbance observer on the controller's model
+            (:mod:`ikservo.controllers.observer`; it takes up the unknown payload) [Hz]; 0: none.
         max_joint_speed: a simulation faster than this has diverged: the episode ends [rad/s]
             (default: a scenario's).
         reward_dist_weight: ``dense``: the weight of the distance [1/m].
@@ -86,6 +88,7 @@ class ReachConfig(Record):
     gravity_compensation: bool = key(True)
     servo_bandwidth_hz: float = key(default_of(DesignSpec, "bandwidth"), unit="Hz", gt=0.0, le=50.0)
     servo_damping: float = key(default_of(DesignSpec, "damping"), gt=0.0, le=5.0)
+    observer_bandwidth_hz: float = key(0.0, unit="Hz", ge=0.0, le=50.0)
     max_joint_speed: float = key(default_of(Scenario, "max_joint_speed"), unit="rad/s", gt=0.0)
     reward_dist_weight: float = key(1.0, unit="1/m", ge=0.0)
     reward_control_weight: float = key(0.0, ge=0.0)

@@ -31,6 +31,7 @@ import numpy.typing as npt
 
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
 from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.observer import ObserverConfig
 from ikservo.controllers.pid import ServoConfig
 from ikservo.controllers.placement import joint_plants, place_all
 from ikservo.ik.chain import Chain
@@ -115,8 +116,11 @@ class ReachCore:
         else:
             plants = joint_plants(nominal.model, chain, self.q_home, dt)
             gains = place_all(plants, c.servo_bandwidth_hz, c.servo_damping)
+        bias, observed = torque and c.gravity_compensation, c.observer_bandwidth_hz > 0
+        observer = ObserverConfig("momentum", c.observer_bandwidth_hz) if observed else None
         self.spec = LoopSpec(
-            plant=plant.model, nominal=nominal.model if torque and c.gravity_compensation else None,
+            plant=plant.model, nominal=nominal.model if bias or observed else None,
+            observer=observer or ObserverConfig(), measured_bias=bias,
             chain=chain, actuators=np.asarray(actuators, dtype=np.int64), gains=gains,
             servo=ServoConfig(dt=dt, torque_limit=self.torque_limit), substeps=1,
             max_joint_speed=c.max_joint_speed, own_models=c.has_payload,

@@ -87,6 +87,7 @@ def test_import_ikservo_registers_and_installs_no_import_hook() -> None:
         {"action_mode": "ee_delta", "orientation": True, "reward_type": "dense", **RANDOMISED},
         {"action_mode": "joint_delta", **RANDOMISED},
         {"action_mode": "torque", **RANDOMISED},
+        {"action_mode": "joint_delta", "observer_bandwidth_hz": 20.0, **RANDOMISED},
     ],
 )
 @pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value is")
@@ -239,3 +240,19 @@ def test_the_random_policy_reaches_few() -> None:
     env = gym.make(ENV_ID)
     reached = [_rollout(env, s, MAX_EPISODE_STEPS)[-2][4]["is_success"] for s in range(5)]
     assert sum(reached) <= 1
+
+
+def test_the_observer_takes_up_the_unknown_payload_the_integral_would() -> None:
+    """Holding still with 3 kg the controller does not know: after 1 s the joints sit on their
+    setpoints with the observer, 1e5 times closer than with the PID's integral alone."""
+    error = {}
+    for hz in (0.0, 20.0):
+        env = gym.make(ENV_ID, action_mode="joint_delta", payload_kg=[3.0, 3.0],
+                       observer_bandwidth_hz=hz)  # fmt: skip
+        env.reset(seed=0)
+        for _ in range(25):
+            env.step(np.zeros(env.action_space.shape, np.float32))
+        core = env.unwrapped.core  # type: ignore[attr-defined]
+        chain = core.chain
+        error[hz] = float(np.abs(core.loop.datas[0].qpos[chain.qpos_adr] - core.q_sp[0]).max())
+    assert error[20.0] < 1e-5 * error[0.0]
