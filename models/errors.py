@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -49,6 +50,41 @@ class UnknownNameError(IkservoError, KeyError):
     def __str__(self) -> str:
         """Return the message without KeyError's quoting."""
         return str(self.args[0])
+
+
+# Names: a user's string that becomes a file or folder name (a scenario's ``name``, a study's).
+SAFE_NAME = r"[A-Za-z0-9][A-Za-z0-9_.-]*"  # no separator, no leading dot: never leaves its folder
+SAFE_NAME_CHARS = 64
+
+
+def name_problem(text: object) -> str | None:
+    """What makes ``text`` unsafe as a file or folder name, or None when it is a safe name.
+
+    A safe name is letters, digits, ``_``, ``-`` and ``.`` (not first), at most
+    :data:`SAFE_NAME_CHARS` characters: it names one entry of the folder it is joined to.
+    """
+    if isinstance(text, str) and len(text) <= SAFE_NAME_CHARS and re.fullmatch(SAFE_NAME, text):
+        return None
+    return (
+        f"{shown_path(repr(text), 60)} is not a safe name: use letters, digits, '_', '-' and '.' "
+        f"(not first), at most {SAFE_NAME_CHARS} characters"
+    )
+
+
+def safe_name(text: str, what: str) -> str:
+    """Return ``text`` once :func:`name_problem` finds nothing.
+
+    Args:
+        text: the name as given.
+        what: where it came from (``"--study"``), named in the message.
+
+    Raises:
+        ConfigError: ``what: problem``.
+    """
+    problem = name_problem(text)
+    if problem is not None:
+        raise ConfigError(f"{what}: {problem}")
+    return text
 
 
 # Files: every path a user gives is checked here, and every read turns OS and decode errors into

@@ -43,7 +43,14 @@ from typing import Any, cast
 
 from ikservo.ik.result import TASKS
 from ikservo.ik.tracking.trajectory import MODES, TrackOptions
-from ikservo.models.errors import UnknownNameError, checked_path, shown_path
+from ikservo.models.errors import (
+    SAFE_NAME,
+    SAFE_NAME_CHARS,
+    UnknownNameError,
+    checked_path,
+    name_problem,
+    shown_path,
+)
 from ikservo.sim.scenario.edits import Edits, read_toml
 from ikservo.sim.scenario.schema import (
     FieldError,
@@ -79,7 +86,7 @@ __all__ = [
 ]
 
 IK_MODES = MODES  # the online IK's modes (ikservo.ik.tracking.trajectory)
-NAME = r"[A-Za-z0-9][A-Za-z0-9_.-]*"  # a name becomes a folder: no separators, no leading dot
+NAME = SAFE_NAME  # a name becomes a folder: no separators, no leading dot (models.errors)
 
 
 @dataclass(frozen=True)
@@ -90,7 +97,7 @@ class Scenario(Record):
     command-line arguments that set keys (see :meth:`origin`).
     """
 
-    name: str = key(pattern=NAME, max_chars=64)
+    name: str = key(check=name_problem, max_chars=SAFE_NAME_CHARS)
     model: ModelSpec = key()
     trajectory: TrajectorySpec = key()
     source: str = field(default="scenario")

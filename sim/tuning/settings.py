@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ikservo.models.errors import ConfigError
+from ikservo.models.errors import ConfigError, name_problem, safe_name
 
 SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
 RECORD = ("best", "all", "none")
@@ -81,6 +81,10 @@ class Settings:
             raise ConfigError(f"--seed: must be an integer 0 .. 2**31 - 1, got {self.seed!r}")
         if len(set(self.scenarios)) != len(self.scenarios):
             raise ConfigError("tune: a scenario is named twice")
+        if self.study is not None:  # the name becomes a folder (runs/tune/STUDY): a safe name
+            safe_name(self.study, "--study")
+        elif problem := name_problem(self.study_name):
+            raise ConfigError(f"--study: the default name ({problem}); give --study NAME")
 
     @property
     def study_name(self) -> str:
