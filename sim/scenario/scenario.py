@@ -85,6 +85,13 @@ __all__ = [
     "to_tables",
 ]
 
+# The keys that make the run's length (Scenario.total_time), named by the checks against it
+TOTAL_TIME_KEYS = (
+    "duration",
+    "trajectory.approach_time",
+    "trajectory.duration",
+    "trajectory.hold_time",
+)
 IK_MODES = MODES  # the online IK's modes (ikservo.ik.tracking.trajectory)
 NAME = SAFE_NAME  # a name becomes a folder: no separators, no leading dot (models.errors)
 
@@ -159,6 +166,7 @@ class Scenario(Record):
                 "trajectory.approach_time",
                 f"{self.trajectory.approach_time:g} s leaves no time for the path (the run: "
                 f"{total:g} s)",
+                TOTAL_TIME_KEYS,
             )
         if self.ik_approach is not None and self.ik_task not in (None, "position+approach"):
             raise FieldError(
@@ -167,11 +175,17 @@ class Scenario(Record):
         for name in ("physics_dt", "servo_dt", "ik_dt"):
             dt = getattr(self, name)
             if dt is not None and dt > total:
-                raise FieldError(f"rates.{name}", f"{dt:g} s is longer than the run ({total:g} s)")
+                raise FieldError(
+                    f"rates.{name}",
+                    f"{dt:g} s is longer than the run ({total:g} s)",
+                    TOTAL_TIME_KEYS,
+                )
         for i, d in enumerate(self.disturbances):
             if d.time > total:
                 raise FieldError(
-                    f"disturbance[{i}].time", f"{d.time:g} s is after the run's end ({total:g} s)"
+                    f"disturbance[{i}].time",
+                    f"{d.time:g} s is after the run's end ({total:g} s)",
+                    TOTAL_TIME_KEYS,
                 )
 
 
@@ -271,5 +285,6 @@ def load_scenario(
         return read_record(
             Scenario, data, source=source, origins=tuple(sorted(edits.origins.items()))
         )
-    except FieldError as exc:
-        raise error_at(edits.origin(exc.key), exc.key, exc.message) from None
+    except FieldError as exc:  # a check across keys names the argument that set one of them
+        edited = [o for k in (exc.key, *exc.related) if (o := edits.origin(k)) != source]
+        raise error_at(edited[0] if edited else source, exc.key, exc.message) from None

@@ -34,14 +34,23 @@ class ScenarioError(ConfigError):
 class FieldError(ScenarioError):
     """A key of a record and what is wrong with it; :meth:`within` prefixes an outer table."""
 
-    def __init__(self, key: str, message: str) -> None:
-        """Build ``key: message``; the key is a dotted TOML path (``trajectory.radius``)."""
-        self.key, self.message = key, message
+    def __init__(self, key: str, message: str, related: tuple[str, ...] = ()) -> None:
+        """Build ``key: message``; the key is a dotted TOML path (``trajectory.radius``).
+
+        Args:
+            key: the key the message is about.
+            message: what is wrong and what is allowed.
+            related: the other keys of a check across keys (``duration`` for a start that
+                leaves no time): the message names the origin of the first one an argument set.
+        """
+        self.key, self.message, self.related = key, message, related
         super().__init__(f"{key}: {message}")
 
     def within(self, table: str) -> FieldError:
         """Return the same error with ``table`` prefixed to its key."""
-        return FieldError(join(table, self.key), self.message)
+        return FieldError(
+            join(table, self.key), self.message, tuple(join(table, k) for k in self.related)
+        )
 
 
 def prefix(origin: str, key: str) -> str:
