@@ -128,6 +128,17 @@ def prepare(dest: Destination) -> list[str]:
     return notes
 
 
+def check_place(dest: Destination) -> None:
+    """Refuse a symbolic link, a file, a path under a file, or a folder that cannot be written.
+
+    The run folders' rule for a place to write, also a tuning folder's (sim/tuning/folder.py).
+
+    Raises:
+        ConfigError: one line naming ``dest.label``.
+    """
+    _check_place(dest)
+
+
 def _check_place(dest: Destination) -> None:
     """Refuse a symbolic link, a file, a path under a file, or a folder that cannot be written."""
     folder, label = dest.folder, dest.label
