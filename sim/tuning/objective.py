@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ikservo.models.errors import ConfigError, UnknownNameError
+from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
 from ikservo.sim.metrics.schema import FIELDS
 
 Array = npt.NDArray[np.float64]
@@ -38,6 +39,7 @@ EFFORT = "feedback_torque_rate_rms"
 DEFAULT = "1000*whole_run.ee_position_rms_m + 10*saturation_fraction + 0.01*" + EFFORT
 DEFAULT_PAIR = ("1000*whole_run.ee_position_rms_m + 10*saturation_fraction", EFFORT)
 FIGURES = tuple(sorted({f.path for f in FIELDS if f.kind == "figure"} | {EFFORT}))
+PER_JOINT = frozenset(f.path for f in FIELDS if f.meaning.startswith("per joint"))
 _TERM = re.compile(
     r"^\s*(?:(?P<w>[-+0-9.eE_]+)\s*\*\s*)?(?P<key>[A-Za-z_][\w.]*?(?:\[\d+\][\w.]*)?)"
     r"(?:\[(?P<joint>\w+)\])?\s*$"
@@ -87,30 +89,52 @@ class Objective:
         return total, ""
 
 
-def parse_objective(text: str) -> Objective:
+def parse_objective(text: str, joints: Sequence[str] | None = None) -> Objective:
     """Parse ``[W*]KEY + [W*]KEY ...`` (see the module docstring).
 
+    Args:
+        text: the expression, as ``--objective`` gives it.
+        joints: the arm's joint names: a term's ``[JOINT]`` must be one of them (or an index),
+            on a per-joint figure; None: not checked.
+
     Raises:
-        ConfigError: a term that is not a weight times a known figure (one line, naming it).
-        UnknownNameError: an unknown figure, with a did-you-mean.
+        ConfigError: ``--objective 'TEXT': what is wrong``: a term that is not a weight times a
+            figure, or an unknown joint (with the arm's joints).
+        UnknownNameError: ``--objective 'TEXT': unknown figure …`` (with a did-you-mean).
     """
+    try:
+        return _parse(text, joints)
+    except UnknownNameError as exc:  # the same kind, the option named first
+        named = UnknownNameError(exc.kind, exc.name, exc.available)
+        named.args = (f"--objective {text[:120]!r}: {exc}",)
+        raise named from None
+    except IkservoError as exc:
+        raise ConfigError(f"--objective {text[:120]!r}: {exc}") from None
+
+
+def _parse(text: str, joints: Sequence[str] | None) -> Objective:
     terms = []
     for part in text.split("+") if text.strip() else []:
         m = _TERM.match(part)
         if m is None:
-            raise ConfigError(f"--objective {text!r}: {part.strip()!r} is not [WEIGHT*]KEY")
+            raise ConfigError(f"{part.strip()[:60]!r} is not [WEIGHT*]KEY")
         try:
             weight = float(m["w"]) if m["w"] else 1.0
         except ValueError:
-            raise ConfigError(f"--objective: {m['w']!r} is not a number") from None
+            raise ConfigError(f"{m['w']!r} is not a number") from None
         if not math.isfinite(weight):
-            raise ConfigError(f"--objective: weight {m['w']!r} must be finite")
-        key = m["key"]
+            raise ConfigError(f"weight {m['w']!r} must be finite")
+        key, joint = m["key"], m["joint"]
         if re.sub(r"\[\d+\]", "[]", key) not in FIGURES:
             raise UnknownNameError("figure", key, FIGURES)
-        terms.append(Term(weight, key, m["joint"]))
+        if joint is not None and joints is not None:
+            if key not in PER_JOINT:
+                raise ConfigError(f"{key}[{joint}]: {key} is one number, not one per joint")
+            if joint not in joints and not (joint.isdigit() and int(joint) < len(joints)):
+                raise ConfigError(f"{key}[{joint}]: {UnknownNameError('joint', joint, joints)}")
+        terms.append(Term(weight, key, joint))
     if not terms:
-        raise ConfigError("--objective: empty; give [WEIGHT*]KEY terms joined by +")
+        raise ConfigError("empty; give [WEIGHT*]KEY terms joined by +")
     return Objective(" + ".join(_show(t) for t in terms), tuple(terms))
 
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from ikservo.controllers.pid import AntiWindup
 from ikservo.controllers.placement import JointPlant, place_gains
-from ikservo.models.errors import ConfigError, UnknownNameError, shown_path
+from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError, shown_path
 from ikservo.sim.scenario.schema import default_of
 from ikservo.sim.scenario.tables import DesignSpec
 from ikservo.sim.tuning.space import COORDINATES, DEFAULTS, GAIN_KEYS, LOG_SCALE, Group, SearchSpace
@@ -41,8 +41,11 @@ def load_space(path: str | Path | None, plants: list[JointPlant]) -> SearchSpace
     """
     from ikservo.sim.scenario.edits import read_toml
 
-    where = "search space (defaults)" if path is None else shown_path(path)
-    table: dict[str, Any] = {} if path is None else read_toml(Path(path))
+    where = "search space (defaults)" if path is None else f"--space {shown_path(path)}"
+    try:
+        table: dict[str, Any] = {} if path is None else read_toml(Path(path))
+    except IkservoError as exc:  # "FILE: not valid TOML …": the option too
+        raise ConfigError(f"--space {exc}") from None
     return _resolve(table, plants, where)
 
 
@@ -75,7 +78,9 @@ def _resolve(table: dict[str, Any], plants: list[JointPlant], where: str) -> Sea
             raise ConfigError(f"{where}: groups.{name}.joints: a list of joint names")
         for j in joints:
             if j not in names:
-                raise UnknownNameError("joint", j, names)
+                raise ConfigError(
+                    f"{where}: groups.{name}.joints: {UnknownNameError('joint', j, names)}"
+                )
             if j in seen:
                 raise ConfigError(f"{where}: groups.{name}.joints: {j!r} is in two groups")
             seen.add(j)
