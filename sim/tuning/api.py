@@ -16,24 +16,38 @@ them needs the usual ``if __name__ == "__main__":`` guard of :mod:`multiprocessi
 
 from __future__ import annotations
 
-import contextlib
-import multiprocessing
 import os
-import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ikservo.models.errors import ConfigError
-from ikservo.sim.runs.files import output_folder
-from ikservo.sim.tuning.settings import Settings
-from ikservo.sim.tuning.study import Context, open_context, plan_scenarios
-from ikservo.sim.tuning.worker import Progress, work
+from optuna.storages import BaseStorage
 
-_SPAWN = multiprocessing.get_context("spawn")
+from ikservo.models.errors import checked_path, shown_path
+from ikservo.sim.planning.plan import Plan
+from ikservo.sim.tuning.folder import TuningFolder
+from ikservo.sim.tuning.folder import check as check_folder
+from ikservo.sim.tuning.folder import create as create_folder
+from ikservo.sim.tuning.processes import StopFlag, Workers
+from ikservo.sim.tuning.settings import Settings
+from ikservo.sim.tuning.storage import (
+    JOURNAL,
+    journal_damage,
+    open_storage,
+    repair_journal,
+    storage_files,
+)
+from ikservo.sim.tuning.study import (
+    Context,
+    Setup,
+    find_study,
+    open_context,
+    plan_scenarios,
+    resolve,
+)
+from ikservo.sim.tuning.worker import Progress, work
 
 
 @dataclass(frozen=True)
@@ -106,6 +120,7 @@ def tune(
         IkservoError: bad input, or a study made with another space, objective or scenarios.
     """
     from ikservo.sim.tuning import outputs
+    from ikservo.sim.tuning.kept_warnings import KeptWarnings
 
     texts = (objective,) if isinstance(objective, str) else tuple(objective or ())
     settings = Settings(
@@ -127,24 +142,23 @@ def tune(
         heartbeat,
     )
     tell = say or _print
-    folder = output_folder(Path(out or Path("runs", "tune", settings.study_name)), "--out")
-    plans = plan_scenarios(settings.scenarios, settings.overrides)
-    holdout_plan = outputs.holdout_plan(plans, settings.overrides, holdout)  # checked first
-    folder.mkdir(parents=True, exist_ok=True)
-    ctx = open_context(settings, folder, tell, plans=plans)
-    shares = [trials // workers + (i < trials % workers) for i in range(workers)]
-    stop = _StopFlag(shared=any(shares[1:]))
-    with stop.handling(), _Workers(settings, folder, shares[1:], stop) as pool:
-        recorder = outputs.TrialRecorder(ctx) if record == "all" else None
-        progress = work(ctx, shares[0], 0, stop.is_set, tell, recorder)
-        pool.join(tell)
-    interrupted = stop.is_set()
-    del stop, pool  # a shared flag's semaphores go now: the console script's exit skips that
-    summary, paths = outputs.write_all(ctx, holdout_plan, progress, tell)
+    kept = KeptWarnings()
+    with kept.keeping():
+        checked = _check(settings)  # every input, file and term; the storage opened: no write
+        ctx = _begin(settings, checked, tell)
+        shares = [trials // workers + (i < trials % workers) for i in range(workers)]
+        stop = StopFlag(shared=any(shares[1:]))
+        with stop.handling(), Workers(settings, ctx.folder, shares[1:], stop) as pool:
+            recorder = outputs.TrialRecorder(ctx) if record == "all" else None
+            progress = work(ctx, shares[0], 0, stop.gate(None), tell, recorder)
+            pool.join(tell)
+        interrupted = stop.is_set()
+        del stop, pool  # a shared flag's semaphores go now: the console script's exit skips that
+        summary, paths = outputs.write_all(ctx, checked.holdout, progress, tell, kept)
     return TuneResult(
         ctx.study,
         summary,
-        folder,
+        ctx.folder,
         paths,
         progress,
         interrupted,
@@ -152,93 +166,61 @@ def tune(
     )
 
 
-def _print(line: str) -> None:
-    print(line, flush=True)
+@dataclass(frozen=True)
+class _Checked:
+    """What :func:`_check` found, nothing written yet.
 
-
-class _StopFlag:
-    """Set by the first Ctrl-C: every worker stops after its current batch.
-
-    A second Ctrl-C raises KeyboardInterrupt at once (the running trials are then failed by
-    their stale heartbeat and retried). In the main thread only; while it handles SIGINT, the
-    CLI's watchdog (which ends a command stuck in compiled code) is detached.
+    Attributes:
+        folder: the tuning folder, checked.
+        setup: the scenarios, space and objectives.
+        holdout: the held-out scenario's plan, or None.
+        storage: the storage opened and its name; None: a journal still to be made.
+        study: the study found in it (checked against the setup), or None: a new one.
     """
 
-    def __init__(self, shared: bool) -> None:
-        """A flag for this process alone, or ``shared`` with worker processes.
-
-        A shared flag is 5 named semaphores, which :mod:`multiprocessing` removes when the flag
-        is deleted or at the interpreter's exit; the console script ends without that exit, and
-        then its resource tracker warned of "5 leaked semaphore objects" after every ``tune``.
-        """
-        self.event: Any = _SPAWN.Event() if shared else threading.Event()
-
-    def is_set(self) -> bool:
-        return bool(self.event.is_set())
-
-    @contextlib.contextmanager
-    def handling(self) -> Iterator[None]:
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
-
-        def handler(signum: int, frame: object) -> None:
-            if self.event.is_set():
-                raise KeyboardInterrupt
-            self.event.set()
-            print("ikservo: stopping after the current batch (Ctrl-C again: now)", file=sys.stderr)
-
-        previous = signal.signal(signal.SIGINT, handler)
-        wakeup = signal.set_wakeup_fd(-1)
-        try:
-            yield
-        finally:
-            signal.set_wakeup_fd(wakeup)
-            signal.signal(signal.SIGINT, previous)
+    folder: TuningFolder
+    setup: Setup
+    holdout: Plan | None
+    storage: tuple[BaseStorage, str] | None
+    study: Any
 
 
-class _Workers:
-    """Worker processes 1 … K−1 (spawned: each plans and opens the study itself)."""
+def _check(s: Settings) -> _Checked:
+    """Check every input before anything is created (a refusal leaves no trace)."""
+    from ikservo.sim.tuning.outputs import holdout_plan
 
-    def __init__(self, s: Settings, folder: Path, shares: list[int], stop: _StopFlag) -> None:
-        self.processes = [
-            _SPAWN.Process(
-                target=_worker_main,
-                args=(s, folder, n, i + 1, stop.event),
-                daemon=False,
-                name=f"ikservo-tune-{i + 1}",
-            )
-            for i, n in enumerate(shares)
-            if n > 0
-        ]
-
-    def __enter__(self) -> _Workers:
-        for p in self.processes:
-            p.start()
-        return self
-
-    def join(self, say: Callable[[str], None]) -> None:
-        for p in self.processes:
-            p.join()
-            if p.exitcode:
-                say(f"worker {p.name.rsplit('-', 1)[1]} exited with code {p.exitcode}")
-
-    def __exit__(self, *exc: object) -> None:
-        for p in self.processes:  # after an error or a second Ctrl-C in this process
-            if p.is_alive():
-                p.terminate()
-                p.join()
+    plans = plan_scenarios(s.scenarios, s.overrides)
+    holdout = holdout_plan(plans, s.overrides, s.holdout)
+    setup = resolve(s, plans)
+    if s.out is not None:
+        path, label = checked_path(s.out, "--out"), f"--out {shown_path(s.out)}"
+    else:
+        path = Path("runs", "tune", s.study_name)
+        label = f"--out (not given: {shown_path(path)})"
+    if path.name in ("", ".", ".."):
+        path = Path(os.path.abspath(path))
+    place = check_folder(path, label, storage_files(s.storage, path))
+    storage = study = None
+    journal = path / JOURNAL
+    if s.storage is not None or os.path.lexists(journal):
+        if s.storage is None:
+            journal_damage(journal)  # a broken line refuses; a cut last line is repaired later
+        storage = open_storage(s.storage, path, s.heartbeat)
+        study = find_study(s, setup, storage[0])
+    return _Checked(place, setup, holdout, storage, study)
 
 
-def _worker_main(s: Settings, folder: Path, trials: int, index: int, event: Any) -> None:
-    """A worker process: open the study and run its trials (SIGINT: the parent's flag decides)."""
-    from ikservo.sim.tuning import outputs
+def _begin(s: Settings, checked: _Checked, say: Callable[[str], None]) -> Context:
+    """Make the folder and its manifest, repair a cut journal, open (or create) the study."""
+    path = checked.folder.path
+    notes = create_folder(checked.folder)
+    if s.storage is None:
+        notes += [n for n in [repair_journal(path / JOURNAL)] if n]
+    for note in notes:
+        print(f"ikservo: {note}", file=sys.stderr)
+    storage = checked.storage or open_storage(s.storage, path, s.heartbeat)
+    return open_context(s, path, say, checked.setup, storage, checked.study)
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        ctx: Context = open_context(s, folder, lambda line: None, create=False)
-        recorder = outputs.TrialRecorder(ctx) if s.record == "all" else None
-        work(ctx, trials, index, event.is_set, _print, recorder)
-    except ConfigError as exc:
-        print(f"ikservo: worker {index}: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+
+def _print(line: str) -> None:
+    print(line, flush=True)

@@ -10,7 +10,11 @@
   and its reason; ``manual_tuning.csv``: every step test of the manual procedure;
 - ``summary.json``: what :func:`ikservo.sim.tuning.summary.compare` gives, the trial counts and this
   run's physics steps per second;
-- PNGs (:mod:`ikservo.sim.tuning.plots`); ``recordings/trial_NNNNN_SCENARIO.rrd`` with ``--record``.
+- PNGs (:mod:`ikservo.sim.tuning.plots`); ``recordings/trial_NNNNN_SCENARIO.rrd`` with ``--record``;
+- ``warnings.log``: the third-party warnings kept off the terminal, when there were any.
+
+They are written as a set under the run folders' rules (:mod:`ikservo.sim.tuning.folder`): into a
+staging folder, then each renamed into place and the manifest last.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ from optuna.trial import FrozenTrial, TrialState
 from ikservo.controllers.gains import PIDGains
 from ikservo.sim.metrics.schema import strict_json
 from ikservo.sim.planning.plan import Plan
-from ikservo.sim.runs.files import write_text_atomic
 from ikservo.sim.tuning import plots
 from ikservo.sim.tuning.evaluate import Batch, Evaluator, KeptRun
+from ikservo.sim.tuning.folder import Outputs, adopt_renamed
+from ikservo.sim.tuning.kept_warnings import LOG, KeptWarnings
 from ikservo.sim.tuning.space import Candidate
 from ikservo.sim.tuning.storage import dashboard_command, stored_trials
 from ikservo.sim.tuning.study import FAIL_REASON, Context, Say
@@ -45,9 +50,20 @@ def dashboard(ctx: Context) -> str:
 
 
 def write_all(
-    ctx: Context, holdout: Plan | None, progress: Progress, say: Say
+    ctx: Context, holdout: Plan | None, progress: Progress, say: Say, kept: KeptWarnings
 ) -> tuple[dict[str, Any], dict[str, Path]]:
     """Compare, write every output, print the summary; return the summary and the files."""
+    with Outputs(ctx.folder) as staged:
+        summary, complete, paths = _write(ctx, holdout, progress, staged)
+        if kept.counts:
+            paths[LOG] = staged.write_text(LOG, "\n".join(kept.lines()) + "\n")
+    _print_summary(ctx, summary, complete, say)
+    return summary, paths
+
+
+def _write(
+    ctx: Context, holdout: Plan | None, progress: Progress, staged: Outputs
+) -> tuple[dict[str, Any], list[FrozenTrial], dict[str, Path]]:
     study, folder = ctx.study, ctx.folder
     best = best_trial(study)
     summary = compare(ctx, best, holdout)
@@ -63,8 +79,7 @@ def write_all(
     paths: dict[str, Path] = {}
 
     def text(name: str, body: str) -> None:
-        write_text_atomic(folder / name, body)
-        paths[name] = folder / name
+        paths[name] = staged.write_text(name, body)
 
     rows = summary["candidates"]
     for name, row in rows.items():
@@ -80,14 +95,16 @@ def write_all(
     text("failed_trials.csv", _failed_csv(failed))
     text("manual_tuning.csv", _manual_csv(ctx.baselines.manual_trials))
     text("summary.json", json.dumps(strict_json(summary), indent=2) + "\n")
-    for name, path in plots.write(ctx, best).items():
-        paths[name] = path
+    for name, path in plots.write(ctx, best, staged.folder).items():
+        staged.names.append(name)
+        paths[name] = folder / path.name
     if ctx.settings.record == "best" and best is not None:
         cand = ctx.space.candidate(best.params)
         plans = ctx.plans + ([holdout] if holdout is not None else [])
-        paths.update(_record(folder, plans, ctx, [best.number], [cand]))
-    _print_summary(ctx, summary, complete, say)
-    return summary, paths
+        for rel in _record(staged.folder, plans, ctx, [best.number], [cand]):
+            staged.names.append(rel)
+            paths[rel] = folder / rel
+    return summary, complete, paths
 
 
 def gains_toml(ctx: Context, c: Candidate, label: str, path: Path) -> str:
@@ -181,43 +198,54 @@ class TrialRecorder:
         self.ctx = ctx
 
     def __call__(self, asked: list[optuna.trial.Trial], batch: Batch) -> None:
-        """Write one recording per trial and scenario."""
+        """Write one recording per trial and scenario.
+
+        Each is written under a temporary name, listed in the folder's manifest and renamed
+        into place: a kill leaves a temporary, never an unlisted recording.
+        """
+        from ikservo.sim.runs.output import new_run_id
+        from ikservo.sim.runs.recovery import temporary
+
         folder = self.ctx.folder / "recordings"
         folder.mkdir(exist_ok=True)
         for plan in self.ctx.plans:
             for kept in batch.runs.get(plan.scenario.name, []):
-                _write_recordings(folder, plan, kept, [asked[i].number for i in kept.sims])
+                numbers = [asked[i].number for i in kept.sims]
+                names = [_recording_name(n, plan) for n in numbers]
+                temps = [temporary(folder / n, "new", new_run_id()) for n in names]
+                _write_recordings(temps, plan, kept)
+                written = {f"recordings/{n}": t for n, t in zip(names, temps, strict=True)}
+                adopt_renamed(self.ctx.folder, written)
 
 
 def _recording_name(number: int, plan: Plan) -> str:
     return f"trial_{number:05d}_{plan.scenario.name}.rrd"
 
 
-def _write_recordings(folder: Path, plan: Plan, kept: KeptRun, numbers: list[int]) -> list[str]:
-    """One recording per simulation of a kept run, named by trial number; the file names."""
+def _write_recordings(files: list[Path], plan: Plan, kept: KeptRun) -> None:
+    """One recording per simulation of a kept run, into ``files`` (one per simulation)."""
     from ikservo.sim import recording
     from ikservo.sim.scenario.scenario import to_tables
     from ikservo.sim.scenario.toml_writer import dump_toml
 
-    names = [_recording_name(n, plan) for n in numbers]
-    paths: list[Path | None] = [folder / n for n in names]
-    ids = [recording.new_recording_id() for _ in names]
+    paths: list[Path | None] = list(files)
+    ids = [recording.new_recording_id() for _ in files]
     toml = dump_toml(to_tables(plan.scenario))
     recording.write(kept.data, kept.ee, kept.metrics, toml, paths, ids)
-    return names
 
 
 def _record(
     folder: Path, plans: list[Plan], ctx: Context, numbers: list[int], cands: list[Candidate]
-) -> dict[str, Path]:
+) -> list[str]:
+    """Record the candidates on each plan into ``folder/recordings``; the relative paths."""
     (folder / "recordings").mkdir(exist_ok=True)
-    written = {}
+    written = []
     for plan in plans:
         batch = Evaluator([plan], ctx.objectives, ctx.plants).evaluate(cands, keep=True)
         for kept in batch.runs.get(plan.scenario.name, []):
-            chosen = [numbers[i] for i in kept.sims]
-            for n in _write_recordings(folder / "recordings", plan, kept, chosen):
-                written[f"recordings/{n}"] = folder / "recordings" / n
+            names = [_recording_name(numbers[i], plan) for i in kept.sims]
+            _write_recordings([folder / "recordings" / n for n in names], plan, kept)
+            written += [f"recordings/{n}" for n in names]
     return written
 
 

@@ -35,8 +35,8 @@ from ikservo.sim.tuning.study import Context
 STEP_SECONDS = 0.5
 
 
-def write(ctx: Context, best: optuna.trial.FrozenTrial | None) -> dict[str, Path]:
-    """Write the PNGs that can be drawn; return them by name."""
+def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> dict[str, Path]:
+    """Write the PNGs that can be drawn into ``folder``; return them by name."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,10 +73,10 @@ def write(ctx: Context, best: optuna.trial.FrozenTrial | None) -> dict[str, Path
             fig = np.ravel(np.asarray(ax, dtype=object))[0].figure
             fig.set_size_inches(8, 5)
             fig.tight_layout()
-            out[name] = _save(fig, ctx.folder / name)
+            out[name] = _save(fig, folder / name)
             plt.close(fig)
     if best is not None:
-        out["step_response.png"] = _step_plot(ctx, best)
+        out["step_response.png"] = _step_plot(ctx, best, folder)
     return out
 
 
@@ -87,7 +87,7 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
+def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from ikservo.controllers.step_test import simulate_joint_step
@@ -122,6 +122,6 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial) -> Path:
         fontsize=9,
     )
     fig.tight_layout()
-    path = _save(fig, ctx.folder / "step_response.png")
+    path = _save(fig, folder / "step_response.png")
     plt.close(fig)
     return path

@@ -1,7 +1,9 @@
 """A tuning study: its setup (stored with it and checked) and its sampler.
 
-:func:`open_context` loads and plans the scenarios, resolves the search space on the first
-scenario's plants, opens the storage and creates the study or loads it. A study stores what
+:func:`plan_scenarios` loads and plans the scenarios (one arm), :func:`resolve` reads the search
+space on the first scenario's plants and checks the objectives against its joints, and
+:func:`find_study` looks the study up and checks it, reading only; :func:`open_context` then
+creates the study (when new) once every input has been checked. A study stores what
 makes its trials comparable as user attributes (``ikservo.space``, ``ikservo.objectives``,
 ``ikservo.scenarios``) plus the baselines; a worker that continues it with anything else is
 refused (exit 2). :func:`work` is one worker's ask-and-tell loop: per batch, fail the trials of
@@ -48,6 +50,25 @@ def objective_texts(s: Settings) -> tuple[str, ...]:
     return DEFAULT_PAIR if s.sampler == "nsga2" else (DEFAULT,)
 
 
+@dataclass(frozen=True)
+class Setup:
+    """What makes a study's trials comparable, resolved from the options before anything opens.
+
+    Attributes:
+        plans: the tuning scenarios, planned.
+        plants: the first scenario's joint plants (the space's defaults are placed on them).
+        space: the search space.
+        objectives: the objectives, checked against the arm's joints.
+        stored: what the study keeps of them (user attributes ``ikservo.space`` …), JSON-ready.
+    """
+
+    plans: list[Plan]
+    plants: list[JointPlant]
+    space: SearchSpace
+    objectives: list[Objective]
+    stored: dict[str, Any]
+
+
 @dataclass
 class Context:
     """A worker's open study and what it evaluates with."""
@@ -65,8 +86,20 @@ class Context:
     folder: Path
 
 
-def plan_scenarios(names: tuple[str, ...], overrides: tuple[str, ...]) -> list[Plan]:
-    """Load (with the overrides), check and plan each scenario, once."""
+def plan_scenarios(
+    names: tuple[str, ...], overrides: tuple[str, ...], role: str = "tune"
+) -> list[Plan]:
+    """Load (with the overrides), check and plan each scenario, once; all of one arm.
+
+    Args:
+        names: scenario names or files.
+        overrides: ``--set`` edits of each.
+        role: how messages name them (``tune``'s scenarios, or ``--holdout``).
+
+    Raises:
+        ConfigError: a scenario that cannot be planned, or scenarios of different arms (naming
+            each scenario's model).
+    """
     from ikservo.sim.planning.plan import make_plan
     from ikservo.sim.scenario.budget import check_budget
     from ikservo.sim.scenario.scenario import load_scenario
@@ -76,86 +109,161 @@ def plan_scenarios(names: tuple[str, ...], overrides: tuple[str, ...]) -> list[P
         scenario = load_scenario(name, overrides)
         check_budget(scenario, 1)
         plans.append(make_plan(scenario))
-    models = {p.chain.joint_names for p in plans}
-    if len(models) > 1:
-        raise ConfigError("tune: the scenarios drive different arms; tune one arm at a time")
+    check_one_arm(plans, role)
     if len({p.scenario.name for p in plans}) != len(plans):
-        raise ConfigError("tune: two scenarios have the same name")
+        raise ConfigError(f"{role}: two scenarios have the same name")
     return plans
 
 
-def open_context(
-    s: Settings, folder: Path, say: Say, create: bool = True, plans: list[Plan] | None = None
-) -> Context:
-    """Plan, resolve the space, open the storage and the study (see the module docstring).
+def arm_of(plan: Plan) -> tuple[str, tuple[str, ...]]:
+    """What makes two scenarios one arm: the model's name and its joints."""
+    return plan.scenario.model.name, tuple(plan.chain.joint_names)
+
+
+def check_one_arm(plans: list[Plan], role: str) -> None:
+    """Refuse plans of more than one arm: one servo is tuned for one arm.
 
     Raises:
-        ConfigError: bad input, or a study made with another space, objective or scenarios.
+        ConfigError: ``role: the scenarios drive different arms (name: model, ...)``.
     """
-    plans = plans or plan_scenarios(s.scenarios, s.overrides)
+    if len({arm_of(p) for p in plans}) > 1:
+        models = ", ".join(f"{p.scenario.name}: {p.scenario.model.name}" for p in plans)
+        raise ConfigError(
+            f"{role}: the scenarios drive different arms ({models}); tune one arm at a time"
+        )
+
+
+def resolve(s: Settings, plans: list[Plan]) -> Setup:
+    """The space (its file read) and the objectives (their joints checked) of the options.
+
+    Raises:
+        ConfigError: naming ``--space FILE: key`` or ``--objective 'TEXT'``.
+    """
     first = plans[0]
     plants = joint_plants(first.nominal, first.chain, first.q0, first.timeline.rates.servo_dt)
     space = load_space(s.space, plants)
-    objectives = [parse_objective(t) for t in objective_texts(s)]
+    joints = list(first.chain.joint_names)
+    objectives = [parse_objective(t, joints) for t in objective_texts(s)]
     if not space.distributions() and s.trials:
-        raise ConfigError(f"{s.space}: every parameter is fixed; nothing to tune")
-    storage, storage_name = open_storage(s.storage, folder, s.heartbeat)
-    setup = {
+        raise ConfigError(f"--space {s.space}: every parameter is fixed; nothing to tune")
+    stored = {
         "space": space.as_dict(),
         "objectives": [o.text for o in objectives],
         "scenarios": {"names": [p.scenario.name for p in plans], "set": list(s.overrides)},
     }
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        study = _study(s, storage, len(objectives), create)
+    return Setup(plans, plants, space, objectives, json.loads(json.dumps(stored)))
+
+
+def find_study(s: Settings, setup: Setup, storage: BaseStorage) -> optuna.Study | None:
+    """The study named ``s.study_name`` in the storage, checked against ``setup``; None if none.
+
+    Reads only: a study is created by :func:`open_context`, once everything is checked.
+
+    Raises:
+        ConfigError: a study made with other objectives, space or scenarios, naming the option.
+    """
+    try:
+        storage.get_study_id_from_name(s.study_name)
+    except KeyError:
+        return None
+    study = optuna.load_study(study_name=s.study_name, storage=storage)
+    check_same(s, study, setup)
+    return study
+
+
+def check_same(s: Settings, study: optuna.Study, setup: Setup) -> None:
+    """Refuse to continue a study with anything that makes its trials incomparable.
+
+    Raises:
+        ConfigError: ``OPTION: the study NAME was made with another KEY (...)``.
+    """
+    given = {
+        "space": f"--space {s.space}" if s.space else "--space (not given: the default space)",
+        "objectives": "--objective"
+        if s.objectives
+        else f"--objective (not given: the default of --sampler {s.sampler})",
+        "scenarios": "the scenarios and --set",
+    }
+    stored = study.user_attrs
+    n, made = len(setup.objectives), len(study.directions)
+    if n != made:
+        old = json.dumps(stored.get(ATTR + "objectives"))[:160]
+        raise ConfigError(
+            f"{given['objectives']}: {n} objective(s), but the study {s.study_name} has {made} "
+            f"({old}); continue it with the same ones, or start a new --study"
+        )
+    if ATTR + "space" not in stored:  # made by a run killed before its setup was stored
+        return
+    for key, value in setup.stored.items():
+        if value != stored.get(ATTR + key):
+            old = json.dumps(stored.get(ATTR + key), separators=(",", ":"))
+            raise ConfigError(
+                f"{given[key]}: the study {s.study_name} was made with another {key} "
+                f"({old[:160]}); continue it with the same one, or start a new --study"
+            )
+
+
+def open_context(
+    s: Settings,
+    folder: Path,
+    say: Say,
+    setup: Setup,
+    storage: tuple[BaseStorage, str],
+    study: optuna.Study | None,
+) -> Context:
+    """Create the study when ``study`` is None, store its setup and baselines once; the context.
+
+    Raises:
+        ConfigError: another process created the study with another setup meanwhile.
+    """
+    store, storage_name = storage
+    if study is None:
+        directions = [optuna.study.StudyDirection.MINIMIZE] * len(setup.objectives)
+        try:
+            study = optuna.create_study(
+                storage=store, study_name=s.study_name, directions=directions
+            )
+        except optuna.exceptions.DuplicatedStudyError:  # another process made it just now
+            study = optuna.load_study(study_name=s.study_name, storage=store)
+            check_same(s, study, setup)
+    first = setup.plans[0]
     stored = study.user_attrs
     if ATTR + "space" not in stored:  # a new study: "space", set last, marks it complete
         say("computing the baselines (pole placement, the manual procedure)")
-        baselines = compute_baselines(first, plants)
+        baselines = compute_baselines(first, setup.plants)
         study.set_user_attr(ATTR + "baselines", baselines.as_dict())
         for key in ("objectives", "scenarios", "space"):
-            study.set_user_attr(ATTR + key, setup[key])
+            study.set_user_attr(ATTR + key, setup.stored[key])
     else:
-        _check_same(s.study_name, stored, setup)
         baselines = Baselines.from_dict(stored[ATTR + "baselines"])
     return Context(
         s,
-        plans,
-        plants,
-        space,
-        objectives,
-        storage,
+        setup.plans,
+        setup.plants,
+        setup.space,
+        setup.objectives,
+        store,
         storage_name,
         study,
         baselines,
-        Evaluator(plans, objectives, plants),
+        Evaluator(setup.plans, setup.objectives, setup.plants),
         folder,
     )
 
 
-def _study(s: Settings, storage: BaseStorage, n_objectives: int, create: bool) -> optuna.Study:
-    directions = [optuna.study.StudyDirection.MINIMIZE] * n_objectives
-    try:
-        if create:
-            return optuna.create_study(
-                storage=storage,
-                study_name=s.study_name,
-                directions=directions,
-                load_if_exists=True,
-            )
-        return optuna.load_study(study_name=s.study_name, storage=storage)
-    except ValueError as exc:  # directions differ from the stored study's
-        raise ConfigError(f"--study {s.study_name}: {exc}") from None
+def worker_context(s: Settings, folder: Path) -> Context:
+    """A worker process's context: the study its parent checked and created, opened again.
 
-
-def _check_same(name: str, stored: dict[str, Any], setup: dict[str, Any]) -> None:
-    for key, value in setup.items():
-        if json.loads(json.dumps(value)) != stored.get(ATTR + key):
-            old = json.dumps(stored.get(ATTR + key), separators=(",", ":"))
-            raise ConfigError(
-                f"--study {name}: the study was made with another {key} ({old[:160]}); "
-                f"continue it with the same one, or start a new --study"
-            )
+    Raises:
+        ConfigError: as in the parent (the study changed meanwhile, or went away).
+    """
+    plans = plan_scenarios(s.scenarios, s.overrides)
+    setup = resolve(s, plans)
+    storage = open_storage(s.storage, folder, s.heartbeat)
+    study = find_study(s, setup, storage[0])
+    if study is None:
+        raise ConfigError(f"--study {s.study_name}: not in the storage any more")
+    return open_context(s, folder, lambda line: None, setup, storage, study)
 
 
 def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.samplers.BaseSampler:

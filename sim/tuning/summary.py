@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 import optuna
 
-from ikservo.models.errors import UnknownNameError
+from ikservo.models.errors import ConfigError, UnknownNameError
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.evaluate import Evaluator, Outcome
 from ikservo.sim.tuning.space import Candidate
-from ikservo.sim.tuning.study import Context, plan_scenarios
+from ikservo.sim.tuning.study import Context, arm_of, plan_scenarios
 
 PREFERRED_HOLDOUT = "figure_eight"
 
@@ -43,29 +43,40 @@ def holdout_plan(plans: list[Plan], overrides: tuple[str, ...], name: str | None
     """The held-out scenario's plan: ``name``, or a shipped scenario of the same arm not tuned on.
 
     Raises:
-        IkservoError: a named scenario that cannot be loaded, or is one of the tuning ones.
+        ConfigError: ``--holdout NAME: …``: a scenario that cannot be loaded or planned, one of
+            the tuning ones, or one of another arm (naming both models).
     """
     from ikservo.sim.scenario.scenario import load_scenario, shipped
 
     tuned = {p.scenario.name for p in plans}
-    joints = plans[0].chain.joint_names
-    if name is not None:
-        (plan,) = plan_scenarios((name,), overrides)
-        if plan.scenario.name in tuned:
-            raise UnknownNameError(
-                "held-out scenario (not a tuning one)", name, set(shipped()) - tuned
-            )
-        if plan.chain.joint_names != joints:
-            raise UnknownNameError("held-out scenario of this arm", name, set(shipped()) - tuned)
-        return plan
     model = plans[0].scenario.model.name
+    if name is not None:
+        role = f"--holdout {name}"
+        plan = _plan(name, overrides, role)
+        if plan.scenario.name in tuned:
+            raise ConfigError(f"{role}: a tuning scenario; give a held-out one (not tuned on)")
+        if arm_of(plan) != arm_of(plans[0]):
+            raise ConfigError(
+                f"{role}: drives {plan.scenario.model.name}, the tuning scenarios {model}; "
+                "give a held-out scenario of the same arm"
+            )
+        return plan
     names = sorted(shipped(), key=lambda n: (n != PREFERRED_HOLDOUT, n))
     for candidate in names:
         if candidate in tuned or load_scenario(candidate).model.name != model:
             continue
-        (plan,) = plan_scenarios((candidate,), overrides)
-        return plan
+        return _plan(candidate, overrides, f"--holdout (not given: {candidate})")
     return None
+
+
+def _plan(name: str, overrides: tuple[str, ...], role: str) -> Plan:
+    """Plan the held-out scenario; a bad-input error names ``role`` first."""
+    try:
+        (plan,) = plan_scenarios((name,), overrides, role)
+    except (ConfigError, UnknownNameError) as exc:
+        text = str(exc)
+        raise ConfigError(text if text.startswith(role) else f"{role}: {text}") from None
+    return plan
 
 
 def compare(

@@ -11,8 +11,10 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import optuna
 from optuna.storages import fail_stale_trials
@@ -45,18 +47,46 @@ class Progress:
         return self.physics_steps / max(self.seconds, 1e-9)
 
 
+class Gate:
+    """Whether a worker starts another batch, and whether it may be ended at once.
+
+    Args:
+        stop: whether a stop was asked (Ctrl-C).
+        busy: a :mod:`multiprocessing` ``Value`` shared with the parent, 1 while the worker
+            holds asked trials; with its lock held the parent ends a worker that is not busy
+            (starting, or between batches) instead of waiting. None: this process's own loop.
+    """
+
+    def __init__(self, stop: Callable[[], bool], busy: Any = None) -> None:
+        """Hold the two."""
+        self.stop, self.busy = stop, busy
+
+    @contextmanager
+    def batch(self) -> Iterator[bool]:
+        """Yield False when a stop was asked (no batch starts); else True, busy until the end."""
+        if self.busy is None:
+            yield not self.stop()
+            return
+        with self.busy.get_lock():
+            go = not self.stop()
+            self.busy.value = int(go)
+        try:
+            yield go
+        finally:
+            self.busy.value = 0
+
+
 def work(
     ctx: Context,
     trials: int,
     worker: int,
-    stop: Callable[[], bool],
+    gate: Gate,
     say: Say,
     on_batch: Callable[[list[optuna.trial.Trial], Batch], None] | None = None,
 ) -> Progress:
     """Run ``trials`` trials in batches (see the module docstring); returns the counts."""
     s, study = ctx.settings, ctx.study
     study.sampler = make_sampler(s, ctx.space, worker)
-    distributions = ctx.space.distributions()
     heartbeat = Heartbeat(ctx.storage, s.heartbeat)
     deadline = math.inf if s.timeout is None else time.monotonic() + s.timeout
     progress = Progress()
@@ -64,46 +94,61 @@ def work(
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)  # ask-and-tell
         while progress.told < trials:
-            if stop():
-                progress.stopped_by = "interrupted"
-                break
-            if time.monotonic() > deadline:
-                progress.stopped_by = "timeout"
-                break
-            if isinstance(
-                study.sampler, optuna.samplers.GridSampler
-            ) and study.sampler.is_exhausted(study):
-                progress.stopped_by = "grid exhausted"
-                break
-            fail_stale_trials(study)
-            asked = [study.ask(distributions) for _ in range(min(s.batch, trials - progress.told))]
-            with heartbeat.running([t._trial_id for t in asked]):
-                try:
-                    candidates = [ctx.space.candidate(t.params) for t in asked]
-                    batch = ctx.evaluator.evaluate(candidates, keep=on_batch is not None)
-                except BaseException as exc:  # a second Ctrl-C, or a bug: fail them now
-                    for t in asked:
-                        heartbeat.done(t._trial_id)
-                        t.set_user_attr(FAIL_REASON, f"not evaluated: {type(exc).__name__}")
-                        study.tell(t, state=TrialState.FAIL)
-                    raise
-                for t, outcome in zip(asked, batch.outcomes, strict=True):
-                    heartbeat.done(t._trial_id)
-                    t.set_user_attr("worker", WORKER)
-                    t.set_user_attr("scenarios", outcome.per_scenario)
-                    if outcome.failure:
-                        t.set_user_attr(FAIL_REASON, outcome.failure)
-                        study.tell(t, state=TrialState.FAIL)
-                        progress.failed += 1
-                    else:
-                        study.tell(t, list(outcome.values))
-            progress.told += len(asked)
-            progress.physics_steps += batch.physics_steps
-            if on_batch is not None:
-                on_batch(asked, batch)
+            with gate.batch() as go:
+                if not go:
+                    progress.stopped_by = "interrupted"
+                    break
+                if not _batch(ctx, trials, progress, deadline, heartbeat, on_batch):
+                    break
             say(_line(ctx, worker, trials, progress))
     progress.finished = time.perf_counter()
     return progress
+
+
+def _batch(
+    ctx: Context,
+    trials: int,
+    progress: Progress,
+    deadline: float,
+    heartbeat: Heartbeat,
+    on_batch: Callable[[list[optuna.trial.Trial], Batch], None] | None,
+) -> bool:
+    """One batch: ask, evaluate, tell; False (and ``stopped_by``) when none may start."""
+    s, study = ctx.settings, ctx.study
+    distributions = ctx.space.distributions()
+    if time.monotonic() > deadline:
+        progress.stopped_by = "timeout"
+        return False
+    if isinstance(study.sampler, optuna.samplers.GridSampler) and study.sampler.is_exhausted(study):
+        progress.stopped_by = "grid exhausted"
+        return False
+    fail_stale_trials(study)
+    asked = [study.ask(distributions) for _ in range(min(s.batch, trials - progress.told))]
+    with heartbeat.running([t._trial_id for t in asked]):
+        try:
+            candidates = [ctx.space.candidate(t.params) for t in asked]
+            batch = ctx.evaluator.evaluate(candidates, keep=on_batch is not None)
+        except BaseException as exc:  # a second Ctrl-C, or a bug: fail them now
+            for t in asked:
+                heartbeat.done(t._trial_id)
+                t.set_user_attr(FAIL_REASON, f"not evaluated: {type(exc).__name__}")
+                study.tell(t, state=TrialState.FAIL)
+            raise
+        for t, outcome in zip(asked, batch.outcomes, strict=True):
+            heartbeat.done(t._trial_id)
+            t.set_user_attr("worker", WORKER)
+            t.set_user_attr("scenarios", outcome.per_scenario)
+            if outcome.failure:
+                t.set_user_attr(FAIL_REASON, outcome.failure)
+                study.tell(t, state=TrialState.FAIL)
+                progress.failed += 1
+            else:
+                study.tell(t, list(outcome.values))
+    progress.told += len(asked)
+    progress.physics_steps += batch.physics_steps
+    if on_batch is not None:
+        on_batch(asked, batch)
+    return True
 
 
 def _line(ctx: Context, worker: int, trials: int, p: Progress) -> str:

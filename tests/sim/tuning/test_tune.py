@@ -189,7 +189,7 @@ def test_a_study_writes_its_outputs_and_compares_three_servos(study_dir: Path) -
     )
 
 
-def test_best_gains_round_trip_through_ikservo_run(study_dir: Path) -> None:
+def test_best_gains_round_trip_through_ikservo_run(study_dir: Path, tmp_path: Path) -> None:
     import json
 
     summary = json.loads((study_dir / "summary.json").read_text())
@@ -216,7 +216,7 @@ def test_best_gains_round_trip_through_ikservo_run(study_dir: Path) -> None:
     assert study.best_value == pytest.approx(value, rel=1e-6)
     flags = [x for s in sets for x in ("--set", s)]
     code = main(["run", "circle", "--gains", str(f), *flags, "--no-record", "--out",
-                 str(study_dir / "run")])  # fmt: skip
+                 str(tmp_path / "run")])  # fmt: skip (not into the tuning folder: refused)
     assert code == 0
 
 
