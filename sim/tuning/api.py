@@ -17,6 +17,7 @@ them needs the usual ``if __name__ == "__main__":`` guard of :mod:`multiprocessi
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from typing import Any
 
 from optuna.storages import BaseStorage
 
-from ikservo.models.errors import checked_path, shown_path
+from ikservo.models.errors import ConfigError, checked_path, shown_path
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.folder import TuningFolder
 from ikservo.sim.tuning.folder import check as check_folder
@@ -199,10 +200,12 @@ def _check(s: Settings) -> _Checked:
         label = f"--out (not given: {shown_path(path)})"
     if path.name in ("", ".", ".."):
         path = Path(os.path.abspath(path))
-    place = check_folder(path, label, storage_files(s.storage, path))
+    own = storage_files(s.storage, path)
+    place = check_folder(path, label, own)
     storage = study = None
     journal = path / JOURNAL
-    if s.storage is not None or os.path.lexists(journal):
+    later = s.storage is not None and own and place.new  # a database file in a new --out
+    if (s.storage is not None and not later) or os.path.lexists(journal):
         if s.storage is None:
             journal_damage(journal)  # a broken line refuses; a cut last line is repaired later
         storage = open_storage(s.storage, path, s.heartbeat)
@@ -218,7 +221,12 @@ def _begin(s: Settings, checked: _Checked, say: Callable[[str], None]) -> Contex
         notes += [n for n in [repair_journal(path / JOURNAL)] if n]
     for note in notes:
         print(f"ikservo: {note}", file=sys.stderr)
-    storage = checked.storage or open_storage(s.storage, path, s.heartbeat)
+    try:
+        storage = checked.storage or open_storage(s.storage, path, s.heartbeat)
+    except ConfigError:  # a database file in the new folder: the folder goes with it
+        if checked.folder.new:
+            shutil.rmtree(path, ignore_errors=True)
+        raise
     return open_context(s, path, say, checked.setup, storage, checked.study)
 
 

@@ -100,8 +100,8 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
         self._interval, self._callback = interval, callback
         try:
             super().__init__(JournalFile(path))
-        except (KeyError, ValueError, TypeError, IndexError, AttributeError) as exc:
-            line = self._replay_result.log_number_read
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError, AssertionError) as exc:
+            line = self._replay_result.log_number_read  # counted before the line is applied
             why = (str(exc).strip().splitlines() or [""])[0][:80]
             raise ConfigError(
                 f"{shown_path(path)}: line {line}: not a record Optuna can replay "
