@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -222,3 +223,50 @@ def test_two_workers_on_postgresql(postgres: str, tmp_path: Path) -> None:
                                  "--storage", postgres))  # fmt: skip
     assert code == 0, err
     assert len(optuna.load_study(study_name="tune-planar_2r", storage=postgres).trials) == 10
+
+
+def _marked(token: str, workers: bool = False) -> set[int]:
+    """The live processes whose environment holds ``IKSERVO_TEST_MARK=token`` (``workers``: the
+    spawned workers alone, not the parent or multiprocessing's resource tracker)."""
+    found = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            marked = f"IKSERVO_TEST_MARK={token}".encode() in (proc / "environ").read_bytes()
+            zombie = (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+            cmdline = (proc / "cmdline").read_bytes()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        worker = b"spawn_main" in cmdline and b"resource_tracker" not in cmdline
+        if marked and not zombie and (worker or not workers):
+            found.add(int(proc.name))
+    return found
+
+
+def test_ctrl_c_while_a_worker_starts_ends_every_worker_within_a_batch(tmp_path: Path) -> None:
+    """Ctrl-C after the parent's first batch, worker 1 still importing and planning: it is ended
+    at once (it holds no trial), the parent after its batch; exit 130, no process left behind."""
+    token = uuid.uuid4().hex
+    cmd = [sys.executable, "-m", "ikservo.sim.cli.main", "tune", *SCENARIO, "--out",
+           str(tmp_path / "w"), "--workers", "2", "--trials", "400", "--batch", "2",
+           "--set", "duration=3"]  # fmt: skip
+    env = os.environ | {"IKSERVO_TEST_MARK": token}
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    assert p.stdout is not None
+    for line in p.stdout:  # the parent's first batch is done; worker 1 is still starting
+        if line.startswith("worker 0:"):
+            break
+    assert _marked(token, workers=True)
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    while _marked(token, workers=True) and time.monotonic() - sent < 30:
+        time.sleep(0.02)
+    workers_gone = time.monotonic() - sent
+    code, _, err = _finish(p)
+    elapsed = time.monotonic() - sent
+    assert code == 130, err
+    assert "Traceback" not in err and len(err.splitlines()) <= 2, err
+    assert workers_gone < 3.0, f"workers took {workers_gone:.1f} s to stop"  # a batch + 1 s
+    assert elapsed < 30, f"{elapsed:.1f} s to exit"  # the outputs are written after the stop
+    assert not _marked(token)
