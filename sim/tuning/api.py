@@ -31,15 +31,10 @@ from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.folder import TuningFolder
 from ikservo.sim.tuning.folder import check as check_folder
 from ikservo.sim.tuning.folder import create as create_folder
+from ikservo.sim.tuning.journal_check import journal_damage, repair_journal
 from ikservo.sim.tuning.processes import StopFlag, Workers
 from ikservo.sim.tuning.settings import Settings
-from ikservo.sim.tuning.storage import (
-    JOURNAL,
-    journal_damage,
-    open_storage,
-    repair_journal,
-    storage_files,
-)
+from ikservo.sim.tuning.storage import JOURNAL, open_storage, storage_files
 from ikservo.sim.tuning.study import (
     Context,
     Setup,

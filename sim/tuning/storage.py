@@ -31,11 +31,12 @@ import optuna
 from optuna.storages import BaseStorage, JournalStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.storages.journal import JournalFileBackend
-from optuna.storages.journal._file import JournalFileSymlinkLock, get_lock_file
+from optuna.storages.journal._file import get_lock_file
 from optuna.storages.journal._storage import JournalOperation
 from optuna.trial import FrozenTrial, TrialState
 
-from ikservo.models.errors import ConfigError, read_bytes, shown_path
+from ikservo.models.errors import ConfigError, shown_path
+from ikservo.sim.tuning.journal_check import DAMAGED
 
 JOURNAL = "study.journal"  # the default storage's file name in the output folder
 JOURNAL_LOCK = JOURNAL + ".lock"  # Optuna's lock beside it (a symbolic link, while held)
@@ -105,7 +106,7 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
             why = (str(exc).strip().splitlines() or [""])[0][:80]
             raise ConfigError(
                 f"{shown_path(path)}: line {line}: not a record Optuna can replay "
-                f"({type(exc).__name__}: {why}); {_DAMAGED}"
+                f"({type(exc).__name__}: {why}); {DAMAGED}"
             ) from None
 
     def record_heartbeat(self, trial_id: int) -> None:
@@ -132,80 +133,6 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
     ) -> Callable[[optuna.Study, FrozenTrial], None] | None:
         """The callback for a trial failed by its stale heartbeat."""
         return self._callback
-
-
-_DAMAGED = "the study journal is damaged (move it away to start the study anew)"
-
-
-def journal_damage(path: Path) -> int | None:
-    """Check a study journal line by line, reading only.
-
-    Returns:
-        the bytes to keep when the last line was cut short (what a crash leaves: Optuna writes
-        each line whole, newline included), or None when the file is whole or absent.
-
-    Raises:
-        ConfigError: ``FILE: line N: why``: a line in the middle, or a whole last line, that is
-            not UTF-8, not JSON or not an Optuna journal record.
-    """
-    if not os.path.lexists(path):
-        return None
-    data = read_bytes(path)
-    lines = data.split(b"\n")
-    tail = lines.pop()  # after the last newline: empty, or a line cut short
-    for number, line in enumerate(lines, 1):
-        if why := _record_problem(line):
-            raise ConfigError(f"{shown_path(path)}: line {number}: {why}; {_DAMAGED}")
-    if not tail:
-        return None
-    if not _cut_record(tail):
-        why = "not the start of an Optuna journal record, and no newline"
-        raise ConfigError(f"{shown_path(path)}: line {len(lines) + 1}: {why}; {_DAMAGED}")
-    return len(data) - len(tail)
-
-
-_START = b'{"op_code":'  # how every line Optuna writes begins (json.dumps, op_code first)
-
-
-def _cut_record(tail: bytes) -> bool:
-    """Whether ``tail`` can be a record cut short: its start, UTF-8 up to a cut character."""
-    if not (tail.startswith(_START) or _START.startswith(tail)):
-        return False
-    try:
-        tail.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        return exc.reason == "unexpected end of data"
-    return True
-
-
-def _record_problem(line: bytes) -> str | None:
-    try:
-        record = json.loads(line.decode("utf-8"))
-    except UnicodeDecodeError:
-        return "not UTF-8 text"
-    except ValueError:
-        return "not a JSON record"
-    if not isinstance(record, dict) or type(record.get("op_code")) is not int:
-        return "not an Optuna journal record (no op_code)"
-    return None
-
-
-def repair_journal(path: Path) -> str | None:
-    """Cut a journal's last line when a crash left it unfinished (under Optuna's file lock).
-
-    Returns:
-        the line to say, or None when nothing was cut.
-    """
-    if journal_damage(path) is None:  # the usual case: whole
-        return None
-    with get_lock_file(JournalFileSymlinkLock(str(path))):  # no writer is midway now
-        keep = journal_damage(path)
-        if keep is None:
-            return None
-        cut = path.stat().st_size - keep
-        os.truncate(path, keep)
-    where = shown_path(path)
-    return f"recovered {where}: removed its last line ({cut} bytes), cut short by a crash"
 
 
 def open_storage(url: str | None, folder: Path, interval: int) -> tuple[BaseStorage, str]:

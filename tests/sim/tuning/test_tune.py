@@ -215,8 +215,8 @@ def test_best_gains_round_trip_through_ikservo_run(study_dir: Path, tmp_path: Pa
     )
     assert study.best_value == pytest.approx(value, rel=1e-6)
     flags = [x for s in sets for x in ("--set", s)]
-    run = tmp_path / "run"  # not into the tuning folder: refused there
-    code = main(["run", "circle", "--gains", str(f), *flags, "--no-record", "--out", str(run)])
+    folder = tmp_path / "run"  # not into the tuning folder: refused there
+    code = main(["run", "circle", "--gains", str(f), *flags, "--no-record", "--out", str(folder)])
     assert code == 0
 
 
