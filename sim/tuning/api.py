@@ -22,9 +22,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-from optuna.storages import BaseStorage
+from typing import TYPE_CHECKING, Any
 
 from ikservo.models.errors import ConfigError, checked_path, shown_path
 from ikservo.sim.planning.plan import Plan
@@ -44,6 +42,9 @@ from ikservo.sim.tuning.study import (
     resolve,
 )
 from ikservo.sim.tuning.worker import Progress, work
+
+if TYPE_CHECKING:
+    from optuna.storages import BaseStorage
 
 
 @dataclass(frozen=True)
@@ -199,7 +200,7 @@ def _check(s: Settings) -> _Checked:
     place = check_folder(path, label, own)
     storage = study = None
     journal = path / JOURNAL
-    later = s.storage is not None and own and place.new  # a database file in a new --out
+    later = s.storage is not None and len(own) > 2 and place.new  # a database in a new --out
     if (s.storage is not None and not later) or os.path.lexists(journal):
         if s.storage is None:
             journal_damage(journal)  # a broken line refuses; a cut last line is repaired later

@@ -142,16 +142,28 @@ def create(folder: TuningFolder) -> list[str]:
     path = folder.path
     try:
         if folder.new:
-            path.mkdir(parents=True, exist_ok=True)
-            with locked(path, wait=True):
-                if manifest.read(path, MANIFEST) is None:  # another tune may have made it
-                    empty = manifest.Manifest(new_run_id(), iso(created_now()), {})
-                    manifest.write(path, empty, MANIFEST)
+            _make(path)
             return []
         with locked(path, wait=True):
             return _settle(path)
     except OSError as exc:
         raise ConfigError(f"{folder.label}: cannot write ({exc.strerror or exc})") from None
+
+
+def _make(path: Path) -> None:
+    """Make DIR with its manifest in one rename, so that no other ``tune`` sees it half made."""
+    empty = manifest.Manifest(new_run_id(), iso(created_now()), {})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temp = temporary(path, "new", empty.run_id)
+    temp.mkdir()
+    try:
+        manifest.write(temp, empty, MANIFEST)
+        os.rename(temp, path)  # onto an empty folder too; not onto one another tune filled
+    except OSError:
+        if manifest.read(path, MANIFEST) is None:  # not made by another tune meanwhile
+            raise
+    finally:
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def _settle(path: Path) -> list[str]:

@@ -175,18 +175,17 @@ def open_storage(url: str | None, folder: Path, interval: int) -> tuple[BaseStor
 def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
     """The entries a storage keeps in the tuning folder (relative paths), ikservo's unlisted.
 
-    The journal and its lock; for ``sqlite:///FILE`` with FILE in ``folder``, the database and
-    SQLite's files beside it; nothing for a server.
+    The journal and its lock (also under a database: an earlier run's); for ``sqlite:///FILE``
+    with FILE in ``folder``, the database and SQLite's files beside it.
     """
-    if url is None:
-        return (JOURNAL, JOURNAL_LOCK)
-    if not url.startswith("sqlite:///"):
-        return ()
+    journal = (JOURNAL, JOURNAL_LOCK)
+    if url is None or not url.startswith("sqlite:///"):
+        return journal
     db, root = Path(url.removeprefix("sqlite:///")).absolute(), folder.absolute()
     if not db.is_relative_to(root):
-        return ()
+        return journal
     rel = db.relative_to(root).as_posix()
-    return tuple(rel + end for end in ("", "-journal", "-wal", "-shm"))
+    return journal + tuple(rel + end for end in ("", "-journal", "-wal", "-shm"))
 
 
 def dashboard_command(name: str) -> str:
