@@ -184,10 +184,16 @@ class _Checked:
 
 def _check(s: Settings) -> _Checked:
     """Check every input before anything is created (a refusal leaves no trace)."""
+    from ikservo.sim.scenario.budget import check_budget
     from ikservo.sim.tuning.outputs import holdout_plan
 
     plans = plan_scenarios(s.scenarios, s.overrides)
     holdout = holdout_plan(plans, s.overrides, s.holdout)
+    for plan in [*plans, *([holdout] if holdout else [])]:  # B trials, or 3 servos, at once
+        try:
+            check_budget(plan.scenario, max(s.batch, 3))
+        except ConfigError as exc:
+            raise ConfigError(f"--batch {s.batch}: {exc}") from None
     setup = resolve(s, plans)
     if s.out is not None:
         path, label = checked_path(s.out, "--out"), f"--out {shown_path(s.out)}"

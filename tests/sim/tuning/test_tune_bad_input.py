@@ -137,7 +137,7 @@ def _option_cases(root: Path, f: dict[str, Path]) -> Iterator[tuple[str, str, li
             "x*ee_position_rms_m",
             "joint_rms_rad + + ee",
         ],
-        "--batch": ["0", "-3", "x"],
+        "--batch": ["0", "-3", "x", "100000000"],
         "--workers": ["0", "x"],
         "--timeout": ["0", "-1", "nan", "inf", "x"],
         "--record": ["some"],
