@@ -42,7 +42,14 @@ from pathlib import Path
 
 from ikservo.ik.result import TASKS
 from ikservo.ik.tracking.trajectory import MODES, TrackOptions
-from ikservo.models.errors import UnknownNameError, checked_path, shown_path
+from ikservo.models.errors import (
+    SAFE_NAME,
+    SAFE_NAME_CHARS,
+    UnknownNameError,
+    checked_path,
+    name_problem,
+    shown_path,
+)
 from ikservo.sim.scenario.edits import Edits, read_toml
 from ikservo.sim.scenario.gains_file import read_gains_file
 from ikservo.sim.scenario.schema import (
@@ -77,8 +84,15 @@ __all__ = [
     "to_tables",
 ]
 
+# The keys that make the run's length (Scenario.total_time), named by the checks against it
+TOTAL_TIME_KEYS = (
+    "duration",
+    "trajectory.approach_time",
+    "trajectory.duration",
+    "trajectory.hold_time",
+)
 IK_MODES = MODES  # the online IK's modes (ikservo.ik.tracking.trajectory)
-NAME = r"[A-Za-z0-9][A-Za-z0-9_.-]*"  # a name becomes a folder: no separators, no leading dot
+NAME = SAFE_NAME  # a name becomes a folder: no separators, no leading dot (models.errors)
 
 
 @dataclass(frozen=True)
@@ -89,7 +103,7 @@ class Scenario(Record):
     command-line arguments that set keys (see :meth:`origin`).
     """
 
-    name: str = key(pattern=NAME, max_chars=64)
+    name: str = key(check=name_problem, max_chars=SAFE_NAME_CHARS)
     model: ModelSpec = key()
     trajectory: TrajectorySpec = key()
     source: str = field(default="scenario")
@@ -151,6 +165,7 @@ class Scenario(Record):
                 "trajectory.approach_time",
                 f"{self.trajectory.approach_time:g} s leaves no time for the path (the run: "
                 f"{total:g} s)",
+                TOTAL_TIME_KEYS,
             )
         if self.ik_approach is not None and self.ik_task not in (None, "position+approach"):
             raise FieldError(
@@ -159,11 +174,17 @@ class Scenario(Record):
         for name in ("physics_dt", "servo_dt", "ik_dt"):
             dt = getattr(self, name)
             if dt is not None and dt > total:
-                raise FieldError(f"rates.{name}", f"{dt:g} s is longer than the run ({total:g} s)")
+                raise FieldError(
+                    f"rates.{name}",
+                    f"{dt:g} s is longer than the run ({total:g} s)",
+                    TOTAL_TIME_KEYS,
+                )
         for i, d in enumerate(self.disturbances):
             if d.time > total:
                 raise FieldError(
-                    f"disturbance[{i}].time", f"{d.time:g} s is after the run's end ({total:g} s)"
+                    f"disturbance[{i}].time",
+                    f"{d.time:g} s is after the run's end ({total:g} s)",
+                    TOTAL_TIME_KEYS,
                 )
 
 
@@ -235,8 +256,9 @@ def load_scenario(
     data.setdefault("name", path.stem)
     try:
         s = read_record(Scenario, data, source=source, origins=tuple(sorted(edits.origins.items())))
-    except FieldError as exc:
-        raise error_at(edits.origin(exc.key), exc.key, exc.message) from None
+    except FieldError as exc:  # a check across keys names the argument that set one of them
+        edited = [o for k in (exc.key, *exc.related) if (o := edits.origin(k)) != source]
+        raise error_at(edited[0] if edited else source, exc.key, exc.message) from None
     if gains is not None:
         gains.check_model(shown_path(gains_file or ""), s.model.name, s.where("model.name"))
     return s

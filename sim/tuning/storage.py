@@ -36,8 +36,10 @@ from optuna.storages.journal._storage import JournalOperation
 from optuna.trial import FrozenTrial, TrialState
 
 from ikservo.models.errors import ConfigError, shown_path
+from ikservo.sim.tuning.journal_check import DAMAGED
 
 JOURNAL = "study.journal"  # the default storage's file name in the output folder
+JOURNAL_LOCK = JOURNAL + ".lock"  # Optuna's lock beside it (a symbolic link, while held)
 BEAT = "heartbeat_unix_s"  # the journal's heartbeat, a trial system attribute
 MAX_RETRY = 3  # a trial whose workers keep dying is queued again at most this often
 RDB_SCHEMES = ("sqlite:///", "postgresql+psycopg://", "postgresql://")
@@ -91,9 +93,21 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
         interval: int,
         callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
     ) -> None:
-        """Open (or create) the journal."""
-        super().__init__(JournalFile(path))
+        """Open (or create) the journal.
+
+        Raises:
+            ConfigError: ``FILE: line N: …``, a line Optuna cannot replay.
+        """
         self._interval, self._callback = interval, callback
+        try:
+            super().__init__(JournalFile(path))
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError, AssertionError) as exc:
+            line = self._replay_result.log_number_read  # counted before the line is applied
+            why = (str(exc).strip().splitlines() or [""])[0][:80]
+            raise ConfigError(
+                f"{shown_path(path)}: line {line}: not a record Optuna can replay "
+                f"({type(exc).__name__}: {why}); {DAMAGED}"
+            ) from None
 
     def record_heartbeat(self, trial_id: int) -> None:
         """Record that the trial's worker is alive now."""
@@ -151,10 +165,27 @@ def open_storage(url: str | None, folder: Path, interval: int) -> tuple[BaseStor
             heartbeat_stale_trial_callback=retry,
             engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None,
         )
+        storage.get_all_studies()  # reads: a file that is no database fails here, not later
     except Exception as exc:  # SQLAlchemy's errors (no driver, no server, bad credentials)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"--storage {shown_path(url)}: cannot open: {first}") from None
     return storage, url
+
+
+def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
+    """The entries a storage keeps in the tuning folder (relative paths), ikservo's unlisted.
+
+    The journal and its lock (also under a database: an earlier run's); for ``sqlite:///FILE``
+    with FILE in ``folder``, the database and SQLite's files beside it.
+    """
+    journal = (JOURNAL, JOURNAL_LOCK)
+    if url is None or not url.startswith("sqlite:///"):
+        return journal
+    db, root = Path(url.removeprefix("sqlite:///")).absolute(), folder.absolute()
+    if not db.is_relative_to(root):
+        return journal
+    rel = db.relative_to(root).as_posix()
+    return journal + tuple(rel + end for end in ("", "-journal", "-wal", "-shm"))
 
 
 def dashboard_command(name: str) -> str:
