@@ -286,6 +286,8 @@ class Sim(NamedTuple):
     passive: Array
     anti_windup: int
     on_error: bool
+    add_bias: bool  # the nominal model's bias at the measured state into the feedforward
+    observed: bool  # the disturbance observer runs
 
 
 @jit_inline
@@ -298,6 +300,7 @@ def sim_of(c: Call, b: int) -> Sim:
         floats(p.ctrl[b], d.nu), p.warning[b], floats(p.nominal_qpos[b], nq),
         floats(p.nominal_qvel[b], nv), floats(p.nominal_bias[b], nv),
         floats(p.nominal_passive[b], nv), c.modes.anti_windup[b], c.modes.on_error[b] > 0,
+        d.bias > 0, d.observer > 0,
     )  # fmt: skip
 
 
@@ -385,20 +388,20 @@ def run_servo(c: Call, sim: Sim, b: int, k: int, k0: int, row: int, x: Measured)
     hold = span.hold * (k - k0)  # online: the first-order hold's time [s]
     for j in range(w.qpos_adr.shape[0]):
         v = w.dof_adr[j]
-        ff = sp.tau_ff[s, j] + sim.bias[v] if c.dims.bias > 0 else sp.tau_ff[s, j]
-        compensation = 0.0  # τ̂ = −r_k, bounded
-        if c.dims.observer > 0:
+        ff = sp.tau_ff[s, j] + sim.bias[v] if sim.add_bias else sp.tau_ff[s, j]
+        total = ff  # the law's feedforward: with the observer's compensation τ̂ = −r_k, bounded
+        if sim.observed:
             bound = c.observer_params.limit[b, j]
-            compensation = min(max(-c.observer.residual[b, v], -bound), bound)
+            total = ff + min(max(-c.observer.residual[b, v], -bound), bound)
         q_des = sp.q[s, j] + sp.qd[s, j] * hold if hold > 0.0 else sp.q[s, j]
-        given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], ff + compensation)
+        given = JointInput(q_des, x.q[j], x.qd[j], sp.qd[s, j], total)
         t = servo.law(c.params, c.state, b, j, given, sim.anti_windup, sim.on_error)
         sim.ctrl[w.actuator[j]] = t.tau
-        if c.dims.observer > 0:
-            c.observer.torque[b, v] = t.tau
         out.tau[b, row, j], out.p[b, row, j], out.i[b, row, j] = t.tau, t.p, t.i
-        out.d[b, row, j], out.ff[b, row, j] = t.d, t.ff - compensation
-        out.saturated[b, row, j], out.observer[b, row, j] = t.saturated, compensation
+        out.d[b, row, j], out.ff[b, row, j], out.saturated[b, row, j] = t.d, ff, t.saturated
+        if sim.observed:  # (without, the observer term stays the zeros it was made with)
+            c.observer.torque[b, v] = t.tau
+            out.observer[b, row, j] = total - ff
 
 
 @jit_inline

@@ -82,8 +82,9 @@ class Buffers(NamedTuple):
 
 def outputs(nsim: int, rows: int, n: int) -> tuple[Trace, ServoTerms]:
     """A trace and servo terms of ``rows`` ticks for every simulation, (N, rows, n) each."""
-    q, qd = np.empty((nsim, rows, n)), np.empty((nsim, rows, n))
-    return Trace(q, qd), ServoTerms(*(np.empty((nsim, rows, n)) for _ in ServoTerms._fields))
+    q, qd, tau, p, i, d, ff, sat = (np.empty((nsim, rows, n)) for _ in range(8))
+    observer = np.zeros((nsim, rows, n))  # written only by a tick with an observer
+    return Trace(q, qd), ServoTerms(tau, p, i, d, ff, sat, observer)
 
 
 def buffers(nsim: int, ticks: int, n: int, noisy: bool) -> Buffers:
