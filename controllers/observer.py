@@ -12,7 +12,7 @@ from τ, q and q̇ alone (no q̈). Every model term comes from the controller's 
 (never the plant's), at the measured state. The servo adds the compensation τ̂ = −r, bounded per
 joint, to its feedforward: τ = PID + τ_ff + τ̂ (so the anti-windup sees the total).
 
-Discrete form, at servo tick k with period h (:func:`ikservo.sim.loop._tick.observe`):
+Discrete form, at servo tick k with period h (:func:`ikservo.sim.loop._tick_observer.observe`):
 
     p_k = M_k q̇_k,     Ṁ q̇ h ≈ M_k q̇_{k−1} − p_{k−1}   (two ``mj_mulM`` products, no dense M)
     S_k = S_{k−1} + h (τ_{k−1} + τ_pass,k−1 − c_{k−1} + r_{k−1}) + (M_k q̇_{k−1} − p_{k−1})

@@ -3,11 +3,12 @@
 A tick of simulation b: apply the disturbance events that are due, measure (the true state into
 the trace, the noisy one into the servo), run the nominal model at the measured state when asked
 (for its bias, or for the disturbance observer, :mod:`ikservo.controllers.observer`), update the
-observer, run the servo joint by joint and write the torques, step the physics
-``substeps`` times, and check the new state (MuJoCo's warning counters, which rise when it resets
-a simulation that blew up, and the joint speeds). :func:`run_one` runs a call's ticks of one
-simulation; simulations are independent, so a simulation gives the same bits alone or in a batch,
-on any thread (:mod:`ikservo.sim.loop._tick_call` runs them).
+observer (:mod:`ikservo.sim.loop._tick_observer`), run the servo joint by joint and write the
+torques, step the physics ``substeps`` times, and check the new state (MuJoCo's warning
+counters, which rise when it resets a simulation that blew up, and the joint speeds).
+:func:`run_one` runs a call's ticks of one simulation; simulations are independent, so a
+simulation gives the same bits alone or in a batch, on any thread
+(:mod:`ikservo.sim.loop._tick_call` runs them).
 
 The records below are what a call reads and writes (:class:`Call`); the event kinds and the
 divergence codes are the kernel's. :class:`ikservo.sim.loop.closed_loop.ClosedLoop` fills and reads
@@ -22,10 +23,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers import _servo_kernel as servo
-from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, call_mul, floats, ints
+from ikservo.controllers._mujoco_c import WARNINGS, MjFunctions, call, floats, ints
 from ikservo.controllers._servo_kernel import JointInput, ServoParams, ServoState
 from ikservo.controllers.pid import ServoTerms
 from ikservo.ik._jit import jit_inline
+from ikservo.sim.loop._tick_observer import Nominal, observe
+from ikservo.sim.loop._tick_observer import ObserverParams as ObserverParams  # a Call's records
+from ikservo.sim.loop._tick_observer import ObserverState as ObserverState
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -102,44 +106,6 @@ class Modes(NamedTuple):
 
     anti_windup: Index
     on_error: Index
-
-
-class ObserverParams(NamedTuple):
-    """The disturbance observer's parameters (:mod:`ikservo.controllers.observer`).
-
-    Attributes:
-        gain: K_O = 2π·bandwidth per simulation, (N,) [1/s].
-        limit: the bound on |τ̂| per simulation and joint, (N, n) [N·m].
-        dt: the servo period h [s].
-    """
-
-    gain: Array
-    limit: Array
-    dt: float
-
-
-class ObserverState(NamedTuple):
-    """The observer's memory per simulation over the model's dofs, (N, nv) each.
-
-    Attributes:
-        momentum: p_{k−1} = M(q_{k−1}) q̇_{k−1} [kg·m²/s].
-        velocity: q̇_{k−1}, the measured velocity [rad/s].
-        drift: (τ_pass − c)_{k−1}, passive minus bias forces [N·m].
-        torque: τ_{k−1}, the torque applied over the last period [N·m].
-        integral: S_{k−1} [N·m·s].
-        residual: r_{k−1}, the estimate of τ_ext before its bound [N·m].
-        product: scratch for M(q_k)·v.
-        ticks: updates since the reset, (N,) (0: the next tick primes the observer).
-    """
-
-    momentum: Array
-    velocity: Array
-    drift: Array
-    torque: Array
-    integral: Array
-    residual: Array
-    product: Array
-    ticks: Index
 
 
 class Status(NamedTuple):
@@ -352,35 +318,6 @@ def nominal_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
 
 
 @jit_inline
-def observe(c: Call, sim: Sim, b: int) -> None:
-    """One update of the momentum observer (its discrete law: :mod:`ikservo.controllers.observer`).
-
-    Reads the nominal model at the measured state (:func:`nominal_at`) and the torque applied over
-    the last period; leaves r_k in ``c.observer.residual[b]``.
-    """
-    o, op, p, nv = c.observer, c.observer_params, c.plant, c.dims.nv
-    model, data = p.nominal_model[b], p.nominal_data[b]
-    product, velocity = o.product[b], o.velocity[b]
-    primed = o.ticks[b] > 0
-    if primed:  # M_k q̇_{k−1}, for Ṁ q̇ h ≈ M_k q̇_{k−1} − p_{k−1}
-        call_mul(c.fn.mul_m, model, data, product.ctypes.data, velocity.ctypes.data)
-        for v in range(nv):
-            o.integral[b, v] += (
-                product[v]
-                - o.momentum[b, v]
-                + op.dt * (o.torque[b, v] + o.drift[b, v] + o.residual[b, v])
-            )
-    call_mul(c.fn.mul_m, model, data, product.ctypes.data, p.nominal_qvel[b])  # p_k = M_k q̇_k
-    for v in range(nv):
-        if not primed:
-            o.integral[b, v] = product[v]
-        o.residual[b, v] = op.gain[b] * (product[v] - o.integral[b, v])
-        o.momentum[b, v], velocity[v] = product[v], sim.nominal_qvel[v]
-        o.drift[b, v] = sim.passive[v] - sim.bias[v]
-    o.ticks[b] += 1
-
-
-@jit_inline
 def run_servo(c: Call, sim: Sim, b: int, k: int, k0: int, row: int, x: Measured) -> None:
     """The servo per joint: its torques into MuJoCo's controls and its terms into the row."""
     w, sp, out, span = c.wiring, c.setpoints, c.terms, c.span
@@ -449,8 +386,12 @@ def run_one(c: Call, b: int, k0: int) -> None:
         measure(c, sim, b, row, x)
         if c.dims.nominal > 0:
             nominal_at(c, sim, b, x)
-        if c.dims.observer > 0:
-            observe(c, sim, b)
+        if sim.observed:
+            nominal = Nominal(
+                c.fn.mul_m, c.plant.nominal_model[b], c.plant.nominal_data[b],
+                sim.nominal_qvel, sim.bias, sim.passive,
+            )  # fmt: skip
+            observe(c.observer, c.observer_params, b, nominal)
         run_servo(c, sim, b, k, k0, row, x)
         if k >= span.last:
             continue
