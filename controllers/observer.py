@@ -69,12 +69,13 @@ class ObserverConfig:
         return self.kind != "none"
 
 
-def observer_gain(bandwidth: float | Array, dt: float) -> Array:
+def observer_gain(bandwidth: float | Array, dt: float, off: bool = False) -> Array:
     """The observer gain K_O = 2π·bandwidth [1/s], checked against the servo period.
 
     Args:
         bandwidth: the pole [Hz], a scalar or one per simulation (N,).
         dt: servo period [s].
+        off: also allow 0 (K_O = 0: the observer's estimate stays 0, as without one).
 
     Raises:
         ConfigError: a bandwidth with K_O·dt > ``MAX_GAIN_DT`` (the discrete observer would ring
@@ -82,7 +83,7 @@ def observer_gain(bandwidth: float | Array, dt: float) -> Array:
     """
     hz = np.atleast_1d(np.asarray(bandwidth, dtype=np.float64))
     top = MAX_GAIN_DT / (2 * math.pi * dt)
-    bad = ~(np.isfinite(hz) & (hz > 0) & (hz <= top))
+    bad = ~(np.isfinite(hz) & ((hz > 0) | (off & (hz == 0))) & (hz <= top))
     if np.any(bad):
         raise ConfigError(
             f"observer bandwidth {hz[bad][0]:g} Hz: allowed > 0 and <= {top:.3g} Hz at a servo "

@@ -164,7 +164,8 @@ class ClosedLoop:
             anti_windup: the anti-windup mode per simulation, N names; default the servo
                 configuration's.
             observer_bandwidth: the disturbance observer's bandwidth [Hz] per simulation, (N,)
-                or a scalar; default the spec's (ignored without an observer).
+                or a scalar (0: off for that simulation); default the spec's (ignored without an
+                observer).
             only: reset just these simulations (indices (R,)), the others running on (a vector
                 env's autoreset); gains, filter, modes and the tick count (events' clock) stay.
         """
@@ -242,7 +243,7 @@ class ClosedLoop:
         if not spec.observer.on:
             return
         hz = spec.observer.bandwidth if bandwidth is None else bandwidth
-        gain = observer_gain(np.asarray(hz, dtype=np.float64), spec.servo.dt)
+        gain = observer_gain(np.asarray(hz, dtype=np.float64), spec.servo.dt, off=True)
         if gain.size not in (1, self.nsim):
             raise ConfigError(f"reset: give {self.nsim} observer bandwidths, got {gain.size}")
         self.observer_params.gain[:] = gain

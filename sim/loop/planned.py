@@ -137,6 +137,7 @@ def run(
     anti_windup: Sequence[str] | None = None,
     seeds: npt.ArrayLike | None = None,
     loop: ClosedLoop | None = None,
+    observer_bandwidth: npt.ArrayLike | None = None,
 ) -> RunData:
     """Run the plan for ``nsim`` simulations (seeds ``seed`` … ``seed + nsim − 1``).
 
@@ -149,13 +150,15 @@ def run(
         anti_windup: per-simulation anti-windup mode names, nsim; default the plan's.
         seeds: per-simulation noise seeds, (nsim,); default as above.
         loop: a closed loop of ``loop_spec(plan)`` and nsim simulations to reuse (it is reset).
+        observer_bandwidth: per-simulation observer bandwidth [Hz], (nsim,) (0: off); default
+            the loop's (it needs a loop with an observer).
     """
     loop = loop or ClosedLoop(loop_spec(plan), nsim)
     if loop.nsim != nsim:
         raise ConfigError(f"run: the loop has {loop.nsim} simulations, not {nsim}")
     loop.reset(
         plan.q0, plan.scenario.seed + np.arange(nsim) if seeds is None else seeds, gains,
-        filter_tau=filter_tau, anti_windup=anti_windup,
+        filter_tau=filter_tau, anti_windup=anti_windup, observer_bandwidth=observer_bandwidth,
     )  # fmt: skip
     start = time.perf_counter()
     measured = loop.run(plan.setpoints, progress)

@@ -53,7 +53,12 @@ class Baselines:
     def from_dict(cls, data: dict[str, Any]) -> Baselines:
         """Rebuild what :meth:`as_dict` stored."""
         candidates = {
-            k: Candidate(PIDGains(c["kp"], c["ki"], c["kd"]), c["filter_tau_s"], c["anti_windup"])
+            k: Candidate(
+                PIDGains(c["kp"], c["ki"], c["kd"]),
+                c["filter_tau_s"],
+                c["anti_windup"],
+                c.get("observer_hz"),
+            )
             for k, c in data["candidates"].items()
         }
         return cls(candidates, data["manual_trials"])

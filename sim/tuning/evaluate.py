@@ -15,6 +15,7 @@ undefined.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ikservo.controllers.observer import ObserverConfig
 from ikservo.controllers.placement import JointPlant
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.planned import RunData, loop_spec, run
@@ -94,9 +96,9 @@ class Evaluator:
         self, plans: Sequence[Plan], objectives: Sequence[Objective], plants: Sequence[JointPlant]
     ) -> None:
         """Keep the plans; loops are built on first use."""
-        self.plans, self.objectives = list(plans), list(objectives)
+        self.plans, self.objectives, self.plants = list(plans), list(objectives), list(plants)
         self._plant_models = [_sampled(p) for p in plants]
-        self._loops: dict[tuple[int, int], ClosedLoop] = {}
+        self._loops: dict[tuple[int, int, bool], ClosedLoop] = {}
 
     def evaluate(self, candidates: Sequence[Candidate], keep: bool = False) -> Batch:
         """Score every candidate on every scenario (see the module docstring)."""
@@ -143,9 +145,15 @@ class Evaluator:
 
     def unstable(self, c: Candidate) -> str:
         """Why the linear prediction says the candidate's loop is unstable ("" if it is not)."""
+        from ikservo.controllers.design import loops
+
         for j, (name, Ad, Bd, dt) in enumerate(self._plant_models):
             ki = c.gains.ki[j]
             A = _closed_loop(Ad, Bd, dt, c.gains.kp[j], ki, c.gains.kd[j], c.filter_tau)
+            if c.observer_hz:  # the loop with the observer (design.loops' T: one more state)
+                g = c.gains
+                _, T, _ = loops(self.plants[j], g.kp[j], ki, g.kd[j], c.filter_tau, c.observer_hz)
+                A = np.asarray(T.A)
             if ki == 0:  # the integral is then a constant: a mode at z = 1 that nothing excites
                 A = np.delete(np.delete(A, 2, axis=0), 2, axis=1)
             radius = float(np.abs(np.linalg.eigvals(A)).max())
@@ -157,17 +165,32 @@ class Evaluator:
         return ""
 
     def _run(self, s: int, plan: Plan, group: list[Candidate]) -> RunData:
-        """One batched simulation of a plan: per simulation its gains, filter and anti-windup."""
-        key = (s, len(group))
+        """One batched simulation of a plan, each simulation with its candidate's servo.
+
+        Gains, filter, anti-windup mode and, when the space searches it, the observer's bandwidth
+        (then every simulation runs with an observer, 0 Hz being off).
+        """
+        searched = [c.observer_hz for c in group if c.observer_hz is not None]
+        key = (s, len(group), bool(searched))
         loop = self._loops.get(key)
         if loop is None:
-            loop = self._loops[key] = ClosedLoop(loop_spec(plan), len(group))
+            spec = loop_spec(plan)
+            if searched and not spec.observer.on:
+                top = max(max(searched), 1.0)  # the spec's default; each simulation sets its own
+                observer = ObserverConfig("momentum", top, spec.observer.limit)
+                spec = dataclasses.replace(spec, nominal=plan.nominal, observer=observer)
+            loop = self._loops[key] = ClosedLoop(spec, len(group))
+        bandwidth = None
+        if searched:
+            own = plan.observer.bandwidth if plan.observer.on else 0.0
+            bandwidth = np.array([own if c.observer_hz is None else c.observer_hz for c in group])
         kp, ki, kd = (np.stack([getattr(c.gains, k) for c in group]) for k in ("kp", "ki", "kd"))
         return run(
             plan, len(group), gains=(kp, ki, kd),
             filter_tau=np.array([c.filter_tau for c in group]),
             anti_windup=[c.anti_windup for c in group],
             seeds=np.full(len(group), plan.scenario.seed), loop=loop,
+            observer_bandwidth=bandwidth,
         )  # fmt: skip
 
 

@@ -85,7 +85,10 @@ def _write(
     rows = summary["candidates"]
     for name, row in rows.items():
         file = "best_gains.toml" if name == "tuned" else f"{name}_gains.toml"
-        cand = Candidate(PIDGains(**row["gains"]), row["filter_tau_s"], row["anti_windup"])
+        cand = Candidate(
+            PIDGains(**row["gains"]), row["filter_tau_s"], row["anti_windup"],
+            row.get("observer_hz"),
+        )  # fmt: skip
         label = (
             f"trial {best.number} of study {study.study_name}" if best and name == "tuned" else name
         )
@@ -121,11 +124,16 @@ def gains_toml(ctx: Context, c: Candidate, label: str, path: Path) -> str:
         f"# {label}: the servo of ikservo tune\n# objectives: {objectives}\n"
         f"# `--gains` takes [servo.gains]; reproduce the tuned run with:\n#   {command}\n"
     )
-    servo = {
+    servo: dict[str, Any] = {
         "anti_windup": c.anti_windup,
         "filter_tau": c.filter_tau,
         "gains": gains_table(c.gains),
     }
+    if c.observer_hz is not None:  # searched: the file says which observer the servo had
+        on = c.observer_hz > 0
+        servo["observer"] = (
+            {"type": "momentum", "bandwidth": c.observer_hz} if on else {"type": "none"}
+        )
     return gains_file_text(ctx.plans[0].scenario.model.name, servo, header)  # names the model
 
 

@@ -9,7 +9,8 @@ Two kinds of coordinates, per joint group (one parameter set shared by the group
 - ``raw``: kp [N·m/rad], ki [N·m/(rad·s)] and kd [N·m·s/rad] themselves.
 
 Besides the gains, every trial picks the derivative filter's time constant [s] (one for all
-joints) and the anti-windup mode. A space file (TOML) sets any of these; what it leaves out
+joints), the anti-windup mode and, when the file asks, the disturbance observer's bandwidth
+(:mod:`ikservo.controllers.observer`). A space file (TOML) sets any of these; what it leaves out
 takes the defaults below::
 
     coordinates = "placement"       # or "raw"
@@ -17,6 +18,8 @@ takes the defaults below::
     damping = [0.4, 2.0]            # ζ, uniform (placement)
     kp = [10.0, 1e5]                # [N·m/rad], log-uniform (raw; ki, kd alike)
     filter_tau_s = [0.0, 0.002]     # [s], uniform; one number (or [x, x]) fixes it
+    observer_hz = [0.0, 40.0]       # [Hz], uniform: the momentum observer's bandwidth, 0 off
+                                    # (default: not searched, the scenarios' own servo)
     anti_windup = ["none", "clamp", "conditional", "back_calculation"]  # one name fixes it
     grid_points = 3                 # values per parameter for --sampler grid
 
@@ -83,11 +86,14 @@ class Candidate:
         gains: per-joint gains, shape (n,) each.
         filter_tau: derivative filter time constant [s].
         anti_windup: one of :class:`ikservo.controllers.pid.AntiWindup`'s values.
+        observer_hz: the disturbance observer's bandwidth [Hz] (0: none); None: the scenarios'
+            own servo.
     """
 
     gains: PIDGains
     filter_tau: float
     anti_windup: str
+    observer_hz: float | None = None
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,7 @@ class SearchSpace:
         anti_windup: the anti-windup modes to choose from; one: fixed.
         grid_points: values per continuous parameter for the grid sampler.
         plants: the joints' plants the placement maps through, in chain order.
+        observer_hz: (low, high) of the observer's bandwidth [Hz]; None: not searched.
     """
 
     coordinates: str
@@ -109,6 +116,7 @@ class SearchSpace:
     anti_windup: tuple[str, ...]
     grid_points: int
     plants: tuple[JointPlant, ...]
+    observer_hz: tuple[float, float] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The space as JSON-ready data (what a study stores in its user attrs)."""
@@ -129,7 +137,7 @@ class SearchSpace:
                 {"joint": p.joint, "inertia": p.inertia, "damping": p.damping, "dt": p.dt}
                 for p in self.plants
             ],
-        }
+        } | ({} if self.observer_hz is None else {"observer_hz": list(self.observer_hz)})
 
     def distributions(self) -> dict[str, optuna.distributions.BaseDistribution]:
         """Optuna's distribution of every free parameter, by name."""
@@ -144,6 +152,8 @@ class SearchSpace:
             out["filter_tau_s"] = FloatDistribution(*self.filter_tau)
         if len(self.anti_windup) > 1:
             out["anti_windup"] = CategoricalDistribution(self.anti_windup)
+        if self.observer_hz is not None and self.observer_hz[0] < self.observer_hz[1]:
+            out["observer_hz"] = FloatDistribution(*self.observer_hz)
         return out
 
     def grid(self) -> dict[str, list[Any]]:
@@ -185,4 +195,7 @@ class SearchSpace:
             PIDGains(*gains),
             float(params.get("filter_tau_s", self.filter_tau[0])),
             str(params.get("anti_windup", self.anti_windup[0])),
+            None
+            if self.observer_hz is None
+            else float(params.get("observer_hz", self.observer_hz[0])),
         )

@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ikservo.controllers.observer import MAX_GAIN_DT
 from ikservo.controllers.pid import AntiWindup
 from ikservo.controllers.placement import JointPlant, place_gains
 from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError, shown_path
@@ -23,6 +24,7 @@ _TOP_KEYS = {
     "coordinates",
     "groups",
     "filter_tau_s",
+    "observer_hz",
     "anti_windup",
     "grid_points",
     "kp",
@@ -121,6 +123,7 @@ def _resolve(table: dict[str, Any], plants: list[JointPlant], where: str) -> Sea
         tuple(dict.fromkeys(aw)),
         points,
         tuple(plants),
+        _bounds(table, "observer_hz", where, dt) if "observer_hz" in table else None,
     )
 
 
@@ -146,7 +149,7 @@ def _bounds(
     pair = (
         [value, value] if isinstance(value, int | float) and not isinstance(value, bool) else value
     )
-    unit = {"bandwidth_hz": " [Hz]", "filter_tau_s": " [s]"}.get(key, "")
+    unit = {"bandwidth_hz": " [Hz]", "observer_hz": " [Hz]", "filter_tau_s": " [s]"}.get(key, "")
     if not (
         isinstance(pair, list)
         and len(pair) == 2
@@ -163,6 +166,12 @@ def _bounds(
     ):
         bound = "0 < low" if positive else "0 <= low"
         raise ConfigError(f"{where}: {key}: [{low:g}, {high:g}]; allowed: finite, {bound} <= high")
+    top = MAX_GAIN_DT / (2 * math.pi * dt)
+    if key == "observer_hz" and high > top:
+        raise ConfigError(
+            f"{where}: {key}: {high:g} Hz is too fast for the observer at the {dt:g} s servo "
+            f"period; allowed: at most {top:.3g} Hz (2π·bandwidth·dt <= {MAX_GAIN_DT})"
+        )
     if key == "bandwidth_hz" and high > 0.05 / dt:
         raise ConfigError(
             f"{where}: {key}: {high:g} Hz is past a tenth of Nyquist for the "

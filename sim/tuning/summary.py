@@ -108,6 +108,7 @@ def compare(
             "gains": {k: getattr(c.gains, k).tolist() for k in ("kp", "ki", "kd")},
             "filter_tau_s": c.filter_tau,
             "anti_windup": c.anti_windup,
+            **({} if c.observer_hz is None else {"observer_hz": c.observer_hz}),
         }
     return {
         "study": ctx.study.study_name,
