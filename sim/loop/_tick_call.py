@@ -62,7 +62,7 @@ LAYOUT: dict[type[tuple[Any, ...]], tuple[Any, ...]] = {
     tick.ObserverParams: ("f1", "f2", "real"),
     tick.ObserverState: (*("f2",) * 7, "i1"),
     tick.Measured: _all("f2", tick.Measured),
-    Call: tuple(typing.get_type_hints(Call, vars(tick)).values()),
+    Call: tuple(typing.get_type_hints(Call).values()),
 }
 DTYPES = {"i": np.int64, "f": np.float64, "u": np.uint8}
 VIEWS = {"i": longs, "f": floats, "u": octets}
