@@ -203,3 +203,19 @@ if COMPILED:
         types.boolean(types.int64[:, ::1], types.int64, _given, _given, _given, types.boolean),
         cache=True, nogil=True, error_model="numpy",
     )(_step)  # fmt: skip
+
+
+def take(T: Index, k0: int, setpoints: tick.Setpoints, threads: bool) -> bool:
+    """Whether the compiled :data:`step` took the setpoints (C-ordered float64 (N, n)) and ran.
+
+    Three 2-D ndarrays go to the kernel, which refuses another dtype or order (TypeError, in
+    ~0.2 ms); anything else is left to the caller to copy at once.
+    """
+    try:
+        q, qd, tau_ff = setpoints
+        arrays = q.__class__ is qd.__class__ is tau_ff.__class__ is np.ndarray
+        if step is None or not arrays:
+            return False
+        return q.ndim == qd.ndim == tau_ff.ndim == 2 and step(T, k0, q, qd, tau_ff, threads)
+    except (TypeError, ValueError):  # not three arrays of its types: the caller's copy says why
+        return False

@@ -30,8 +30,7 @@ import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import FUNCTIONS
 from ikservo.controllers.gains import PIDGains
-from ikservo.controllers.observer import observer_gain, observer_limit
-from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, PIDServo, ServoTerms
+from ikservo.controllers.pid import AntiWindup, PIDServo, ServoTerms
 from ikservo.ik._jit import use_threads
 from ikservo.models.errors import ConfigError
 from ikservo.sim.loop import _tick as tick
@@ -45,29 +44,12 @@ __all__ = ["ClosedLoop", "LoopSpec", "LoopState", "PlannedRun", "Setpoints"]
 Array = npt.NDArray[np.float64]
 Progress = Callable[[float], None]
 _new_tuple = tuple.__new__
-ARRAY = np.ndarray
 _CHUNK_STEPS = 50_000  # simulation-ticks per compiled call of the fast path (≈ 0.3 s of work)
 
 
 def _floats(x: Array) -> Array:
     """X as C-contiguous float64 (no copy when it is already)."""
     return np.ascontiguousarray(x, dtype=np.float64)
-
-
-def _taken(T: tick.Index, k0: int, setpoints: Setpoints, threads: bool) -> bool:
-    """Whether the compiled step took the setpoints (C-ordered float64 (N, n)) and ran.
-
-    Three 2-D ndarrays go to the kernel, which refuses another dtype or order (TypeError, in
-    ~0.2 ms); anything else is left to :func:`copy_setpoints` at once.
-    """
-    try:
-        q, qd, tau_ff = setpoints
-        arrays = q.__class__ is qd.__class__ is tau_ff.__class__ is ARRAY
-        if kernel.step is None or not arrays:
-            return False
-        return q.ndim == qd.ndim == tau_ff.ndim == 2 and kernel.step(T, k0, q, qd, tau_ff, threads)
-    except (TypeError, ValueError):  # not three arrays of its types: copy_setpoints says why
-        return False
 
 
 class ClosedLoop:
@@ -197,8 +179,9 @@ class ClosedLoop:
         if only is None:
             self.servo.set_gains(self.spec.gains if gains is None else gains)
             self.servo.set_filter(self.spec.servo.filter_tau if filter_tau is None else filter_tau)
-            self._set_anti_windup(anti_windup)
-            self._set_observer(observer_bandwidth)
+            sims.set_anti_windup(self.modes.anti_windup, self.servo.anti_windup_code, anti_windup)
+            if self.spec.observer.on:
+                sims.set_observer(self.observer_params, self.spec, observer_bandwidth)
             self.servo.reset(start)
             self.tick = 0
         else:
@@ -222,32 +205,6 @@ class ClosedLoop:
                 "observer_bandwidth or events"
             )
         return rows
-
-    def _set_anti_windup(self, modes: Sequence[AntiWindup | str] | None) -> None:
-        """Each simulation's anti-windup mode (the compiled tick reads it per simulation)."""
-        codes = self.modes.anti_windup
-        codes[:] = self.servo.anti_windup_code
-        if modes is None:
-            return
-        if len(modes) != self.nsim:
-            raise ConfigError(f"reset: give {self.nsim} anti-windup modes, got {len(modes)}")
-        try:
-            codes[:] = [ANTI_WINDUP_CODES[AntiWindup(m)] for m in modes]
-        except ValueError:
-            allowed = ", ".join(m.value for m in AntiWindup)
-            raise ConfigError(f"reset: anti_windup {list(modes)}: allowed {allowed}") from None
-
-    def _set_observer(self, bandwidth: npt.ArrayLike | None) -> None:
-        """Each simulation's observer gain, and its bound per joint."""
-        spec = self.spec
-        if not spec.observer.on:
-            return
-        hz = spec.observer.bandwidth if bandwidth is None else bandwidth
-        gain = observer_gain(np.asarray(hz, dtype=np.float64), spec.servo.dt, off=True)
-        if gain.size not in (1, self.nsim):
-            raise ConfigError(f"reset: give {self.nsim} observer bandwidths, got {gain.size}")
-        self.observer_params.gain[:] = gain
-        self.observer_params.limit[:] = observer_limit(spec.observer, spec.servo.torque_limit)
 
     def _model(self, i: int) -> mujoco.MjModel:
         return self.models[i] if self.models else self._shared
@@ -316,11 +273,11 @@ class ClosedLoop:
         step = self._steps.get(ticks) or self._prepare(ticks)
         if step.noise is not None:
             self._noise(ticks, step.noise)
-        threads = self._threads and use_threads()
-        if setpoints is self.inputs or not _taken(step.table.rows, self.tick, setpoints, threads):
+        threads, T = self._threads and use_threads(), step.table.rows
+        if setpoints is self.inputs or not kernel.take(T, self.tick, setpoints, threads):
             if setpoints is not self.inputs:
                 copy_setpoints(self.inputs, setpoints)
-            kernel.run(step.table.rows, self.tick, threads)
+            kernel.run(T, self.tick, threads)
         self.tick += ticks
         # tuple.__new__ skips the NamedTuple's own __new__ in Python (a third of its cost)
         return _new_tuple(LoopState, (*step.state, self.tick))

@@ -2,7 +2,8 @@
 
 Helpers of :class:`ikservo.sim.loop.closed_loop.ClosedLoop` that know MuJoCo's structs and the
 kernel's records (:mod:`ikservo.sim.loop._tick`): the address table of N simulations, the per-step
-output buffers, per-simulation payload masses, and sensor noise draws.
+output buffers, per-simulation payload masses, anti-windup modes and observer gains, and sensor
+noise draws.
 """
 
 from __future__ import annotations
@@ -15,11 +16,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import address, warning_address
-from ikservo.controllers.pid import ServoTerms
+from ikservo.controllers.observer import observer_gain, observer_limit
+from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, ServoTerms
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import payload_inertia
 from ikservo.sim.loop import _tick as tick
 from ikservo.sim.loop._tick import Noise, Trace
+from ikservo.sim.loop.records import LoopSpec
 
 Array = npt.NDArray[np.float64]
 Index = npt.NDArray[np.int64]
@@ -132,3 +135,41 @@ def draw_noise(
             q[i] += rng.normal(0.0, position_std, (rows, n))
             qd[i] += rng.normal(0.0, velocity_std, (rows, n))
     return out
+
+
+def set_anti_windup(codes: Index, default: int, modes: Sequence[AntiWindup | str] | None) -> None:
+    """Each simulation's anti-windup mode code, (N,), which the compiled tick reads per simulation.
+
+    Args:
+        codes: the loop's codes, written in place.
+        default: the servo configuration's code, for every simulation when ``modes`` is None.
+        modes: N mode names, or None.
+    """
+    codes[:] = default
+    if modes is None:
+        return
+    if len(modes) != codes.size:
+        raise ConfigError(f"reset: give {codes.size} anti-windup modes, got {len(modes)}")
+    try:
+        codes[:] = [ANTI_WINDUP_CODES[AntiWindup(m)] for m in modes]
+    except ValueError:
+        allowed = ", ".join(m.value for m in AntiWindup)
+        raise ConfigError(f"reset: anti_windup {list(modes)}: allowed {allowed}") from None
+
+
+def set_observer(
+    params: tick.ObserverParams, spec: LoopSpec, bandwidth: npt.ArrayLike | None
+) -> None:
+    """Each simulation's observer gain (from its bandwidth [Hz], (N,) or one) and bound per joint.
+
+    Args:
+        params: the loop's observer parameters, written in place.
+        spec: the loop's spec (its observer and servo configuration).
+        bandwidth: [Hz] per simulation or one for all (0: off); None: the spec's.
+    """
+    hz = spec.observer.bandwidth if bandwidth is None else bandwidth
+    gain = observer_gain(np.asarray(hz, dtype=np.float64), spec.servo.dt, off=True)
+    if gain.size not in (1, params.gain.size):
+        raise ConfigError(f"reset: give {params.gain.size} observer bandwidths, got {gain.size}")
+    params.gain[:] = gain
+    params.limit[:] = observer_limit(spec.observer, spec.servo.torque_limit)
