@@ -96,14 +96,6 @@ class PIDGains:
             gain_vector(f"{where}.kd", table["kd"], n),
         )
 
-    def to_toml(self, table: str = "servo.gains") -> str:
-        """Return the gains as a TOML table a scenario file accepts."""
-
-        def row(values: Array) -> str:
-            return "[" + ", ".join(f"{v:.10g}" for v in values) + "]"
-
-        return f"[{table}]\nkp = {row(self.kp)}\nki = {row(self.ki)}\nkd = {row(self.kd)}\n"
-
 
 def joint_actuators(model: mujoco.MjModel, joint_ids: npt.ArrayLike) -> list[int]:
     """Return the id of the actuator driving each joint (a joint transmission).

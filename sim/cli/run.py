@@ -263,8 +263,9 @@ def add_run(sub: _SubParsers) -> None:
     p.add_argument(
         "--gains",
         metavar="FILE",
-        help="take the servo gains from FILE ([servo.gains], as `ikservo gains design` writes); "
-        "it replaces the scenario's [servo.gains] or [servo.design]",
+        help="take the servo from a gains FILE (as `ikservo gains design` and `ikservo tune` "
+        "write): its [servo.gains] replace the scenario's [servo.gains] or [servo.design], its "
+        "other [servo] keys the scenario's (--set wins); refused if it names another model",
     )
     p.add_argument(
         "--seeds", type=int, default=1, help="simulations in one batch, seeds seed..seed+N-1"
