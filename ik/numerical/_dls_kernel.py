@@ -14,6 +14,8 @@ limits and its errors are those of that q. Every loop is bounded, NaN or not.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import numpy.typing as npt
 
@@ -31,6 +33,59 @@ ENDINGS = 5  # the statuses above: the length of the per-status attempt counts
 _LAMBDA_MIN, _LAMBDA_MAX = 1e-12, 1e8  # the damping's floor; past its bound: the attempt stalled
 _DAMPING_TRIALS = 64  # λ grows ×5 per trial: from 1e-12 past _LAMBDA_MAX in 29, NaN or not
 _WINDOW, _PROGRESS = 4, 0.5  # an attempt stalls when its cost has not halved in 4 iterations
+
+
+class Arm(NamedTuple):
+    """The chain as an attempt reads it.
+
+    Attributes:
+        S: the space screw axes (ω, v), (6, n).
+        M: the home pose of the tool, (4, 4).
+        lower, upper: the joint limits, (n,) each [rad or m].
+        revolute: which joints are angles, (n,).
+    """
+
+    S: Array
+    M: Array
+    lower: Array
+    upper: Array
+    revolute: BoolArray
+
+
+class Budget(NamedTuple):
+    """An attempt's tolerances and bounds.
+
+    Attributes:
+        max_iterations: iterations at most.
+        tol_p: position tolerance [m].
+        tol_r: rotation tolerance [rad].
+        step_limit: the largest |Δq| entry of a step [rad or m].
+        lam0: λ₀ in λ = λ₀‖e‖².
+        top: the first row of the error that is a target: 0 for a pose, 3 for a position.
+    """
+
+    max_iterations: int
+    tol_p: float
+    tol_r: float
+    step_limit: float
+    lam0: float
+    top: int
+
+
+class Ending(NamedTuple):
+    """How an attempt ended.
+
+    Attributes:
+        iterations: iterations run.
+        status: CONVERGED, EXHAUSTED, STALLED or OUTSIDE_LIMITS.
+        position: the position error of the q it left [m].
+        rotation: the rotation error of that q [rad] (0 for a position target).
+    """
+
+    iterations: int
+    status: int
+    position: float
+    rotation: float
 
 
 @jit
@@ -129,35 +184,17 @@ def _into_limits(q: Array, start: Array, lower: Array, upper: Array, revolute: B
 
 
 @jit
-def _attempt(
-    S: Array,
-    M: Array,
-    lower: Array,
-    upper: Array,
-    revolute: BoolArray,
-    T_d: Array,
-    q: Array,
-    max_iterations: int,
-    tol_p: float,
-    tol_r: float,
-    step_limit: float,
-    lam0: float,
-    top: int,
-    history: Array,
-    h0: int,
-) -> tuple[int, int, float, float]:
+def _attempt(arm: Arm, budget: Budget, T_d: Array, q: Array, history: Array, h0: int) -> Ending:
     """Run one LM attempt from q (n,), in place, recording iterates into history[h0:] if sized.
 
-    ``top`` is the first row of the error that is a target: 0 for a pose, 3 for a position.
-    ``lam0`` is λ₀ in λ = λ₀‖e‖². The iterates may leave the limits (they are not projected):
-    a converged q is shifted by 2πk per angle into them, or, outside them, ends the attempt (a
-    redundant target's is clipped into them); iterations that follow a shift (its rounding may
-    have cost the tolerance) or a clip are projected into the limits.
-
-    Returns:
-        (iterations, status CONVERGED/EXHAUSTED/STALLED/OUTSIDE_LIMITS, position error [m],
-        rotation error [rad]); q is left inside the limits, the errors are those of that q.
+    The iterates may leave the limits (they are not projected): a converged q is shifted by 2πk
+    per angle into them, or, outside them, ends the attempt (a redundant target's is clipped
+    into them); iterations that follow a shift (its rounding may have cost the tolerance) or a
+    clip are projected into the limits. q is left inside the limits, and the ending's errors
+    are those of that q.
     """
+    S, M, lower, upper, revolute = arm
+    max_iterations, tol_p, tol_r, step_limit, lam0, top = budget
     n = q.shape[0]
     e, e_new, dq, q_new = np.empty(6), np.empty(6), np.empty(n), np.empty(n)
     J, no_j = np.empty((6, n)), np.empty((0, 0))
@@ -189,7 +226,7 @@ def _attempt(
             for i in range(n):
                 same = same and q_new[i] == q[i]
             if same:
-                return it, CONVERGED, pos, rot
+                return Ending(it, CONVERGED, pos, rot)
             # shifted by 2πk, or (redundant) clipped: from here on the iterates stay inside the
             # limits, where a redundant target's solutions may go on along them
             q[:] = q_new
@@ -199,7 +236,7 @@ def _attempt(
             cost, project = _sq(e), True
             recent[:] = np.inf
             if pos < tol_p and (rot < tol_r or top == 3):
-                return it, CONVERGED, pos, rot
+                return Ending(it, CONVERGED, pos, rot)
         if it == max_iterations:
             break
         if cost > _PROGRESS * recent[it % _WINDOW]:  # not halved in _WINDOW iterations: restart
@@ -240,7 +277,16 @@ def _attempt(
     its = max_iterations if status == EXHAUSTED else it
     _into_limits(q, start, lower, upper, revolute)
     pos, rot = _error(S, M, q, T_d, e, no_j)
-    return its, status, pos, (0.0 if top == 3 else rot)
+    return Ending(its, status, pos, (0.0 if top == 3 else rot))
+
+
+def pack(S: Array, lower: Array, upper: Array, box_lo: Array, box_hi: Array) -> Array:
+    """The chain for :func:`attempts_kernel` as one array (10, n), which it reads back.
+
+    Rows: S (0-5), the limits (6, 7), the restart box (8, 9). One array, not a record: numba
+    unboxes a record of five arrays in ~1.5 µs a call, a tenth of a warm-started solve.
+    """
+    return np.vstack([S, lower, upper, box_lo, box_hi])
 
 
 @jit
@@ -261,7 +307,7 @@ def attempts_kernel(
 ) -> tuple[int, int, int, float, float]:
     """Run attempts first..first+attempts−1; attempt k > 0 starts at a uniform draw in the box.
 
-    P (10, n) packs S_space (rows 0-5), the limits (6, 7) and the restart box (8, 9); revolute
+    P (10, n) is the chain as :func:`pack` packs it (screw axes, limits, restart box); revolute
     (n,) marks the angles; settings are (position tolerance, rotation tolerance, step limit,
     λ₀); ``top`` is 0 for a pose target, 3 for a position. q (n,) holds the start of attempt 0
     (when first is 0) and receives the best q found. endings (ENDINGS,) counts the attempts run
@@ -275,8 +321,8 @@ def attempts_kernel(
     if not (shapes_ok and _all_finite(T_d) and (first > 0 or _all_finite(q))):
         return 0, 0, BAD_INPUT, np.nan, np.nan
     n = q.shape[0]
-    S, lower, upper, box_lo, box_hi = P[:6], P[6], P[7], P[8], P[9]
-    tol_p, tol_r, step_limit, lam0 = settings[0], settings[1], settings[2], settings[3]
+    arm, box_lo, box_hi = Arm(P[:6], M, P[6], P[7], revolute), P[8], P[9]
+    budget = Budget(max_iterations, settings[0], settings[1], settings[2], settings[3], top)
     start, best = q.copy(), q.copy()
     best_pos, best_rot, total, status = np.inf, np.inf, 0, EXHAUSTED
     h0, seeded = 0, False
@@ -287,23 +333,7 @@ def attempts_kernel(
                 seeded = True
             for i in range(n):
                 start[i] = np.random.uniform(box_lo[i], box_hi[i])  # noqa: NPY002
-        its, status, pos, rot = _attempt(
-            S,
-            M,
-            lower,
-            upper,
-            revolute,
-            T_d,
-            start,
-            max_iterations,
-            tol_p,
-            tol_r,
-            step_limit,
-            lam0,
-            top,
-            history,
-            h0,
-        )
+        its, status, pos, rot = _attempt(arm, budget, T_d, start, history, h0)
         total += its
         h0 += its + 1
         endings[status] += 1

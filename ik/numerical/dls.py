@@ -43,6 +43,7 @@ from ikservo.ik.numerical._dls_kernel import (
     OUTSIDE_LIMITS,
     STALLED,
     attempts_kernel,
+    pack,
 )
 from ikservo.ik.result import IKResult, Iterate, TargetKind, closest, require_target_kind
 from ikservo.ik.tolerances import STRICT
@@ -111,8 +112,7 @@ class DLSOptions:
 @lru_cache(maxsize=64)
 def _packed(chain: Chain) -> Array:
     """The chain's screw axes, limits and restart box packed for :func:`attempts_kernel`."""
-    lo, hi = chain.sample_box
-    return np.vstack([chain.S_space, chain.q_lower, chain.q_upper, lo, hi])
+    return pack(chain.S_space, chain.q_lower, chain.q_upper, *chain.sample_box)
 
 
 _DEFAULT = DLSOptions()
@@ -155,7 +155,8 @@ def solve_dls(
         top = 0
     T_d = np.ascontiguousarray(T_sd, dtype=np.float64)
     P = _packed(chain)
-    q = 0.5 * (P[8] + P[9]) if q0 is None else np.array(q0, dtype=np.float64)
+    lo, hi = chain.sample_box
+    q = 0.5 * (lo + hi) if q0 is None else np.array(q0, dtype=np.float64)
     if T_d.ndim != 2 or q.ndim != 1:
         _refuse(T_d, q, chain.n)
     deadline = None if opt.time_budget is None else time.perf_counter() + opt.time_budget

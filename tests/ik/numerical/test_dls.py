@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from ikservo.ik.chain import Chain
 from ikservo.ik.kinematics import fk
-from ikservo.ik.numerical._dls_kernel import STALLED, _attempt
+from ikservo.ik.numerical._dls_kernel import STALLED, Arm, Budget, _attempt
 from ikservo.ik.numerical.dls import DLSOptions, solve_dls
 from ikservo.ik.result import pose_errors
 from ikservo.models.errors import ConfigError
@@ -126,11 +126,10 @@ def test_the_damping_loop_is_bounded_even_for_nan(puma_chain: Chain) -> None:
     # the kernel itself, past the edge check: a NaN target must end the attempt, not spin
     T = np.full((4, 4), np.nan)
     q = np.zeros(6)
-    S, lo, hi, rev = puma_chain.S_space, puma_chain.q_lower, puma_chain.q_upper, puma_chain.revolute
-    its, status, _, _ = _attempt(
-        S, puma_chain.M, lo, hi, rev, T, q, 100, 1e-10, 1e-10, 1.0, 0.1, 0, np.empty((0, 0)), 0
-    )
-    assert status == STALLED and its == 0
+    c = puma_chain
+    arm = Arm(c.S_space, c.M, c.q_lower, c.q_upper, c.revolute)
+    ending = _attempt(arm, Budget(100, 1e-10, 1e-10, 1.0, 0.1, 0), T, q, np.empty((0, 0)), 0)
+    assert ending.status == STALLED and ending.iterations == 0
 
 
 def test_position_only_target_ignores_the_orientation(puma_chain: Chain) -> None:
