@@ -61,18 +61,20 @@ def warm() -> float:
 
 
 def _warm_env() -> None:
-    """A step of the reach env in each action and IK mode, one env alone and a vector of them."""
+    """A step of the reach env in each action and IK mode, each task and arm, and a vector env."""
     import gymnasium as gym
 
-    from ikservo.sim.env import ENV_ID, register
+    from ikservo.sim.env import FETCH_ID, POSE_ID, register
+    from ikservo.sim.env.arms import ARMS
     from ikservo.sim.env.config import ACTION_MODES, IK_MODES
 
-    register()
+    register()  # FETCH_ID: v0's code, and no gymnasium notice that a newer version exists
     envs: list[gym.Env[Any, Any] | gym.vector.VectorEnv[Any, Any, Any]] = [
-        gym.make(ENV_ID, action_mode=mode) for mode in ACTION_MODES
+        gym.make(FETCH_ID, action_mode=mode) for mode in ACTION_MODES
     ]
-    envs += [gym.make(ENV_ID, ik_mode=mode) for mode in IK_MODES]
-    envs.append(gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point"))
+    envs += [gym.make(FETCH_ID, ik_mode=mode) for mode in IK_MODES]
+    envs += [gym.make(POSE_ID)] + [gym.make(FETCH_ID, model=model) for model in ARMS]
+    envs.append(gym.make_vec(FETCH_ID, num_envs=2, vectorization_mode="vector_entry_point"))
     for env in envs:
         env.reset(seed=0)
         env.step(env.action_space.sample())

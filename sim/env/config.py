@@ -18,6 +18,7 @@ from typing import Any
 
 from ikservo.models.errors import ConfigError
 from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.arms import ARMS, TASKS, refusal
 from ikservo.sim.scenario.scenario import IK_MODES as IK_MODES  # the env's are a scenario's
 from ikservo.sim.scenario.scenario import Scenario
 from ikservo.sim.scenario.schema import FieldError, Record, default_of, key, read_record
@@ -26,25 +27,38 @@ from ikservo.sim.scenario.tables import DesignSpec
 ACTION_MODES = ("ee_delta", "joint_delta", "torque")
 REWARD_TYPES = ("sparse", "dense")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
-# In front of the arm, around the home tool point (0.65, -0.15, 0.66) m; every point of it is
-# reachable with the home tool orientation on the home branch, and so is every straight line
-# from home to it (tests/sim/env/test_env.py checks both).
-GOAL_REGION = [[0.45, -0.40, 0.35], [0.75, 0.10, 0.75]]
+ACHIEVED_GOALS = ("true", "measured")
 
 
 @dataclass(frozen=True)
 class ReachConfig(Record):
     """The keyword arguments of ``ikservo/PumaReach-v0`` (all optional).
 
+    The registered ids set some of them (:data:`ikservo.sim.env.REGISTERED`); these defaults are
+    ``ikservo/PumaReach-v0``'s.
+
     Attributes:
+        model: the arm (:data:`ikservo.sim.env.arms.ARMS`): ``puma560``, ``stanford`` or
+            ``arm4dof`` (position goals only: it sets the tool's position and approach angle).
+        task: ``position`` (goals are tool points, (3,) [m]) or ``pose`` (position and
+            orientation, (7,): [m] and a unit quaternion (w, x, y, z); the ``ee_delta`` action
+            then rotates the tool too, 6 numbers).
         action_mode: ``ee_delta`` (tool position deltas, with ``orientation`` also rotation
             deltas, through online IK and the PID servo), ``joint_delta`` (joint setpoint deltas
             through the servo) or ``torque`` (joint torques, the servo's gains at zero).
         reward_type: ``sparse`` (0 at the goal, −1 elsewhere) or ``dense`` (−distance).
         distance_threshold: a goal is reached within this distance [m].
+        angle_threshold: ``pose``: and within this rotation angle of its orientation [rad].
+        goal_rotation: ``pose``: a goal's orientation is the start's turned by at most this
+            angle about a uniformly drawn axis [rad].
+        achieved_goal: what ``achieved_goal`` (and so the reward, ``distance`` and
+            ``is_success``) is: ``true``, the tool's actual pose (noise-free), or ``measured``,
+            the pose from the noisy joint readings, as in the observation (the same thing when
+            ``sensor_noise`` is zero).
         control_dt: time per env step [s], a whole number of servo ticks (1 ms).
         goal_region: the box goals are drawn from, [[x, y, z] low, [x, y, z] high] [m]; a goal
-            is kept only where the IK reaches it within the joint limits.
+            is kept only where the IK reaches it within the joint limits. None: the arm's
+            (:data:`ikservo.sim.env.arms.ARMS`).
         payload_kg: [low, high] of the payload mass drawn per episode [kg]; the controller's
             model does not know it (the integral term takes it up). [0, 0]: no payload.
         sensor_noise: [position std [rad], velocity std [rad/s]] of the joint sensors, seen by
@@ -66,17 +80,23 @@ class ReachConfig(Record):
         max_joint_speed: a simulation faster than this has diverged: the episode ends [rad/s]
             (default: a scenario's).
         reward_dist_weight: ``dense``: the weight of the distance [1/m].
+        reward_angle_weight: ``dense``, ``pose``: the weight of the rotation angle [1/rad].
         reward_control_weight: the weight of ‖action‖² subtracted from either reward.
         width: rendered image width [px].
         height: rendered image height [px].
         record_dir: write each episode to ``<record_dir>/episode_<k>.rrd`` (Rerun); "": off.
     """
 
+    model: str = key("puma560", max_chars=64)  # checked in check(): arms.refusal
+    task: str = key("position", choices=TASKS)
     action_mode: str = key("ee_delta", choices=ACTION_MODES)
     reward_type: str = key("sparse", choices=REWARD_TYPES)
     distance_threshold: float = key(0.01, unit="m", gt=0.0)
+    angle_threshold: float = key(0.1, unit="rad", gt=0.0, le=3.2)
+    goal_rotation: float = key(0.5, unit="rad", ge=0.0, le=3.2)
+    achieved_goal: str = key("true", choices=ACHIEVED_GOALS)
     control_dt: float = key(0.04, unit="s", gt=0.0, le=1.0)
-    goal_region: list[list[float]] = key(GOAL_REGION, unit="m", length=3, min_items=2)
+    goal_region: list[list[float]] | None = key(None, unit="m", length=3, min_items=2)
     payload_kg: list[float] = key([0.0, 0.0], unit="kg", length=2, ge=0.0, le=20.0)
     sensor_noise: list[float] = key([0.0, 0.0], length=2, ge=0.0, le=1.0)
     orientation: bool = key(False)
@@ -91,6 +111,7 @@ class ReachConfig(Record):
     observer_bandwidth_hz: float = key(0.0, unit="Hz", ge=0.0, le=50.0)
     max_joint_speed: float = key(default_of(Scenario, "max_joint_speed"), unit="rad/s", gt=0.0)
     reward_dist_weight: float = key(1.0, unit="1/m", ge=0.0)
+    reward_angle_weight: float = key(0.5, unit="1/rad", ge=0.0)
     reward_control_weight: float = key(0.0, ge=0.0)
     width: int = key(480, ge=16, le=1280)
     height: int = key(480, ge=16, le=720)
@@ -98,7 +119,10 @@ class ReachConfig(Record):
 
     def check(self) -> None:
         """The cross-argument rules."""
-        region = self.goal_region
+        why = refusal(self.model, self.task)
+        if why is not None:
+            raise FieldError(*why)
+        region = self.region
         if len(region) != 2 or not all(lo < hi for lo, hi in zip(*region, strict=True)):
             raise FieldError("goal_region", "must be [[x, y, z] low, [x, y, z] high], low < high")
         low, high = self.payload_kg
@@ -106,6 +130,25 @@ class ReachConfig(Record):
             raise FieldError("payload_kg", f"must be [low, high] with low <= high, got {low, high}")
         if self.orientation and self.action_mode != "ee_delta":
             raise FieldError("orientation", "only for action_mode 'ee_delta'")
+        if self.orientation and not ARMS[self.model].rotates:
+            raise FieldError(
+                "orientation", f"model {self.model!r} cannot rotate its tool freely; allowed: False"
+            )
+
+    @property
+    def region(self) -> list[list[float]]:
+        """The goal region [[x, y, z] low, [x, y, z] high] [m]: ``goal_region`` or the arm's."""
+        return self.goal_region if self.goal_region is not None else ARMS[self.model].goal_region
+
+    @property
+    def pose(self) -> bool:
+        """Whether goals have an orientation (``task="pose"``)."""
+        return self.task == "pose"
+
+    @property
+    def rotates(self) -> bool:
+        """Whether the ``ee_delta`` action rotates the tool (``orientation``, or the pose task)."""
+        return self.action_mode == "ee_delta" and (self.orientation or self.pose)
 
     @property
     def has_payload(self) -> bool:

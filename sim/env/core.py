@@ -19,7 +19,9 @@ at the ramp's midpoint (mj_inverse, q̈ = 0: gravity, Coriolis, joint damping).
   One loop for all three modes: the same saturation, noise and divergence checks.
 
 Each simulation draws from its own generator (the env's ``np_random``): start noise, goal,
-payload, the loop's noise seed at a reset; observation noise at each observation.
+payload, the loop's noise seed at a reset; observation noise at each observation
+(:mod:`ikservo.sim.env.observation`). A reset may be given its goals and start configurations
+(``reset(options=...)``, checked by :mod:`ikservo.sim.env.options` before anything changes).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from ikservo.controllers.observer import ObserverConfig
 from ikservo.controllers.pid import ServoConfig
 from ikservo.controllers.placement import joint_plants, place_all
 from ikservo.ik.chain import Chain
-from ikservo.ik.kinematics_many import fk_many, tool_points
+from ikservo.ik.kinematics_many import fk_many
 from ikservo.ik.lie import exp_so3
 from ikservo.ik.tracking.online import OnlineIK
 from ikservo.models.errors import ConfigError
@@ -43,15 +45,16 @@ from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG, keyframe_qpos, load
 from ikservo.sim.env import ENV_ID
 from ikservo.sim.env.config import ReachConfig
 from ikservo.sim.env.goals import GoalSampler
+from ikservo.sim.env.pose import quaternions
 from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.records import LoopSpec
 from ikservo.sim.planning.timeline import nest_rates
-from ikservo.sim.scenario.schema import FieldError
+from ikservo.sim.scenario.schema import FieldError, default_of
 
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
-MODEL = "puma560"
+MODEL = default_of(ReachConfig, "model")
 COMMAND_MARGIN = 0.05  # [m] the commanded tool point may leave the goal region by this much
 
 
@@ -101,8 +104,8 @@ class ReachCore:
     def __init__(self, config: ReachConfig, nsim: int) -> None:
         """Build the models, the servo and the loop; every simulation starts at home."""
         c = self.config = config
-        nominal = load(MODEL)
-        plant = load(MODEL, payload_kg=PAYLOAD_PLACEHOLDER_KG) if c.has_payload else nominal
+        nominal = load(c.model)
+        plant = load(c.model, payload_kg=PAYLOAD_PLACEHOLDER_KG) if c.has_payload else nominal
         chain = self.chain = Chain.from_model(plant.model)
         n, dt = chain.n, float(plant.model.opt.timestep)
         self.q_home = keyframe_qpos(plant.model, "home")[chain.qpos_adr]
@@ -134,37 +137,59 @@ class ReachCore:
         self.ik = (
             OnlineIK(chain, c.ik_mode, nsim, c.control_dt) if self.mode == "ee_delta" else None
         )
-        low, high = (np.array(x, dtype=np.float64) for x in c.goal_region)
-        self.goals = GoalSampler(chain, low, high, self.q_home)
+        self.region = tuple(np.array(x, dtype=np.float64) for x in c.region)
+        low, high = self.region
+        rotation = c.goal_rotation if c.pose else None
+        self.goals = GoalSampler(chain, low, high, self.q_home, rotation)
+        self.goal_size = self.goals.size  # 3 (position) or 7 (position + quaternion)
         p_home = fk_many(chain, self.q_home)[:3, 3]
         margin = COMMAND_MARGIN + c.reset_noise_scale  # [rad] of noise moves the tool < 1 m/rad
-        self.box = (np.minimum(low, p_home) - margin, np.maximum(high, p_home) + margin)
-        self.action_size = {"ee_delta": 6 if c.orientation else 3}.get(self.mode, n)
+        self.home_box = (np.minimum(low, p_home) - margin, np.maximum(high, p_home) + margin)
+        self.box = tuple(np.tile(b, (nsim, 1)) for b in self.home_box)  # per simulation
+        self.action_size = {"ee_delta": 6 if c.rotates else 3}.get(self.mode, n)
         self.q, self.qd = np.tile(self.q_home, (nsim, 1)), np.zeros((nsim, n))
         self.q_sp, self.last_action = self.q.copy(), np.zeros((nsim, self.action_size))
         self.T_cmd = np.tile(fk_many(chain, self.q_home), (nsim, 1, 1))
-        self.goal, self.payload = np.zeros((nsim, 3)), np.zeros(nsim)
+        self.goal, self.payload = np.zeros((nsim, self.goal_size)), np.zeros(nsim)
         self.ee = self.T_cmd[:, :3, 3].copy()
+        self.ee_quat = quaternions(self.T_cmd[:, :3, :3]) if c.pose else np.zeros((nsim, 0))
+        self.achieved = np.zeros((nsim, self.goal_size))  # the last observation's achieved goal
         self.alive = np.ones(nsim, dtype=bool)
         self.ik_failures, self.clipped_actions = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
 
-    def reset(self, rows: npt.NDArray[np.int64], rngs: list[np.random.Generator]) -> None:
-        """Start new episodes in simulations ``rows``, each drawing from its generator."""
+    def reset(
+        self, rows: npt.NDArray[np.int64], rngs: list[np.random.Generator],
+        goals: Array | None = None, starts: Array | None = None,
+    ) -> None:  # fmt: skip
+        """Start new episodes in simulations ``rows``, each drawing from its generator.
+
+        Args:
+            rows: the simulations to reset, shape (R,).
+            rngs: their generators, R of them.
+            goals: their goals (R, goal_size) [m, quaternion], checked
+                (:mod:`ikservo.sim.env.options`); None: drawn.
+            starts: their start configurations (R, n) [rad], checked; None: home (plus
+                ``reset_noise_scale``).
+
+        Raises:
+            ConfigError: no goal is reachable from a start (nothing is changed, the generators
+                have drawn).
+        """
         c, ch = self.config, self.chain
-        q0 = np.tile(self.q_home, (rows.size, 1))
+        q0 = np.tile(self.q_home, (rows.size, 1)) if starts is None else starts.copy()
+        goal, payload = np.zeros((rows.size, self.goal_size)), np.zeros(rows.size)
         seeds = np.zeros(rows.size, dtype=np.int64)
-        for r, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
-            if c.reset_noise_scale > 0:
+        for r, rng in enumerate(rngs):
+            if c.reset_noise_scale > 0 and starts is None:
                 noise = rng.uniform(-c.reset_noise_scale, c.reset_noise_scale, ch.n)
                 q0[r] = np.clip(q0[r] + noise, ch.q_lower, ch.q_upper)
-            self.goal[i] = self.goals.sample(rng, q0[r])
+            goal[r] = self.goals.sample(rng, q0[r]) if goals is None else goals[r]
             if c.has_payload:
-                self.payload[i] = max(
-                    rng.uniform(c.payload_kg[0], c.payload_kg[1]), PAYLOAD_PLACEHOLDER_KG
-                )
+                mass = rng.uniform(c.payload_kg[0], c.payload_kg[1])
+                payload[r] = max(mass, PAYLOAD_PLACEHOLDER_KG)
             seeds[r] = rng.integers(2**63 - 1)
-        payload = self.payload[rows] if c.has_payload else None
-        self.loop.reset(q0, seeds, payload_kg=payload, only=rows)
+        self.goal[rows], self.payload[rows] = goal, payload
+        self.loop.reset(q0, seeds, payload_kg=payload if c.has_payload else None, only=rows)
         if self.ik is not None:
             start = self.ik.state.copy()
             start[rows] = q0
@@ -172,6 +197,13 @@ class ReachCore:
         self.q[rows], self.qd[rows], self.q_sp[rows] = q0, 0.0, q0
         self.T_cmd[rows] = fk_many(ch, q0)
         self.ee[rows] = self.T_cmd[rows, :3, 3]
+        if c.pose:
+            self.ee_quat[rows] = quaternions(self.T_cmd[rows, :3, :3])
+        low, high = self.home_box
+        if starts is not None:  # the command box also holds the start's tool point
+            low = np.minimum(low, self.ee[rows] - COMMAND_MARGIN)
+            high = np.maximum(high, self.ee[rows] + COMMAND_MARGIN)
+        self.box[0][rows], self.box[1][rows] = low, high
         self.last_action[rows], self.alive[rows] = 0.0, True
         self.ik_failures[rows], self.clipped_actions[rows] = 0, 0
 
@@ -206,11 +238,14 @@ class ReachCore:
         self.q_sp, self.alive, self.last_action = q_new.copy(), alive, a
         tracking = np.zeros(self.nsim)
         if self.mode == "torque":  # no setpoint to track
-            self.ee = fk_many(self.chain, self.q)[:, :3, 3]
+            frames = fk_many(self.chain, self.q)
+            self.ee = frames[:, :3, 3]
         else:
-            p = fk_many(self.chain, np.concatenate([self.q, self.q_sp]))[:, :3, 3]  # one call
-            self.ee, p_sp = p[: self.nsim], p[self.nsim :]
+            frames = fk_many(self.chain, np.concatenate([self.q, self.q_sp]))  # one call
+            self.ee, p_sp = frames[: self.nsim, :3, 3], frames[self.nsim :, :3, 3]
             tracking = np.sqrt(((p_sp - self.ee) ** 2).sum(axis=1))
+        if self.config.pose:
+            self.ee_quat = quaternions(frames[: self.nsim, :3, :3])
         self.ik_failures += failed
         self.clipped_actions += clipped
         saturation = state.servo.saturated.mean(axis=(1, 2))
@@ -225,7 +260,7 @@ class ReachCore:
         clipped = (T[:, :3, 3] != p).any(axis=1)
         V = np.zeros((self.nsim, 6))
         V[:, 3:] = (T[:, :3, 3] - self.T_cmd[:, :3, 3]) / dt
-        if c.orientation:
+        if c.rotates:
             w = a[:, 3:] * c.max_rotation_step  # a world-frame rotation of the tool [rad]
             for i in range(self.nsim):
                 T[i, :3, :3] = exp_so3(w[i]) @ T[i, :3, :3]
@@ -242,53 +277,3 @@ class ReachCore:
         q = self.q_sp + a * self.config.max_joint_step
         q_new = np.minimum(np.maximum(q, ch.q_lower), ch.q_upper)
         return q_new, (q_new != q).any(axis=1)
-
-    def observe(
-        self, rows: npt.NDArray[np.int64], rngs: list[np.random.Generator]
-    ) -> tuple[Array, Array, Array]:
-        """(observation (R, D), achieved goal (R, 3), desired goal (R, 3)) of ``rows``, fresh.
-
-        The observation is [q, q̇ (the sensors', noisy with ``sensor_noise``), the tool point
-        p(q) and its velocity J_v(q)·q̇ from those, the command]; the command is
-        [commanded tool point (3), joint setpoint (n)] (``ee_delta``), the joint setpoint (n)
-        (``joint_delta``) or the last action (n) (``torque``). The achieved goal is the true tool
-        point. Each row's noise comes from its generator ``rngs[r]``.
-        """
-        q, qd = self.q[rows], self.qd[rows]
-        if self.config.has_noise:
-            position_std, velocity_std = self.config.sensor_noise
-            for r, rng in enumerate(rngs):
-                q[r] += rng.normal(0.0, position_std, self.chain.n)
-                qd[r] += rng.normal(0.0, velocity_std, self.chain.n)
-        p, v = tool_points(self.chain, q, qd)
-        if self.mode == "ee_delta":  # only this mode's command is gathered
-            command = [self.T_cmd[rows, :3, 3], self.q_sp[rows]]
-        else:
-            command = [self.q_sp[rows] if self.mode == "joint_delta" else self.last_action[rows]]
-        obs = np.concatenate([q, qd, p, v, *command], axis=1)
-        return obs, self.ee[rows], self.goal[rows]
-
-    @property
-    def layout(self) -> dict[str, slice]:
-        """Where each part of the observation is, by name.
-
-        ``q``, ``qd``, ``tool_position``, ``tool_velocity``, then ``command_position`` and
-        ``setpoint`` (``ee_delta``), ``setpoint`` (``joint_delta``) or ``last_action``
-        (``torque``).
-        """
-        n = self.chain.n
-        parts = [("q", n), ("qd", n), ("tool_position", 3), ("tool_velocity", 3)]
-        parts += {
-            "ee_delta": [("command_position", 3), ("setpoint", n)],
-            "joint_delta": [("setpoint", n)],
-            "torque": [("last_action", n)],
-        }[self.mode]
-        ends = np.cumsum([size for _, size in parts])
-        return {
-            name: slice(int(e - size), int(e)) for (name, size), e in zip(parts, ends, strict=True)
-        }
-
-    @property
-    def observation_size(self) -> int:
-        """D, the observation's length."""
-        return int(max(s.stop for s in self.layout.values()))

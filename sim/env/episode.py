@@ -45,7 +45,7 @@ class EpisodeLog:
         """Write the episode that ran (if any) and start buffering a new one."""
         self.flush()
         self.seed = seed
-        self.goal, self.payload_kg = self.core.goal[0].copy(), float(self.core.payload[0])
+        self.goal, self.payload_kg = self.core.goal[0, :3].copy(), float(self.core.payload[0])
         self.ticks = {k: [] for k in ("q_des", "q", "tau", "p", "i", "d", "ff")}
         self.steps = {k: [] for k in ("ee", "reward", "distance", "is_success")}
         self.steps["ee"].append(self.core.ee[0].copy())

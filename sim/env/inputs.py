@@ -1,10 +1,11 @@
 """What a caller passes the reach env, checked at one place.
 
 Every public entry point of the single and the vector env checks its arguments here before any
-work: ``reset``'s ``seed`` and ``options``, ``step``'s action (``actions`` in the vector env), and
-``compute_reward``'s goals and ``info``. A mistake is one line, a ``ValueError``
-(:class:`ikservo.models.errors.ConfigError`) naming the argument, what was received (its type,
-shape and dtype, or its value) and what is allowed::
+work: ``reset``'s ``seed`` and ``options`` (the goal and start options against the arm:
+:mod:`ikservo.sim.env.options`), ``step``'s action (``actions`` in the vector env), and
+``compute_reward``'s, ``compute_terminated``'s and ``compute_truncated``'s goals and ``info``. A
+mistake is one line, a ``ValueError`` (:class:`ikservo.models.errors.ConfigError`) naming the
+argument, what was received (its type, shape and dtype, or its value) and what is allowed::
 
     ikservo/PumaReach-v0: action: got str of shape () and dtype <U3; allowed: shape (3,) of
     finite real numbers (outside [-1, 1] they are clipped)
@@ -58,7 +59,9 @@ def _shown_shape(shape: Shape) -> str:
     return "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
 
 
-def numbers(name: str, value: Any, shapes: Sequence[Shape], allowed: str = "") -> Array:
+def numbers(
+    name: str, value: Any, shapes: Sequence[Shape], allowed: str = "", kinds: str = REAL
+) -> Array:
     """``value`` as a new float64 array of one of ``shapes``, every entry finite and real.
 
     Args:
@@ -66,6 +69,7 @@ def numbers(name: str, value: Any, shapes: Sequence[Shape], allowed: str = "") -
         value: what the caller passed (a list, an array of any real dtype, a tensor, ...).
         shapes: the shapes allowed; None in a shape is any length (a batch of B).
         allowed: what the message says is allowed after the shape (a unit, clipping).
+        kinds: the numpy dtype kinds taken (default: real numbers; with ``"b"`` bools too).
 
     Raises:
         ConfigError: naming ``name``, the type, shape and dtype received and what is allowed.
@@ -76,7 +80,7 @@ def numbers(name: str, value: Any, shapes: Sequence[Shape], allowed: str = "") -
     except (TypeError, ValueError):  # ragged nesting, objects numpy cannot hold
         arr, got = None, _described(value, None)
     if arr is not None and (
-        arr.dtype.kind not in REAL or not any(_fits(arr.shape, s) for s in shapes)
+        arr.dtype.kind not in kinds or not any(_fits(arr.shape, s) for s in shapes)
     ):
         got = _described(value, arr)
     if got is None and arr is not None:
@@ -86,7 +90,8 @@ def numbers(name: str, value: Any, shapes: Sequence[Shape], allowed: str = "") -
         bad = np.flatnonzero(~np.isfinite(out))[:3].tolist()
         got = f"NaN or an infinity (at flat index {bad}) in {out.tolist()}"[:200]
     wanted = " or ".join(_shown_shape(s) for s in shapes)
-    rule = f"shape {wanted} of finite real numbers" + (f" {allowed}" if allowed else "")
+    what = "bools or finite real numbers" if "b" in kinds else "finite real numbers"
+    rule = f"shape {wanted} of {what}" + (f" {allowed}" if allowed else "")
     raise refuse(name, got or "", rule)
 
 
@@ -163,16 +168,29 @@ def reset_mask(value: Any, n: int) -> npt.NDArray[np.bool_]:
     return arr.copy()
 
 
-def goals(achieved_goal: Any, desired_goal: Any) -> tuple[Array, Array]:
-    """``compute_reward``'s goals [m]: (3,) or (B, 3) each, the same shape."""
-    shapes: list[Shape] = [(3,), (None, 3)]
-    a = numbers("achieved_goal", achieved_goal, shapes, "[m]")
-    d = numbers("desired_goal", desired_goal, shapes, "[m]")
+def goals(achieved_goal: Any, desired_goal: Any, size: int = 3) -> tuple[Array, Array]:
+    """``compute_reward``'s goals: (size,) or (B, size) each, the same shape.
+
+    Args:
+        achieved_goal: what the caller passed as the achieved goals.
+        desired_goal: and as the desired goals.
+        size: 3 (positions [m]) or 7 (positions [m] and quaternions (w, x, y, z), of any norm
+            but 0).
+    """
+    shapes: list[Shape] = [(size,), (None, size)]
+    unit = "[m]" if size == 3 else "[m] then a quaternion (w, x, y, z), not zero"
+    a = numbers("achieved_goal", achieved_goal, shapes, unit)
+    d = numbers("desired_goal", desired_goal, shapes, unit)
     if a.shape != d.shape:
         raise refuse(
             "desired_goal", f"shape {d.shape} with achieved_goal of shape {a.shape}",
-            "the same shape as achieved_goal, (3,) or (B, 3)",
+            f"the same shape as achieved_goal, ({size},) or (B, {size})",
         )  # fmt: skip
+    if size == 7:
+        for name, x in (("achieved_goal", a), ("desired_goal", d)):
+            zero = np.flatnonzero(~(np.linalg.norm(x.reshape(-1, 7)[:, 3:], axis=1) > 0))
+            if zero.size:
+                raise refuse(name, f"a zero quaternion (goal {int(zero[0])})", unit)
     return a, d
 
 
@@ -208,16 +226,33 @@ def control_costs(info: Info | list[Info] | None, shape: tuple[int, ...]) -> Arr
         ConfigError: no info, an info without ``control_cost``, or costs of another shape.
     """
     needs = "the step's info (reward_control_weight > 0 reads its control_cost)"
+    return _column(info, shape, "control_cost", needs)
+
+
+def diverged(info: Info | list[Info] | None, shape: tuple[int, ...]) -> npt.NDArray[np.bool_]:
+    """The ``diverged`` flag of each goal of ``shape`` (shape ``shape[:-1]``), from checked infos.
+
+    Raises:
+        ConfigError: no info, an info without ``diverged``, or flags of another shape.
+    """
+    needs = "the step's info (compute_terminated reads its diverged)"
+    flags: npt.NDArray[np.bool_] = _column(info, shape, "diverged", needs, kinds="b" + REAL) != 0
+    return flags
+
+
+def _column(
+    info: Info | list[Info] | None, shape: tuple[int, ...], key: str, needs: str,
+    kinds: str = REAL,
+) -> Array:  # fmt: skip
+    """The numbers under ``key`` of the infos of goals ``shape``, shape ``shape[:-1]``."""
     if info is None:
         raise refuse("info", "None", needs)
     rows = [info] if isinstance(info, Mapping) else info
     for i, row in enumerate(rows):
-        if "control_cost" not in row:
+        if key not in row:
             where = "info" if isinstance(info, Mapping) else f"info[{i}]"
-            raise refuse(where, f"no 'control_cost' in {_shown(sorted(map(str, row)))}", needs)
+            raise refuse(where, f"no {key!r} in {_shown(sorted(map(str, row)))}", needs)
     if isinstance(info, Mapping):
-        return numbers("info['control_cost']", info["control_cost"], [shape[:-1]])
-    costs = [
-        numbers(f"info[{i}]['control_cost']", r["control_cost"], [()]) for i, r in enumerate(rows)
-    ]
-    return np.array(costs, dtype=np.float64)
+        return numbers(f"info[{key!r}]", info[key], [shape[:-1]], kinds=kinds)
+    values = [numbers(f"info[{i}][{key!r}]", r[key], [()], kinds=kinds) for i, r in enumerate(rows)]
+    return np.array(values, dtype=np.float64)

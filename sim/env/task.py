@@ -1,13 +1,23 @@
 """The reach task: reward, success and the ``info`` of a step, for one simulation or a batch.
 
 :func:`compute_reward` depends on the goals (and, with a control weight, on ``info``) alone, so
-hindsight relabelling can call it on whole batches: ``compute_reward(ag (B, 3), dg (B, 3), infos)``
-equals B calls on single samples.
+hindsight relabelling can call it on whole batches: ``compute_reward(ag (B, G), dg (B, G), infos)``
+equals B calls on single samples, and the step's reward is that function of its goals bit for
+bit. :func:`compute_terminated` and :func:`compute_truncated` are gymnasium-robotics' ``GoalEnv``
+pair: a step terminates when its simulation diverged (``info["diverged"]``), and the env itself
+never truncates (the registration's ``max_episode_steps`` does, through ``TimeLimit``).
+
+Goals are tool positions (G = 3) [m], or with ``task="pose"`` positions and unit quaternions
+(w, x, y, z) (G = 7): success is then within ``distance_threshold`` and within
+``angle_threshold`` of the goal's orientation, and the dense reward subtracts
+``reward_angle_weight`` · angle too.
 
 The info of every step and reset has the same keys:
 
-- ``is_success``: the tool point is within ``distance_threshold`` of the goal (bool);
-- ``distance``: that distance [m];
+- ``is_success``: the achieved goal is within the thresholds of the desired one, 1.0 or 0.0
+  (a float, as gymnasium-robotics and stable-baselines3's loggers take it);
+- ``distance``: the distance between their positions [m];
+- ``angle`` (``task="pose"`` only): the rotation angle between their orientations [rad];
 - ``tracking_error``: ‖p(q_setpoint) − p_ee‖ at the step's end [m], the servo's lag (0 in
   ``torque`` mode and at a reset);
 - ``saturation``: the share of the step's torque samples (servo ticks × joints) at the limit;
@@ -31,6 +41,7 @@ import numpy.typing as npt
 from ikservo.sim.env import inputs
 from ikservo.sim.env.config import ReachConfig
 from ikservo.sim.env.core import Outcome, ReachCore
+from ikservo.sim.env.pose import angle
 
 Array = npt.NDArray[np.float64]
 Info = Mapping[str, Any]
@@ -46,36 +57,93 @@ def distance(achieved_goal: npt.ArrayLike, desired_goal: npt.ArrayLike) -> Array
 def compute_reward(
     config: ReachConfig, achieved_goal: Any, desired_goal: Any, info: Any
 ) -> Array:  # fmt: skip
-    """The reward of reaching achieved_goal for desired_goal (3,) or (B, 3); shape () or (B,).
+    """The reward of reaching achieved_goal for desired_goal (G,) or (B, G); shape () or (B,).
 
     Every argument is checked first (:mod:`ikservo.sim.env.inputs`): a mistake is one
     ``ValueError`` naming it.
 
     Args:
-        config: the env's configuration (reward type, threshold, weights).
-        achieved_goal: tool points [m], (3,) or (B, 3).
-        desired_goal: goals [m], same shape.
+        config: the env's configuration (task, reward type, thresholds, weights).
+        achieved_goal: achieved goals [m, quaternion], (G,) or (B, G).
+        desired_goal: desired goals, same shape.
         info: None, the step's info, or a sequence of B infos; read only for ``control_cost``
             when ``reward_control_weight`` > 0.
     """
-    a, d = inputs.goals(achieved_goal, desired_goal)
+    a, d = inputs.goals(achieved_goal, desired_goal, goal_size(config))
     checked = inputs.infos(info, a.shape)
     cost = inputs.control_costs(checked, a.shape) if config.reward_control_weight > 0 else 0.0
-    return reward_of(config, distance(a, d), cost)
+    return goal_reward(config, a, d, cost)
 
 
-def reward_of(config: ReachConfig, gap: Array, cost: Array | float) -> Array:
+def compute_terminated(
+    config: ReachConfig, achieved_goal: Any, desired_goal: Any, info: Any
+) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """Whether each step terminated, shape () or (B,): its ``info["diverged"]`` (checked goals).
+
+    Args:
+        config: the env's configuration (the goals' size).
+        achieved_goal: achieved goals, (G,) or (B, G).
+        desired_goal: desired goals, same shape.
+        info: the step's info, or a sequence of B infos (each with ``diverged``).
+    """
+    a, _ = inputs.goals(achieved_goal, desired_goal, goal_size(config))
+    return inputs.diverged(inputs.infos(info, a.shape), a.shape)
+
+
+def compute_truncated(
+    config: ReachConfig, achieved_goal: Any, desired_goal: Any, info: Any
+) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """False for each step, shape () or (B,): the env never truncates (``TimeLimit`` does)."""
+    a, _ = inputs.goals(achieved_goal, desired_goal, goal_size(config))
+    inputs.infos(info, a.shape)
+    return np.zeros(a.shape[:-1], dtype=bool)
+
+
+def goal_size(config: ReachConfig) -> int:
+    """G: 3 (a position [m]) or 7 (and a unit quaternion, ``task="pose"``)."""
+    return 7 if config.pose else 3
+
+
+def goal_errors(config: ReachConfig, achieved: Array, desired: Array) -> tuple[Array, Array]:
+    """(distance [m], angle [rad]) between goals (..., G); the angle is 0 for position goals."""
+    gap = distance(achieved[..., :3], desired[..., :3])
+    if not config.pose:
+        return gap, np.zeros_like(gap)
+    return gap, angle(achieved[..., 3:], desired[..., 3:])
+
+
+def succeeded(config: ReachConfig, gap: Array, turn: Array) -> npt.NDArray[np.bool_]:
+    """Within ``distance_threshold`` (and, for poses, ``angle_threshold``) of the goal."""
+    near: npt.NDArray[np.bool_] = gap < config.distance_threshold
+    return near & (turn < config.angle_threshold) if config.pose else near
+
+
+def goal_reward(config: ReachConfig, achieved: Array, desired: Array, cost: Array | float) -> Array:
+    """The reward of goals (..., G): the step's and :func:`compute_reward`'s one computation."""
+    gap, turn = goal_errors(config, achieved, desired)
+    return reward_of(config, gap, cost, turn)
+
+
+def reward_of(
+    config: ReachConfig, gap: Array, cost: Array | float, turn: Array | None = None
+) -> Array:  # fmt: skip
     """The reward for distances ``gap`` [m] (shape () or (B,)) and their control costs (same).
 
     Args:
-        config: the env's configuration (reward type, threshold, weights).
-        gap: ‖achieved − desired‖ [m].
+        config: the env's configuration (reward type, thresholds, weights).
+        gap: ‖achieved − desired‖ of the positions [m].
         cost: ‖action‖² per goal (read when ``reward_control_weight`` > 0).
+        turn: ``task="pose"``: the angles between the orientations [rad].
     """
     if config.reward_type == "sparse":
-        reward: Array = (gap < config.distance_threshold).astype(np.float64) - 1.0
+        if config.pose and turn is not None:
+            reward: Array = succeeded(config, gap, turn).astype(np.float64) - 1.0
+        else:
+            reward = (gap < config.distance_threshold).astype(np.float64) - 1.0
     else:
         reward = -config.reward_dist_weight * gap
+        if config.pose and turn is not None:
+            reward = reward - config.reward_angle_weight * turn
     if config.reward_control_weight > 0:
         reward = reward - config.reward_control_weight * cost
     return reward
@@ -83,13 +151,14 @@ def reward_of(config: ReachConfig, gap: Array, cost: Array | float) -> Array:
 
 def info_arrays(core: ReachCore, outcome: Outcome | None) -> dict[str, npt.NDArray[Any]]:
     """Every info key as an array over the N simulations (a reset's: ``outcome`` None)."""
-    n = core.nsim
-    d = distance(core.ee, core.goal)
+    n, c = core.nsim, core.config
+    d, turn = goal_errors(c, core.achieved, core.goal)
     zeros, no = np.zeros(n), np.zeros(n, dtype=bool)
     o = outcome or Outcome(zeros, zeros, no, no, zeros, np.ones(n, dtype=bool))
     return {
-        "is_success": d < core.config.distance_threshold,
+        "is_success": succeeded(c, d, turn).astype(np.float64),
         "distance": d,
+        **({"angle": turn} if c.pose else {}),
         "tracking_error": o.tracking_error.copy(),
         "saturation": o.saturation.copy(),
         "ik_failed": o.ik_failed.copy(),

@@ -11,6 +11,11 @@ the step after an episode ends resets that sub-env and returns its first observa
 its action ignored), ``SAME_STEP`` (reset at once; the last observation and info in
 ``info["final_obs"]``, ``info["final_info"]``) or ``DISABLED`` (call
 ``reset(options={"reset_mask": mask})``). Episodes are truncated at ``max_episode_steps``.
+
+``reset(options=...)`` takes gymnasium's form, one dict for every sub-env it resets: ``goal``
+and ``q`` as a single env takes them (each reset sub-env gets that goal, that start), or one row
+per sub-env, (N, G) and (N, n) (:mod:`ikservo.sim.env.options`); ``reset_mask`` as above. A
+sub-env reset by autoreset draws its goal and start as usual.
 """
 
 from __future__ import annotations
@@ -25,11 +30,21 @@ from gymnasium.vector.utils import batch_space
 
 from ikservo.models.errors import ConfigError
 from ikservo.sim.env import ENV_ID, inputs
+from ikservo.sim.env import options as reset_options
 from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
 from ikservo.sim.env.core import ReachCore
-from ikservo.sim.env.reach import spaces_of
+from ikservo.sim.env.observation import observation_size, observe
+from ikservo.sim.env.options import Given, no_goal_from
+from ikservo.sim.env.reach import renderer_of, spaces_of
 from ikservo.sim.env.rendering import SceneRenderer
-from ikservo.sim.env.task import compute_reward, distance, info_arrays, info_row, reward_of
+from ikservo.sim.env.task import (
+    compute_reward,
+    compute_terminated,
+    compute_truncated,
+    goal_reward,
+    info_arrays,
+    info_row,
+)  # fmt: skip
 
 Array = npt.NDArray[np.float64]
 Obs = dict[str, Array]
@@ -78,10 +93,10 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._done = np.zeros(num_envs, dtype=bool)  # episodes that ended at the last step
-        d = self.core.observation_size
+        d, g = observation_size(self.config, self.core.chain.n), self.core.goal_size
         self._obs = {"observation": np.zeros((num_envs, d)),
-                     "achieved_goal": np.zeros((num_envs, 3)),
-                     "desired_goal": np.zeros((num_envs, 3))}  # fmt: skip
+                     "achieved_goal": np.zeros((num_envs, g)),
+                     "desired_goal": np.zeros((num_envs, g))}  # fmt: skip
         self._renderer: SceneRenderer | None = None
 
     def reset(
@@ -95,20 +110,26 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         Args:
             seed: None (fresh entropy where a sub-env has no generator yet), an int (sub-env i
                 gets ``seed + i``) or one seed (or None) per sub-env.
-            options: None, or ``{"reset_mask": mask}`` (bool (N,)) to reset only some sub-envs.
+            options: None, or a dict with ``reset_mask`` (bool (N,)) to reset only some
+                sub-envs, ``goal`` ((G,) for each reset sub-env, or (N, G)) and ``q`` ((n,) or
+                (N, n)) (module docstring).
 
         Raises:
-            ConfigError: (a ValueError) a bad seed, option or mask, naming it.
+            ConfigError: (a ValueError) a bad seed, option or mask, naming it; nothing changes.
         """
         n = self.num_envs
         seeds = inputs.seeds(seed, n)
-        given = inputs.options(options, ("reset_mask",))
+        given = inputs.options(options, ("reset_mask", *reset_options.KEYS))
         mask = inputs.reset_mask(given["reset_mask"], n) if "reset_mask" in given else mask_all(n)
-        for i in np.flatnonzero(mask):
+        rows = np.flatnonzero(mask)
+        fixed = reset_options.read(self.core, given, rows, vector=True)
+        for i in rows:
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-        rows = np.flatnonzero(mask)
-        self._reset_rows(rows)
+        try:
+            self._reset_rows(rows, fixed)
+        except ConfigError:  # only with a start given: no goal reachable from it
+            raise no_goal_from(fixed.starts) from None
         return self._copy_obs(), self._infos(info_arrays(self.core, None), rows)
 
     def step(
@@ -133,12 +154,12 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         a[done] = 0.0  # NEXT_STEP: these are reset below, their actions ignored
         outcome = self.core.step(a)
         stepped = np.flatnonzero(~done)
-        obs, achieved, desired = self.core.observe(stepped, self._generators(stepped))
+        obs, achieved, desired = observe(self.core, stepped, self._generators(stepped))
         for key, value in zip(self._obs, (obs, achieved, desired), strict=True):
             self._obs[key][stepped] = value
         arrays = info_arrays(self.core, outcome)
-        gaps = distance(self._obs["achieved_goal"], self._obs["desired_goal"])
-        rewards = reward_of(self.config, gaps, arrays["control_cost"])
+        ag, dg = self._obs["achieved_goal"], self._obs["desired_goal"]
+        rewards = goal_reward(self.config, ag, dg, arrays["control_cost"])
         self._elapsed[stepped] += 1
         terminated = arrays["diverged"].copy()
         limit = self.max_episode_steps
@@ -169,12 +190,13 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         self._reset_rows(rows)
         return infos
 
-    def _reset_rows(self, rows: npt.NDArray[np.int64]) -> None:
+    def _reset_rows(self, rows: npt.NDArray[np.int64], fixed: Given | None = None) -> None:
         if rows.size == 0:
             return
         rngs = self._generators(rows)
-        self.core.reset(rows, rngs)
-        obs, achieved, desired = self.core.observe(rows, rngs)
+        given = fixed or Given(None, None)
+        self.core.reset(rows, rngs, given.goals, given.starts)
+        obs, achieved, desired = observe(self.core, rows, rngs)
         for key, value in zip(self._obs, (obs, achieved, desired), strict=True):
             self._obs[key][rows] = value
         self._elapsed[rows], self._done[rows] = 0, False
@@ -211,15 +233,27 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         """
         return compute_reward(self.config, achieved_goal, desired_goal, info)
 
+    def compute_terminated(
+        self, achieved_goal: Any, desired_goal: Any, info: Any
+    ) -> npt.NDArray[np.bool_]:  # fmt: skip
+        """As the single env's: each step's ``diverged``, () or (B,)."""
+        return compute_terminated(self.config, achieved_goal, desired_goal, info)
+
+    def compute_truncated(
+        self, achieved_goal: Any, desired_goal: Any, info: Any
+    ) -> npt.NDArray[np.bool_]:  # fmt: skip
+        """As the single env's: False, () or (B,)."""
+        return compute_truncated(self.config, achieved_goal, desired_goal, info)
+
     def render(self) -> tuple[npt.NDArray[Any], ...] | None:
         """One image per sub-env (``rgb_array``, ``depth_array``)."""
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            self._renderer = SceneRenderer.of(self.config)
+            self._renderer = renderer_of(self.config)
         r, c, frames = self._renderer, self.core, []
         for i in range(self.num_envs):
-            image = r.render(self.render_mode, c.q[i], c.goal[i])
+            image = r.render(self.render_mode, c.q[i], c.goal[i, :3])
             assert image is not None  # not "human": refused at construction
             frames.append(image)
         return tuple(frames)

@@ -15,10 +15,11 @@ from gymnasium.utils.env_checker import check_env
 
 import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
 from ikservo.ik.kinematics import fk
-from ikservo.sim.env import ENV_ID, MAX_EPISODE_STEPS
+from ikservo.sim.env import ENV_ID, MAX_EPISODE_STEPS, REGISTERED
 from ikservo.sim.env.reach import PumaReachEnv
 from tests import REPO
 
+VERSION_NOTICE = "ikservo/PumaReach-v0 is out of date. You should consider upgrading to version"
 RANDOMISED: dict[str, Any] = {
     "payload_kg": [0.0, 3.0],
     "sensor_noise": [1e-4, 1e-3],
@@ -70,14 +71,16 @@ def test_import_ikservo_registers_and_installs_no_import_hook() -> None:
         "import ikservo\n"
         "gym.register_envs(ikservo)\n"
         "assert sys.meta_path == finders, 'an import hook was added'\n"
-        "print(type(gym.make('ikservo/PumaReach-v0').unwrapped).__name__)\n"
+        "print(*(type(gym.make(i).unwrapped).__name__ for i in ikservo.sim.env.REGISTERED))\n"
     )
     out = subprocess.run(
         [sys.executable, "-X", "dev", "-c", code], capture_output=True, text=True, check=True,
         cwd="/",
     )  # fmt: skip
-    assert out.stdout.split() == ["PumaReachEnv"]
-    assert "Warning" not in out.stderr, out.stderr
+    assert out.stdout.split() == ["PumaReachEnv"] * len(REGISTERED)
+    # gymnasium's own notice that a newer version of an id exists (v0 → v1) is the only one
+    notices = [line for line in out.stderr.splitlines() if "Warning" in line]
+    assert all(VERSION_NOTICE in line for line in notices), out.stderr
 
 
 @pytest.mark.parametrize(
@@ -150,7 +153,7 @@ def test_goals_are_reachable_and_so_is_the_straight_line_to_them() -> None:
         env.reset(seed=seed)
         goals.append(core.goal[0].copy())
         starts.append(core.q[0].copy())
-    low, high = (np.array(x) for x in env.config.goal_region)
+    low, high = (np.array(x) for x in env.config.region)
     assert np.all((np.array(goals) >= low) & (np.array(goals) <= high))
     for goal, q0 in zip(goals, starts, strict=True):
         p0 = fk(core.chain, q0)[:3, 3]

@@ -1,10 +1,11 @@
 """Bad arguments to every public entry point of the reach env: one line of its own, nothing done.
 
 The cases are generated per entry point (``reset``'s seed and options, ``step``'s action,
-``compute_reward``'s goals and info; the single env and the vector env): each wrong type, dtype,
-shape and value of what the entry point takes. Each must raise the env's own one-line
-``ValueError`` naming the argument, what it got and what is allowed, and leave the env as it
-was. Good variants (ints, float32, a list, values outside [-1, 1]) must still be taken.
+``compute_reward``'s, ``compute_terminated``'s and ``compute_truncated``'s goals and info; the
+single env and the vector env): each wrong type, dtype, shape and value of what the entry point
+takes. Each must raise the env's own one-line ``ValueError`` naming the argument, what it got and
+what is allowed, and leave the env as it was. Good variants (ints, float32, a list, values
+outside [-1, 1]) must still be taken.
 """
 
 from __future__ import annotations
@@ -114,16 +115,18 @@ def _cases(single: PumaReachEnv, vector: PumaReachVectorEnv) -> Iterator[tuple[s
             for label, bad in bad_arrays(shape):
                 if label == "batched":  # a batch of one is a batch of goals
                     continue
-                yield (
-                    f"{name} achieved {label}",
-                    lambda b=bad, g=g, i=i, e=env: e.compute_reward(b, g, i),
-                    "achieved_goal",
-                )
-                yield (
-                    f"{name} desired {label}",
-                    lambda b=bad, g=g, i=i, e=env: e.compute_reward(g, b, i),
-                    "desired_goal",
-                )
+                for f in ("compute_reward", "compute_terminated", "compute_truncated"):
+                    call = getattr(env, f)
+                    yield (
+                        f"{name} {f} achieved {label}",
+                        lambda b=bad, g=g, i=i, c=call: c(b, g, i),
+                        "achieved_goal",
+                    )
+                    yield (
+                        f"{name} {f} desired {label}",
+                        lambda b=bad, g=g, i=i, c=call: c(g, b, i),
+                        "desired_goal",
+                    )
         for a, d in (
             (goal, goals), (goals, goal), (goals, goals[:-1]), (goals[:1], goals),
         ):  # fmt: skip
