@@ -104,18 +104,19 @@ def goal_size(config: ReachConfig) -> int:
     return 7 if config.pose else 3
 
 
-def goal_errors(config: ReachConfig, achieved: Array, desired: Array) -> tuple[Array, Array]:
-    """(distance [m], angle [rad]) between goals (..., G); the angle is 0 for position goals."""
-    gap = distance(achieved[..., :3], desired[..., :3])
+def goal_errors(
+    config: ReachConfig, achieved: Array, desired: Array
+) -> tuple[Array, Array | None]:  # fmt: skip
+    """(distance [m], angle [rad]) between goals (..., G); the angle is None for position goals."""
     if not config.pose:
-        return gap, np.zeros_like(gap)
-    return gap, angle(achieved[..., 3:], desired[..., 3:])
+        return distance(achieved, desired), None
+    return distance(achieved[..., :3], desired[..., :3]), angle(achieved[..., 3:], desired[..., 3:])
 
 
-def succeeded(config: ReachConfig, gap: Array, turn: Array) -> npt.NDArray[np.bool_]:
+def succeeded(config: ReachConfig, gap: Array, turn: Array | None) -> npt.NDArray[np.bool_]:
     """Within ``distance_threshold`` (and, for poses, ``angle_threshold``) of the goal."""
     near: npt.NDArray[np.bool_] = gap < config.distance_threshold
-    return near & (turn < config.angle_threshold) if config.pose else near
+    return near if turn is None else near & (turn < config.angle_threshold)
 
 
 def goal_reward(config: ReachConfig, achieved: Array, desired: Array, cost: Array | float) -> Array:
@@ -136,13 +137,10 @@ def reward_of(
         turn: ``task="pose"``: the angles between the orientations [rad].
     """
     if config.reward_type == "sparse":
-        if config.pose and turn is not None:
-            reward: Array = succeeded(config, gap, turn).astype(np.float64) - 1.0
-        else:
-            reward = (gap < config.distance_threshold).astype(np.float64) - 1.0
+        reward: Array = succeeded(config, gap, turn).astype(np.float64) - 1.0
     else:
         reward = -config.reward_dist_weight * gap
-        if config.pose and turn is not None:
+        if turn is not None:
             reward = reward - config.reward_angle_weight * turn
     if config.reward_control_weight > 0:
         reward = reward - config.reward_control_weight * cost
@@ -158,7 +156,7 @@ def info_arrays(core: ReachCore, outcome: Outcome | None) -> dict[str, npt.NDArr
     return {
         "is_success": succeeded(c, d, turn).astype(np.float64),
         "distance": d,
-        **({"angle": turn} if c.pose else {}),
+        **({"angle": turn} if turn is not None else {}),
         "tracking_error": o.tracking_error.copy(),
         "saturation": o.saturation.copy(),
         "ik_failed": o.ik_failed.copy(),
