@@ -3,8 +3,9 @@
 Each round runs, in a fresh process per checkout (its own ``.venv``), the same seeded loop of
 random actions through ``gymnasium.make`` (``ikservo/PumaReach-v0`` defaults, so both checkouts
 run the same task) and ``gymnasium.make_vec`` (N = 16); the rounds alternate checkouts, so the
-machine's load falls on both alike. Printed: each checkout's median env steps/s and the ratio
-this / baseline (median and range over the rounds).
+machine's load falls on both alike. Printed: each checkout's median env steps per second of wall
+time and of the process's CPU time (less disturbed by other processes on shared cores), and the
+ratio this / baseline (median and range over the rounds).
 
 Run: ``.venv/bin/python benchmarks/env_versions.py --baseline /work/main``
 """
@@ -32,23 +33,27 @@ actions = [env.action_space.sample() for _ in range(steps)]
 env.reset(seed=0)
 for a in actions[:50]:  # warm up
     out = env.step(a)
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 for a in actions:
     out = env.step(a)
     if kind == "single" and (out[2] or out[3]):
         env.reset()
-print(steps / (time.perf_counter() - start))
+print(steps / (time.perf_counter() - start), steps / (time.process_time() - cpu))
 """
 
 
-def rate(checkout: Path, kind: str, steps: int) -> float:
-    """Env steps/s of ``checkout``'s env (``kind``: single or vector), in a fresh process."""
+def rate(checkout: Path, kind: str, steps: int) -> tuple[float, float]:
+    """(wall, CPU) env steps per second of ``checkout``'s env (``kind``: single or vector).
+
+    Measured in a fresh process of the checkout's own virtual environment.
+    """
     python = checkout / ".venv" / "bin" / "python"
     out = subprocess.run(
         ["nice", str(python), "-c", CODE, kind, str(steps)], cwd=checkout, check=True,
         capture_output=True, text=True,
     )  # fmt: skip
-    return float(out.stdout.split()[-1])
+    wall, cpu = out.stdout.split()[-2:]
+    return float(wall), float(cpu)
 
 
 def main() -> None:
@@ -63,12 +68,14 @@ def main() -> None:
         for _ in range(args.rounds):
             base.append(rate(args.baseline, kind, steps))
             this.append(rate(HERE, kind, steps))
-        ratios = [t / b for t, b in zip(this, base, strict=True)]
-        print(
-            f"{kind:6s}: baseline {statistics.median(base):8,.0f} env steps/s, this "
-            f"{statistics.median(this):8,.0f}; ratio median {statistics.median(ratios):.3f} "
-            f"(range {min(ratios):.3f}-{max(ratios):.3f}, {args.rounds} rounds)"
-        )
+        for clock, i in (("wall", 0), ("CPU", 1)):
+            b, t = [x[i] for x in base], [x[i] for x in this]
+            ratios = [y / x for y, x in zip(t, b, strict=True)]
+            print(
+                f"{kind:6s} ({clock:4s}): baseline {statistics.median(b):7,.0f} env steps/s, this "
+                f"{statistics.median(t):7,.0f}; ratio median {statistics.median(ratios):.3f} "
+                f"(range {min(ratios):.3f}-{max(ratios):.3f}, {args.rounds} rounds)"
+            )
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 The single env is a core of one simulation, the vector env a core of N: the same code, so a
 vector env equals N single envs step for step. Each step of ``control_dt`` runs
 ``ticks = control_dt / servo_dt`` servo ticks of the same compiled loop as a scenario run
-(PID servo, feedforward, sensor noise, divergence checks), on the PUMA 560 with pole-placed gains.
+(PID servo, feedforward, sensor noise, divergence checks), on the arm ``model`` (the PUMA 560 by
+default) with pole-placed gains.
 
 Per action mode, a step's setpoint goes from the previous one q_prev to the new one q_new as a
 ramp, the loop's first-order hold: q_des(t) = q_prev + (q_new − q_prev)·t/control_dt, whose

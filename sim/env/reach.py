@@ -72,7 +72,7 @@ def spaces_of(core: ReachCore) -> tuple[spaces.Box, spaces.Dict]:
 
 
 class PumaReachEnv(gym.Env[dict[str, Any], Any]):
-    """Reach goals with the PUMA 560 on the project's closed loop (see the module docstring).
+    """Reach goals with an arm (the PUMA 560 by default) on the closed loop (module docstring).
 
     Args:
         render_mode: None, ``"rgb_array"``, ``"depth_array"`` or ``"human"``.

@@ -163,3 +163,16 @@ def test_the_arms_goals_are_reachable_and_so_is_the_straight_line_to_them(model:
         p0 = fk(core.chain, q0)[:3, 3]
         line = p0 + np.linspace(0.0, 1.0, 12)[:, None] * (goal - p0)
         assert core.goals.reachable(line, q0).all()
+
+
+def test_each_arm_renders_itself() -> None:
+    """The renderer loads the env's own arm (rendering.py draws what it is given)."""
+    frames = {}
+    for model in ARMS:
+        env = gym.make(FETCH_ID, model=model, render_mode="rgb_array", width=48, height=32)
+        env.reset(seed=0)
+        frames[model] = env.render()
+        env.close()
+    images = list(frames.values())
+    assert all(f.shape == (32, 48, 3) and f.std() > 5 for f in images)
+    assert not any(np.array_equal(a, b) for i, a in enumerate(images) for b in images[i + 1 :])
