@@ -167,11 +167,13 @@ def test_the_arms_goals_are_reachable_and_so_is_the_straight_line_to_them(model:
 
 def test_each_arm_renders_itself() -> None:
     """The renderer loads the env's own arm (rendering.py draws what it is given)."""
-    frames = {}
+    frames: dict[str, np.ndarray] = {}
     for model in ARMS:
         env = gym.make(FETCH_ID, model=model, render_mode="rgb_array", width=48, height=32)
         env.reset(seed=0)
-        frames[model] = env.render()
+        image = env.render()
+        assert isinstance(image, np.ndarray)
+        frames[model] = image
         env.close()
     images = list(frames.values())
     assert all(f.shape == (32, 48, 3) and f.std() > 5 for f in images)
