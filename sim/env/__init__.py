@@ -15,9 +15,11 @@ change of results is a new version, gymnasium's rule):
 - ``ikservo/PumaPoseReach-v0``: position and orientation goals (``task="pose"``), 5 cm.
 
 Modules: ``config`` (the keyword arguments), ``arms`` (the arms the env runs on), ``core`` (N
-simulations on one closed loop), ``goals`` (reachable goals), ``pose`` (orientation goals),
-``task`` (reward, success and info), ``inputs`` (what callers pass, checked), ``reach`` (the env),
-``vector`` (the native vector env), ``rendering``, ``episode`` (Rerun recordings of episodes).
+simulations on one closed loop), ``observation`` (what the agent sees), ``goals`` (reachable
+goals), ``pose`` (orientation goals), ``options`` (reset's goal and start), ``task`` (reward,
+success and info), ``inputs`` (what callers pass, checked), ``reach`` (the env), ``vector`` (the
+native vector env), ``rendering``, ``episode`` (Rerun recordings of episodes), ``summary`` (the
+README's tables of ids and arms).
 """
 
 from __future__ import annotations

@@ -63,7 +63,8 @@ class ReachConfig(Record):
             model does not know it (the integral term takes it up). [0, 0]: no payload.
         sensor_noise: [position std [rad], velocity std [rad/s]] of the joint sensors, seen by
             the servo at every tick and by the agent in its observation.
-        orientation: ``ee_delta`` only: the action also rotates the tool (6 numbers).
+        orientation: ``ee_delta`` only: the action also rotates the tool (6 numbers); the pose
+            task implies it.
         max_ee_step: ``ee_delta``: the tool point's largest move per step [m].
         max_rotation_step: ``ee_delta`` with ``orientation``: largest rotation per step [rad].
         max_joint_step: ``joint_delta``: the largest setpoint change per step [rad].

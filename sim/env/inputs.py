@@ -142,7 +142,7 @@ def seeds(value: Any, n: int) -> list[int | None]:
 
 
 def options(value: Any, keys: Sequence[str]) -> dict[str, Any]:
-    """``reset``'s options: None or a dict holding only ``keys`` (the single env reads none)."""
+    """``reset``'s options: None or a dict holding only ``keys`` (checked further by the caller)."""
     allowed = (
         f"None or a dict with the keys {', '.join(keys)}" if keys else "None or {} (no options)"
     )
