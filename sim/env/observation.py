@@ -9,7 +9,8 @@ The command is [commanded tool point (3), joint setpoint (n)] (``ee_delta``), th
 The achieved goal is the tool's position (and orientation) in the form of the desired goal:
 ``achieved_goal="true"`` (the default) the actual tool pose, noise-free, so that reward and
 success measure where the tool is; ``"measured"`` the pose the noisy readings give, the one in the
-observation, so that reward and success are what the agent can see.
+observation, so that reward and success are what the agent can see. Without sensor noise the two
+are one, bit for bit.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def observe(
             v,
             core.q_sp[rows] if core.mode == "joint_delta" else core.last_action[rows],
         ]
-    measured = c.achieved_goal == "measured"
+    measured = c.achieved_goal == "measured" and c.has_noise  # else the same pose: the true one
     achieved = p if measured else core.ee[rows]
     if c.pose:
         seen = quaternions(fk_many(chain, q)[:, :3, :3]) if c.has_noise else core.ee_quat[rows]

@@ -19,6 +19,7 @@ import ikservo  # noqa: F401  (registers the ids)
 from ikservo.sim.env import ENV_ID, FETCH_DISTANCE_THRESHOLD, FETCH_ID, POSE_ID, REGISTERED
 from ikservo.sim.env.arms import ARMS
 from ikservo.sim.env.reach import PumaReachEnv
+from tests.sim.env.test_env import _rollout, _same
 
 NOISE: dict[str, Any] = {"sensor_noise": [1e-3, 1e-2], "payload_kg": [0.0, 2.0]}
 SET_UPS: list[tuple[str, dict[str, Any]]] = [(env_id, {}) for env_id in REGISTERED] + [
@@ -160,3 +161,8 @@ def test_achieved_goal_is_the_true_tool_pose_or_the_measured_one_as_asked(task: 
             np.testing.assert_array_equal(obs["achieved_goal"], seen)
         gap = np.linalg.norm(obs["achieved_goal"][:3] - obs["desired_goal"][:3])
         assert info["distance"] == gap  # distance and success are of the achieved goal
+
+
+def test_without_sensor_noise_measured_and_true_are_the_same_bits() -> None:
+    true, measured = (gym.make(POSE_ID, achieved_goal=a) for a in ("true", "measured"))
+    assert _same(_rollout(true, 2, 60), _rollout(measured, 2, 60))
