@@ -54,6 +54,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         holdout=args.holdout,
         seed=args.seed,
         heartbeat=args.heartbeat,
+        total_trials=args.total_trials,
     )
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
 
@@ -77,6 +78,13 @@ def add_tune(sub: _SubParsers) -> None:
         required=True,
         metavar="N",
         help="trials to add, over all workers (0: baselines and outputs only)",
+    )
+    p.add_argument(
+        "--total-trials",
+        type=_count,
+        metavar="N",
+        help="the study's total over every worker and run: ask no trial once it has N complete "
+        "or running (a killed worker's are failed and run again); --trials still caps this command",
     )
     p.add_argument("--study", metavar="NAME", help="study name (default tune-SCENARIOS)")
     p.add_argument(

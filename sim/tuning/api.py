@@ -88,6 +88,7 @@ def tune(
     holdout: str | None = None,
     seed: int | None = None,
     heartbeat: int = Settings.heartbeat,
+    total_trials: int | None = None,
     say: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Run (or continue) a tuning study, then compare its best servo with the baselines.
@@ -111,6 +112,9 @@ def tune(
         holdout: the scenario not tuned on (default: a shipped one of the same arm).
         seed: the samplers' seed.
         heartbeat: heartbeat interval [s]; a dead worker's trial fails after twice that.
+        total_trials: the study's total: no worker asks once the study has this many COMPLETE
+            and RUNNING trials, and each waits for the others' before it ends (``trials`` still
+            caps this call).
         say: where progress lines go (default: stdout).
 
     Raises:
@@ -137,6 +141,7 @@ def tune(
         holdout,
         seed,
         heartbeat,
+        total_trials,
     )
     tell = say or _print
     kept = KeptWarnings()

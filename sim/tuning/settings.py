@@ -39,6 +39,8 @@ class Settings:
         holdout: the held-out scenario (None: one chosen for the model, see tune()).
         seed: the samplers' seed (worker i uses seed + i; None: random).
         heartbeat: heartbeat interval [s], >= 1 (grace period: twice that).
+        total_trials: the study's total, >= 1: every worker stops asking once the study has
+            this many COMPLETE and RUNNING trials (None: no total; ``trials`` alone counts).
     """
 
     scenarios: tuple[str, ...]
@@ -57,6 +59,7 @@ class Settings:
     holdout: str | None = None
     seed: int | None = None
     heartbeat: int = 10
+    total_trials: int | None = None
 
     def __post_init__(self) -> None:
         """Check every option (one-line errors naming the option)."""
@@ -68,6 +71,8 @@ class Settings:
             "--workers": (self.workers, 1),
             "--heartbeat": (self.heartbeat, 1),
         }
+        if self.total_trials is not None:
+            counts["--total-trials"] = (self.total_trials, 1)
         for name, (value, low) in counts.items():
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ConfigError(f"{name}: must be an integer >= {low}, got {value!r}")

@@ -1,48 +1,44 @@
-"""Where a study lives, and the heartbeat that finds the trials of dead workers.
+"""Where a study lives, and how several processes create it at the same moment.
 
 - Default: Optuna's journal file (``JournalStorage(JournalFileBackend(DIR/study.journal))``): one
   file, no server, safe for several processes on one machine (or on a shared file system).
 - ``sqlite:///FILE`` or ``postgresql+psycopg://USER@HOST:PORT/DB``: Optuna's ``RDBStorage``, for
   processes on several machines.
 
-Either way the running trials send a heartbeat every ``interval`` seconds, and before each batch a
-worker fails the trials whose heartbeat is older than the grace period (twice the interval), which
-Optuna's ``RetryHeartbeatStaleTrialCallback`` then queues again with the same parameters (a
-WAITING trial, which the next ``ask`` takes). ``RDBStorage`` has this built in; the journal does
-not, so :class:`HeartbeatJournalStorage` adds Optuna's heartbeat interface to it, keeping each
-beat as a trial system attribute (a line in the journal; UNIX time of the worker's clock).
-Optuna's ``optimize`` beats from a thread per trial; with ask-and-tell :class:`Heartbeat` does it
-for every trial of a batch.
+Either way the running trials send a heartbeat (:mod:`~ikservo.sim.tuning.heartbeat`), from the
+moment each is asked. On PostgreSQL the first workers started together on a fresh database
+all create Optuna's tables (``CREATE TABLE IF NOT EXISTS`` is not safe against a concurrent one:
+the loser fails on ``pg_type``'s unique index), and all create the study and store its setup;
+:func:`creating` makes them take turns under an advisory lock, so one creates and the others
+find it made. The server drops the lock with the connection of a process that dies holding it.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import threading
-import time
 import warnings
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager, suppress
+import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.storages import BaseStorage, JournalStorage, RetryHeartbeatStaleTrialCallback
-from optuna.storages._heartbeat import BaseHeartbeat
+from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages.journal import JournalFileBackend
 from optuna.storages.journal._file import get_lock_file
 from optuna.storages.journal._storage import JournalOperation
-from optuna.trial import FrozenTrial, TrialState
+from optuna.trial import TrialState
 
 from ikservo.models.errors import ConfigError, shown_path
-from ikservo.sim.tuning.journal_check import DAMAGED
+from ikservo.sim.tuning.heartbeat import HeartbeatJournalStorage, HeartbeatRDBStorage
 
 JOURNAL = "study.journal"  # the default storage's file name in the output folder
 JOURNAL_LOCK = JOURNAL + ".lock"  # Optuna's lock beside it (a symbolic link, while held)
-BEAT = "heartbeat_unix_s"  # the journal's heartbeat, a trial system attribute
 MAX_RETRY = 3  # a trial whose workers keep dying is queued again at most this often
 RDB_SCHEMES = ("sqlite:///", "postgresql+psycopg://", "postgresql://")
+LOCK_KEY = 0x696B7376  # "iksv": the high half of ikservo's PostgreSQL advisory-lock keys
 
 
 class JournalFile(JournalFileBackend):
@@ -78,63 +74,6 @@ def _durable(log: dict[str, Any]) -> bool:
     )
 
 
-class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
-    """Optuna's journal storage with Optuna's heartbeat interface (see the module docstring).
-
-    Args:
-        path: the journal file.
-        interval: seconds between beats.
-        callback: what to do with a trial failed for its stale heartbeat.
-    """
-
-    def __init__(
-        self,
-        path: str,
-        interval: int,
-        callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
-    ) -> None:
-        """Open (or create) the journal.
-
-        Raises:
-            ConfigError: ``FILE: line N: …``, a line Optuna cannot replay.
-        """
-        self._interval, self._callback = interval, callback
-        try:
-            super().__init__(JournalFile(path))
-        except (KeyError, ValueError, TypeError, IndexError, AttributeError, AssertionError) as exc:
-            line = self._replay_result.log_number_read  # counted before the line is applied
-            why = (str(exc).strip().splitlines() or [""])[0][:80]
-            raise ConfigError(
-                f"{shown_path(path)}: line {line}: not a record Optuna can replay "
-                f"({type(exc).__name__}: {why}); {DAMAGED}"
-            ) from None
-
-    def record_heartbeat(self, trial_id: int) -> None:
-        """Record that the trial's worker is alive now."""
-        self.set_trial_system_attr(trial_id, BEAT, time.time())
-
-    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
-        """The running trials whose last beat (or start) is older than the grace period."""
-        now = time.time()
-        stale = []
-        for t in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
-            started = t.datetime_start.timestamp() if t.datetime_start else 0.0
-            last = max(float(t.system_attrs.get(BEAT, 0.0)), started)  # a retried trial's old
-            if now - last > 2 * self._interval:  # beat is older than its new start
-                stale.append(t._trial_id)
-        return stale
-
-    def get_heartbeat_interval(self) -> int:
-        """Seconds between beats."""
-        return self._interval
-
-    def get_heartbeat_stale_trial_callback(
-        self,
-    ) -> Callable[[optuna.Study, FrozenTrial], None] | None:
-        """The callback for a trial failed by its stale heartbeat."""
-        return self._callback
-
-
 def open_storage(url: str | None, folder: Path, interval: int) -> tuple[BaseStorage, str]:
     """The storage of a study, and the URL or file that names it (for optuna-dashboard).
 
@@ -151,25 +90,58 @@ def open_storage(url: str | None, folder: Path, interval: int) -> tuple[BaseStor
         retry = RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
     if url is None:
         path = folder / JOURNAL
-        return HeartbeatJournalStorage(str(path), interval, retry), str(path)
+        return HeartbeatJournalStorage(JournalFile(str(path)), interval, retry), str(path)
     if not url.startswith(RDB_SCHEMES):
         raise ConfigError(
             f"--storage {shown_path(url)}: allowed: sqlite:///FILE or "
             "postgresql+psycopg://USER@HOST:PORT/DB (default: a journal file in --out)"
         )
     try:
-        storage = optuna.storages.RDBStorage(
-            url,
-            heartbeat_interval=interval,
-            grace_period=2 * interval,
-            heartbeat_stale_trial_callback=retry,
-            engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None,
-        )
+        with creating(url, "tables"):  # Optuna creates its tables here, when they are missing
+            storage = HeartbeatRDBStorage(
+                url,
+                heartbeat_interval=interval,
+                grace_period=2 * interval,
+                heartbeat_stale_trial_callback=retry,
+                engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None,
+            )
         storage.get_all_studies()  # reads: a file that is no database fails here, not later
     except Exception as exc:  # SQLAlchemy's errors (no driver, no server, bad credentials)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"--storage {shown_path(url)}: cannot open: {first}") from None
     return storage, url
+
+
+@contextmanager
+def creating(url: str | None, what: str) -> Iterator[None]:
+    """Hold ikservo's advisory lock for ``what`` on a PostgreSQL database (else: nothing).
+
+    Args:
+        url: the ``--storage`` URL (None: the journal, whose lines are appended under its own
+            file lock; SQLite: one writer at a time already).
+        what: what is created under the lock: ``tables``, or a study's name.
+
+    Raises:
+        sqlalchemy.exc.SQLAlchemyError: the server cannot be reached.
+    """
+    if url is None or not url.startswith("postgresql"):
+        yield
+        return
+    import sqlalchemy
+    from sqlalchemy.pool import NullPool
+
+    key = (LOCK_KEY << 32) | zlib.crc32(what.encode("utf-8"))  # a bigint key: < 2**63
+    engine = sqlalchemy.create_engine(url, poolclass=NullPool)
+    try:
+        with engine.connect() as connection:  # closing it would release the lock too
+            connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:key)"), {"key": key})
+            try:
+                yield
+            finally:
+                unlock = sqlalchemy.text("SELECT pg_advisory_unlock(:key)")
+                connection.execute(unlock, {"key": key})
+    finally:
+        engine.dispose()
 
 
 def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
@@ -191,53 +163,6 @@ def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
 def dashboard_command(name: str) -> str:
     """The command that opens the storage in optuna-dashboard (loopback only)."""
     return f"optuna-dashboard --host 127.0.0.1 {name}"
-
-
-class Heartbeat:
-    """Beats for the running trials of a batch from a thread, every ``interval`` seconds.
-
-    Use :meth:`running` around a batch; a trial leaves the set before it is told (so no beat
-    lands on a finished trial).
-    """
-
-    def __init__(self, storage: BaseStorage, interval: float) -> None:
-        """Start nothing yet: the thread runs inside :meth:`running`."""
-        self.storage, self.interval = storage, interval
-        self._ids: set[int] = set()
-        self._lock = threading.Lock()
-
-    @contextmanager
-    def running(self, trial_ids: list[int]) -> Iterator[None]:
-        """Beat for these trials until the block ends."""
-        enabled = isinstance(self.storage, BaseHeartbeat)
-        with self._lock:
-            self._ids = set(trial_ids)
-        stop = threading.Event()
-        thread = threading.Thread(target=self._beat, args=(stop,), daemon=True, name="heartbeat")
-        if enabled:
-            thread.start()
-        try:
-            yield
-        finally:
-            stop.set()
-            if enabled:
-                thread.join()
-
-    def done(self, trial_id: int) -> None:
-        """Stop beating for a trial (call before telling it)."""
-        with self._lock:
-            self._ids.discard(trial_id)
-
-    def _beat(self, stop: threading.Event) -> None:
-        assert isinstance(self.storage, BaseHeartbeat)
-        while True:
-            with self._lock:
-                ids = sorted(self._ids)
-                for trial_id in ids:
-                    with suppress(Exception):  # a lost beat: the next interval's comes
-                        self.storage.record_heartbeat(trial_id)
-            if stop.wait(self.interval):
-                return
 
 
 def stored_trials(study: optuna.Study) -> dict[str, Any]:

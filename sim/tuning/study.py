@@ -6,10 +6,7 @@ space on the first scenario's plants and checks the objectives against its joint
 creates the study (when new) once every input has been checked. A study stores what
 makes its trials comparable as user attributes (``ikservo.space``, ``ikservo.objectives``,
 ``ikservo.scenarios``) plus the baselines; a worker that continues it with anything else is
-refused (exit 2). :func:`work` is one worker's ask-and-tell loop: per batch, fail the trials of
-dead workers (heartbeat), ask B trials, evaluate them in one batched simulation per scenario and
-anti-windup mode, and tell each its values or its failure (``fail_reason``), until its trials
-are done, the time is up, the grid is exhausted or a stop was requested (between batches).
+refused (exit 2). Workers started together create it in turns (:func:`~.storage.creating`).
 """
 
 from __future__ import annotations
@@ -35,7 +32,7 @@ from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse
 from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import SearchSpace
 from ikservo.sim.tuning.space_file import load_space
-from ikservo.sim.tuning.storage import open_storage
+from ikservo.sim.tuning.storage import creating, open_storage
 
 ATTR = "ikservo."  # prefix of the study's user attributes
 FAIL_REASON = "fail_reason"
@@ -217,25 +214,8 @@ def open_context(
         ConfigError: another process created the study with another setup meanwhile.
     """
     store, storage_name = storage
-    if study is None:
-        directions = [optuna.study.StudyDirection.MINIMIZE] * len(setup.objectives)
-        try:
-            study = optuna.create_study(
-                storage=store, study_name=s.study_name, directions=directions
-            )
-        except optuna.exceptions.DuplicatedStudyError:  # another process made it just now
-            study = optuna.load_study(study_name=s.study_name, storage=store)
-            check_same(s, study, setup)
-    first = setup.plans[0]
-    stored = study.user_attrs
-    if ATTR + "space" not in stored:  # a new study: "space", set last, marks it complete
-        say("computing the baselines (pole placement, the manual procedure)")
-        baselines = compute_baselines(first, setup.plants)
-        study.set_user_attr(ATTR + "baselines", baselines.as_dict())
-        for key in ("objectives", "scenarios", "space"):
-            study.set_user_attr(ATTR + key, setup.stored[key])
-    else:
-        baselines = Baselines.from_dict(stored[ATTR + "baselines"])
+    with creating(s.storage, s.study_name):  # workers started together: one creates, one waits
+        study, baselines = _create(s, say, setup, store, study)
     return Context(
         s,
         setup.plans,
@@ -249,6 +229,29 @@ def open_context(
         Evaluator(setup.plans, setup.objectives, setup.plants),
         folder,
     )
+
+
+def _create(
+    s: Settings, say: Say, setup: Setup, store: BaseStorage, study: optuna.Study | None
+) -> tuple[optuna.Study, Baselines]:
+    """The study (created when None) with its setup and baselines stored once."""
+    if study is None:
+        directions = [optuna.study.StudyDirection.MINIMIZE] * len(setup.objectives)
+        try:
+            study = optuna.create_study(
+                storage=store, study_name=s.study_name, directions=directions
+            )
+        except optuna.exceptions.DuplicatedStudyError:  # another process made it just now
+            study = optuna.load_study(study_name=s.study_name, storage=store)
+    check_same(s, study, setup)  # again: another process may have completed it since
+    if ATTR + "space" in (stored := study.user_attrs):  # "space", set last, marks it complete
+        return study, Baselines.from_dict(stored[ATTR + "baselines"])
+    say("computing the baselines (pole placement, the manual procedure)")
+    baselines = compute_baselines(setup.plans[0], setup.plants)
+    study.set_user_attr(ATTR + "baselines", baselines.as_dict())
+    for key in ("objectives", "scenarios", "space"):
+        study.set_user_attr(ATTR + key, setup.stored[key])
+    return study, baselines
 
 
 def worker_context(s: Settings, folder: Path) -> Context:

@@ -145,6 +145,7 @@ def _option_cases(root: Path, f: dict[str, Path]) -> Iterator[tuple[str, str, li
         "--holdout": ["circle", "stanford_circle", "planar_2r", "no_such", str(f["missing"])],
         "--seed": ["-1", "2147483648", "x"],
         "--heartbeat": ["0", "x"],
+        "--total-trials": ["0", "-1", "x", "1.5"],
     }
     for option, bad in values.items():
         for value in bad:

@@ -8,17 +8,12 @@ from __future__ import annotations
 
 import json
 import os
-import pwd
-import shutil
 import signal
-import socket
 import subprocess
 import sys
-import tempfile
 import time
 import urllib.request
 import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import optuna
@@ -26,8 +21,9 @@ import pytest
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
+from benchmarks._postgres import free_port
+
 SCENARIO = ["planar_2r", "--set", "duration=1.5"]
-PG_BINS = sorted(Path("/usr/lib/postgresql").glob("*/bin"))  # Debian's, not always on PATH
 
 
 def _tune(out: Path, *args: str) -> subprocess.Popen[str]:
@@ -85,14 +81,8 @@ def test_two_processes_share_one_journal_file(shared: Path) -> None:
     _check_counts(_journal(shared), 12, 2)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_optuna_dashboard_lists_the_study_over_http(shared: Path) -> None:
-    port = _free_port()
+    port = free_port()
     exe = Path(sys.executable).with_name("optuna-dashboard")
     dash = subprocess.Popen(
         [str(exe), "--host", "127.0.0.1", "--port", str(port), str(shared / "study.journal")],
@@ -177,37 +167,6 @@ def test_ctrl_c_stops_after_the_current_batch(tmp_path: Path) -> None:
     states = _states(out)
     assert TrialState.RUNNING not in states.values() and len(states) < 400
     assert (out / "summary.json").exists() and "study tune-planar_2r" in stdout
-
-
-@pytest.fixture(scope="module")
-def postgres() -> Iterator[str]:
-    """A throwaway PostgreSQL server on a loopback port (as nobody when run as root)."""
-    bin_ = PG_BINS[-1] if PG_BINS else Path("/nonexistent")
-    initdb = shutil.which("initdb") or str(bin_ / "initdb")
-    pg_ctl = shutil.which("pg_ctl") or str(bin_ / "pg_ctl")
-    if not Path(initdb).exists():
-        if os.environ.get("CI"):
-            pytest.fail("PostgreSQL is missing: .ci/run installs it")
-        pytest.skip("PostgreSQL is not installed (apt-get install postgresql)")
-    folder = Path(tempfile.mkdtemp(prefix="ikservo-pg-"))  # not under pytest's 0700 root folder
-    data = folder / "data"
-    prefix: list[str] = []
-    if os.geteuid() == 0:  # PostgreSQL refuses to run as root
-        nobody = pwd.getpwnam("nobody")
-        os.chown(folder, nobody.pw_uid, nobody.pw_gid)
-        prefix = ["runuser", "-u", "nobody", "--"]
-    port = _free_port()
-    run = {"check": True, "capture_output": True, "cwd": folder}
-    subprocess.run([*prefix, initdb, "-D", str(data), "-U", "postgres", "--auth=trust"], **run)  # type: ignore[call-overload]
-    options = f"-k {folder} -p {port} -c listen_addresses=127.0.0.1 -c fsync=off"
-    subprocess.run([*prefix, pg_ctl, "-D", str(data), "-o", options, "-w", "start",
-                    "-l", str(folder / "log")], **run)  # type: ignore[call-overload]  # fmt: skip
-    try:
-        yield f"postgresql+psycopg://postgres@127.0.0.1:{port}/postgres"
-    finally:
-        subprocess.run([*prefix, pg_ctl, "-D", str(data), "-m", "immediate", "stop"],
-                       capture_output=True, cwd=folder)  # fmt: skip
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 def test_two_workers_on_postgresql(postgres: str, tmp_path: Path) -> None:
