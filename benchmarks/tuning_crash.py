@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -146,41 +147,46 @@ def _kill_inside_ask(
     return False
 
 
-def chaos(storage: str | None, folder: Path, rng: random.Random, kills: int) -> ChaosResult:
-    """Run the scenario of the module docstring; ``storage`` None: one shared journal file."""
+KILLS = ("start-up", "ask", "batch")  # where the kills of A land: in this order, then repeated
+
+
+def chaos(
+    storage: str | None, folder: Path, rng: random.Random, kills: Sequence[str] = KILLS
+) -> ChaosResult:
+    """Run the scenario of the module docstring; ``storage`` None: one shared journal file.
+
+    Args:
+        storage: the fresh database's URL, or None.
+        folder: an empty folder for the workers' outputs and logs.
+        rng: draws the kill moments.
+        kills: where each kill of A lands: ``start-up`` (a random delay after its start),
+            ``ask`` (inside ``study.ask``), ``batch`` (a random moment after its first batch).
+    """
 
     def outs(k: int) -> Path:  # worker k's --out (B: -1); on a journal, the journal's folder
         return folder / ("shared" if storage is None else f"w{k}")
 
     b = _worker(outs(-1), folder / "b", storage, "--trials", str(B_TRIALS), "--seed", "1")
-    runs = 0
-
-    def start_a() -> tuple[subprocess.Popen[bytes], Path]:
-        nonlocal runs
-        runs += 1
-        log = folder / f"a{runs}"
-        return _worker(outs(runs), log, storage, "--trials", "1000", "--seed", "0"), log
-
-    a, log = start_a()
     where: list[str] = []
-    time.sleep(rng.uniform(0.3, 4.0))  # during its start-up (or its first batches)
-    a.kill()
-    a.wait(30)
-    where.append("start-up")
     reader: _Reader | None = None
-    for k in range(1, kills):
-        a, log = start_a()
-        _wait_for_batches(a, log, 1, 120)
-        reader = reader or _Reader(storage, outs(-1))
-        if k % 2:
-            killed = _kill_inside_ask(a, b, reader, rng)
-            where.append("ask" if killed else f"none (A exited {a.returncode}: {_tail(log)})")
+    for k, kind in enumerate([*kills, "none"]):
+        log = folder / f"a{k}"
+        a = _worker(outs(k), log, storage, "--trials", "1000", "--seed", "0")
+        if kind == "none":  # the last A runs to the end
+            break
+        if kind == "start-up":
+            time.sleep(rng.uniform(0.3, 4.0))  # importing, opening, creating (or first batches)
+            a.kill()
         else:
+            _wait_for_batches(a, log, 1, 120)
+            reader = reader or _Reader(storage, outs(-1))
+        if kind == "ask" and reader and not _kill_inside_ask(a, b, reader, rng):
+            kind = f"none (A exited {a.returncode}: {_tail(log)})"
+        if kind == "batch":
             time.sleep(rng.uniform(0.0, 1.0))
             a.kill()
-            a.wait(30)
-            where.append("batch")
-    a, log = start_a()
+        a.wait(30)
+        where.append(kind)
     exits = [a.wait(180), b.wait(180)]
     errors = [log.with_suffix(".err").read_text(), (folder / "b.err").read_text()]
     reader = reader or _Reader(storage, outs(-1))
@@ -254,7 +260,8 @@ def main() -> None:
         for i, storage in enumerate(storages):
             (folder / f"chaos{i}").mkdir()
             rng = random.Random(args.seed)
-            result = chaos(storage, folder / f"chaos{i}", rng, args.kills)
+            kinds = [KILLS[0], *(KILLS[1 + j % 2] for j in range(args.kills - 1))]
+            result = chaos(storage, folder / f"chaos{i}", rng, kinds)
             print(f"chaos on {'PostgreSQL' if storage else 'a journal file'}, seed {args.seed}:")
             print(report(result))
 

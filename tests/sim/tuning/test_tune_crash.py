@@ -114,10 +114,10 @@ def test_a_running_trial_with_no_beat_is_failed_after_the_grace_period(
     assert retry.params == failed.params == orphan.params
 
 
-def _chaos_checked(storage: str | None, tmp_path: Path, seed: int) -> None:
-    result = chaos(storage, tmp_path, random.Random(seed), kills=2)
+def _chaos_checked(storage: str | None, tmp_path: Path, kills: tuple[str, ...]) -> None:
+    result = chaos(storage, tmp_path, random.Random(28), kills)
     print(report(result))
-    assert result.kills[:2] == ["start-up", "ask"], result.kills
+    assert tuple(result.kills) == kills, result.kills
     assert not problems(result), report(result)
     n_params = max(len(t.params) for t in result.trials)
     assert any(len(t.params) < n_params for t in stale_fails(result.trials))  # killed in ask
@@ -128,8 +128,8 @@ def _chaos_checked(storage: str | None, tmp_path: Path, seed: int) -> None:
 def test_two_workers_on_a_fresh_database_one_killed_at_random_moments(
     postgres: str, tmp_path: Path
 ) -> None:
-    _chaos_checked(new_database(postgres), tmp_path, seed=28)
+    _chaos_checked(new_database(postgres), tmp_path, ("start-up", "ask"))
 
 
 def test_two_workers_on_one_journal_file_one_killed_at_random_moments(tmp_path: Path) -> None:
-    _chaos_checked(None, tmp_path, seed=28)
+    _chaos_checked(None, tmp_path, ("ask",))  # its start-up: the shared-journal tests
