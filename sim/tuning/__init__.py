@@ -3,7 +3,8 @@
 The front door is :func:`tune` (``ikservo tune``). Modules: :mod:`~ikservo.sim.tuning.space` (the
 search space and its TOML file), :mod:`~ikservo.sim.tuning.objective` (weighted metrics),
 :mod:`~ikservo.sim.tuning.evaluate` (batched simulation), :mod:`~ikservo.sim.tuning.storage`
-(journal file or database, heartbeat), :mod:`~ikservo.sim.tuning.study` (setup and the worker loop),
+(journal file or database), :mod:`~ikservo.sim.tuning.heartbeat` (dead workers' trials),
+:mod:`~ikservo.sim.tuning.study` (setup), :mod:`~ikservo.sim.tuning.worker` (the worker loop),
 :mod:`~ikservo.sim.tuning.journal_check` (a damaged journal), :mod:`~ikservo.sim.tuning.processes`
 (Ctrl-C and worker processes), :mod:`~ikservo.sim.tuning.baselines`,
 :mod:`~ikservo.sim.tuning.summary`, :mod:`~ikservo.sim.tuning.folder` (the tuning folder's

@@ -3,7 +3,7 @@
 In this process: workers opening a fresh PostgreSQL database at the same instant (the table
 race), a trial's heartbeat from its creation inside ``study.ask``, and a trial left RUNNING with
 no beat at all (a kill between the two) failed after the grace period and queued again. With
-real processes: benchmarks/tuning_crash.py's chaos, two workers on a fresh database (and on one
+real processes: benchmarks/_tuning_crash.py's chaos, two workers on a fresh database (and on one
 journal file), one SIGKILLed at seeded moments — during its start-up, inside the ask, anywhere in
 a batch — and restarted; the invariants are checked, not the timing.
 """
@@ -24,7 +24,7 @@ from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 from benchmarks._postgres import new_database
-from benchmarks.tuning_crash import BATCH, TOTAL, chaos, problems, report, stale_fails
+from benchmarks._tuning_crash import BATCH, chaos, problems, report, stale_fails
 from ikservo.sim.tuning.heartbeat import BEAT, HeartbeatRDBStorage
 from ikservo.sim.tuning.storage import JOURNAL, open_storage
 
@@ -122,7 +122,7 @@ def _chaos_checked(storage: str | None, tmp_path: Path, kills: tuple[str, ...]) 
     n_params = max(len(t.params) for t in result.trials)
     assert any(len(t.params) < n_params for t in stale_fails(result.trials))  # killed in ask
     complete = sum(t.state == TrialState.COMPLETE for t in result.trials)
-    assert TOTAL <= complete <= TOTAL + BATCH
+    assert result.total <= complete <= result.total + BATCH
 
 
 def test_two_workers_on_a_fresh_database_one_killed_at_random_moments(

@@ -13,9 +13,11 @@
   parameters, no parameter set COMPLETE twice, COMPLETE within [TOTAL, TOTAL + batch]).
 
 The scenario is the planar arm's 1.5 s circle (trials of milliseconds: the processes' start-up
-dominates), batch 3, heartbeat 1 s. tests/sim/tuning/test_tune_crash.py runs :func:`chaos`.
+dominates), batch 3, heartbeat 1 s. tests/sim/tuning/test_tune_crash.py runs :func:`chaos`. Not
+in ``make bench`` (hence the underscore): a measurement of crash safety, not of speed, it takes
+minutes and needs PostgreSQL (Debian's ``postgresql`` package; its server is started here).
 
-Run: ``.venv/bin/python benchmarks/tuning_crash.py [--tries 10] [--kills 5] [--seed 0]
+Run: ``.venv/bin/python benchmarks/_tuning_crash.py [--tries 10] [--kills 5] [--seed 0]
 [--journal]``
 """
 
@@ -45,13 +47,13 @@ from benchmarks._postgres import new_database, throwaway_server
 SCENARIO = ["planar_2r", "--set", "duration=1.5", "--batch", "3", "--heartbeat", "1"]
 BATCH = 3
 STUDY = "tune-planar_2r"
-TOTAL, B_TRIALS = 36, 12  # the study's total, and B's own share (the rest needs A)
+TOTAL, B_TRIALS = 36, 12  # the study's total (the tests'), and B's own share (the rest needs A)
 FAIL_REASON = "fail_reason"  # ikservo's user attribute of a trial failed by its evaluation
 
 
 def _worker(out: Path, log: Path, storage: str | None, *args: str) -> subprocess.Popen[bytes]:
     cmd = [sys.executable, "-m", "ikservo.sim.cli.main", "tune", *SCENARIO, "--out", str(out)]
-    cmd += [*(["--storage", storage] if storage else []), "--total-trials", str(TOTAL), *args]
+    cmd += [*(["--storage", storage] if storage else []), *args]
     with open(log.with_suffix(".out"), "wb") as o, open(log.with_suffix(".err"), "wb") as e:
         return subprocess.Popen(cmd, stdout=o, stderr=e)
 
@@ -78,12 +80,16 @@ class ChaosResult:
 
     Attributes:
         kills: where each kill of A landed (``start-up``, ``ask``, ``batch``).
+        stops: for each kill inside the ask, how often A was stopped at random until then.
+        total: the study's ``--total-trials``.
         trials: every trial of the study at the end.
         exits: the exit codes of the last A and of B.
         errors: their standard error.
     """
 
     kills: list[str]
+    stops: list[int]
+    total: int
     trials: list[FrozenTrial]
     exits: list[int]
     errors: list[str]
@@ -118,10 +124,16 @@ def _wait_for_batches(p: subprocess.Popen[bytes], log: Path, n: int, timeout: fl
 
 def _kill_inside_ask(
     a: subprocess.Popen[bytes], b: subprocess.Popen[bytes], reader: _Reader, rng: random.Random
-) -> bool:
-    """Stop B, let A run a random moment, stop A: kill it if it holds a half-asked trial."""
+) -> int:
+    """Stop B, let A run a random moment, stop A: kill it if it holds a half-asked trial.
+
+    Returns:
+        how many times A was stopped until then; 0: A ended first.
+    """
     n_params = max((len(t.params) for t in reader.trials(TrialState.COMPLETE)), default=1)
+    stops = 0
     while a.poll() is None:
+        stops += 1
         live_b = b.poll() is None
         if live_b:
             b.send_signal(signal.SIGSTOP)  # whatever RUNNING trial appears now is A's
@@ -142,16 +154,20 @@ def _kill_inside_ask(
             b.send_signal(signal.SIGCONT)
         if mid_ask:
             a.wait(30)
-            return True
+            return stops
         time.sleep(rng.uniform(0.0, 0.05))
-    return False
+    return 0
 
 
 KILLS = ("start-up", "ask", "batch")  # where the kills of A land: in this order, then repeated
 
 
 def chaos(
-    storage: str | None, folder: Path, rng: random.Random, kills: Sequence[str] = KILLS
+    storage: str | None,
+    folder: Path,
+    rng: random.Random,
+    kills: Sequence[str] = KILLS,
+    total: int = TOTAL,
 ) -> ChaosResult:
     """Run the scenario of the module docstring; ``storage`` None: one shared journal file.
 
@@ -161,17 +177,20 @@ def chaos(
         rng: draws the kill moments.
         kills: where each kill of A lands: ``start-up`` (a random delay after its start),
             ``ask`` (inside ``study.ask``), ``batch`` (a random moment after its first batch).
+        total: the study's ``--total-trials`` (B's ``--trials`` stays :data:`B_TRIALS`).
     """
 
     def outs(k: int) -> Path:  # worker k's --out (B: -1); on a journal, the journal's folder
         return folder / ("shared" if storage is None else f"w{k}")
 
-    b = _worker(outs(-1), folder / "b", storage, "--trials", str(B_TRIALS), "--seed", "1")
+    given = ("--total-trials", str(total))
+    b = _worker(outs(-1), folder / "b", storage, *given, "--trials", str(B_TRIALS), "--seed", "1")
     where: list[str] = []
+    stopped: list[int] = []
     reader: _Reader | None = None
     for k, kind in enumerate([*kills, "none"]):
         log = folder / f"a{k}"
-        a = _worker(outs(k), log, storage, "--trials", "1000", "--seed", "0")
+        a = _worker(outs(k), log, storage, *given, "--trials", "1000", "--seed", "0")
         if kind == "none":  # the last A runs to the end
             break
         if kind == "start-up":
@@ -180,8 +199,10 @@ def chaos(
         else:
             _wait_for_batches(a, log, 1, 120)
             reader = reader or _Reader(storage, outs(-1))
-        if kind == "ask" and reader and not _kill_inside_ask(a, b, reader, rng):
+        if kind == "ask" and reader and not (stops := _kill_inside_ask(a, b, reader, rng)):
             kind = f"none (A exited {a.returncode}: {_tail(log)})"
+        if kind == "ask":
+            stopped.append(stops)
         if kind == "batch":
             time.sleep(rng.uniform(0.0, 1.0))
             a.kill()
@@ -190,7 +211,7 @@ def chaos(
     exits = [a.wait(180), b.wait(180)]
     errors = [log.with_suffix(".err").read_text(), (folder / "b.err").read_text()]
     reader = reader or _Reader(storage, outs(-1))
-    return ChaosResult(where, reader.trials(), exits, errors)
+    return ChaosResult(where, stopped, total, reader.trials(), exits, errors)
 
 
 def _tail(log: Path) -> str:
@@ -222,8 +243,8 @@ def problems(result: ChaosResult) -> list[str]:
     ]
     if len(set(params)) != len(params):
         found.append("a parameter set is COMPLETE twice")
-    if not TOTAL <= states[TrialState.COMPLETE] <= TOTAL + BATCH:
-        found.append(f"{states[TrialState.COMPLETE]} COMPLETE, asked {TOTAL} (+ {BATCH})")
+    if not result.total <= states[TrialState.COMPLETE] <= result.total + BATCH:
+        found.append(f"{states[TrialState.COMPLETE]} COMPLETE, asked {result.total} (+ {BATCH})")
     if result.exits != [0, 0]:
         found.append(f"exit codes {result.exits}: {[e[-300:] for e in result.errors]}")
     return found
@@ -237,7 +258,8 @@ def report(result: ChaosResult) -> str:
     half = sum(len(t.params) < n_params for t in stale)
     bad = problems(result)
     return (
-        f"kills: {', '.join(result.kills)}\nstates: {dict(sorted(states.items()))}\n"
+        f"kills: {', '.join(result.kills)} (inside ask after {result.stops} random stops)\n"
+        f"states: {dict(sorted(states.items()))} (total asked: {result.total})\n"
         f"failed stale: {len(stale)} ({half} killed inside ask, parameters not all sampled), "
         f"every one completed again: {not any('stale' in p for p in bad)}\n"
         f"invariants: {bad or 'all hold'}"
@@ -261,7 +283,8 @@ def main() -> None:
             (folder / f"chaos{i}").mkdir()
             rng = random.Random(args.seed)
             kinds = [KILLS[0], *(KILLS[1 + j % 2] for j in range(args.kills - 1))]
-            result = chaos(storage, folder / f"chaos{i}", rng, kinds)
+            total = B_TRIALS + 12 * args.kills  # A has 4 batches of work per kill at least
+            result = chaos(storage, folder / f"chaos{i}", rng, kinds, total)
             print(f"chaos on {'PostgreSQL' if storage else 'a journal file'}, seed {args.seed}:")
             print(report(result))
 
