@@ -35,7 +35,8 @@ pytestmark = pytest.mark.filterwarnings(
 
 
 def test_workers_opening_a_fresh_database_together_all_succeed(postgres: str) -> None:
-    """Without the advisory lock, 8 of 8 such pairs failed here (UniqueViolation on pg_type)."""
+    """Three threads, one fresh database, six times: without the advisory lock this fails
+    (``UniqueViolation`` on pg_type's index, or ``relation "studies" already exists``)."""
     failures = []
     for _ in range(6):
         url, barrier = new_database(postgres), threading.Barrier(3)
@@ -115,6 +116,7 @@ def test_a_running_trial_with_no_beat_is_failed_after_the_grace_period(
 
 
 def _chaos_checked(storage: str | None, tmp_path: Path, kills: tuple[str, ...]) -> None:
+    """The seeded scenario; where the kills landed, the invariants, and one kill inside ask."""
     result = chaos(storage, tmp_path, random.Random(28), kills)
     print(report(result))
     assert tuple(result.kills) == kills, result.kills
