@@ -62,6 +62,7 @@ class RunData:
         diverged: the tick at which each simulation stopped, −1 when it ran to the end, (N,).
         reasons: why each diverged simulation stopped ("" otherwise).
         wall_seconds: wall time of the loop (planning excluded) [s].
+        seeds: each simulation's noise seed, (N,); None: the scenario's seed + its index.
     """
 
     plan: Plan
@@ -74,6 +75,7 @@ class RunData:
     diverged: npt.NDArray[np.int64]
     reasons: tuple[str, ...]
     wall_seconds: float
+    seeds: npt.NDArray[np.int64] | None = None
 
     @property
     def t(self) -> Array:
@@ -156,8 +158,9 @@ def run(
     loop = loop or ClosedLoop(loop_spec(plan), nsim)
     if loop.nsim != nsim:
         raise ConfigError(f"run: the loop has {loop.nsim} simulations, not {nsim}")
+    noise = plan.scenario.seed + np.arange(nsim) if seeds is None else np.asarray(seeds, np.int64)
     loop.reset(
-        plan.q0, plan.scenario.seed + np.arange(nsim) if seeds is None else seeds, gains,
+        plan.q0, noise, gains,
         filter_tau=filter_tau, anti_windup=anti_windup, observer_bandwidth=observer_bandwidth,
     )  # fmt: skip
     start = time.perf_counter()
@@ -172,5 +175,5 @@ def run(
     gain_trace = GainTrace(*(np.broadcast_to(g[:, None], shape) for g in loop.servo.gains))
     return RunData(
         plan, trace.q, trace.qd, plan.setpoints.q, plan.setpoints.qd, terms, gain_trace,
-        diverged, tuple(loop.reason(i) for i in range(nsim)), wall,
+        diverged, tuple(loop.reason(i) for i in range(nsim)), wall, noise,
     )  # fmt: skip

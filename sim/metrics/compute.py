@@ -179,7 +179,7 @@ def _compute(data: RunData, ee: EETrack | None) -> list[dict[str, Any]]:
         excess = np.maximum(chain.q_lower - q, q - chain.q_upper)  # (K, n) [rad], > 0 outside
         violations = (q < chain.q_lower - _LIMIT_SLACK) | (q > chain.q_upper + _LIMIT_SLACK)
         m: dict[str, Any] = {
-            "seed": plan.scenario.seed + i,
+            "seed": plan.scenario.seed + i if data.seeds is None else int(data.seeds[i]),
             "diverged": bool(data.diverged[i] >= 0),
             "divergence_reason": data.reasons[i],
             **on_path,

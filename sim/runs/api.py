@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import operator
 import os
 import sys
 import time
@@ -84,6 +85,7 @@ def run_scenario(
     unset: Sequence[str] = (),
     gains: GainSource | None = None,
     seeds: int = 1,
+    noise_seed: int | Sequence[int] | None = None,
     out: str | os.PathLike[str] | None = None,
     runs_dir: str | os.PathLike[str] | None = None,
     record: bool = True,
@@ -107,6 +109,9 @@ def run_scenario(
             shape (B, n) each: B simulations); see :mod:`ikservo.sim.scenario.gain_source`.
         seeds: simulations in one batch, seeds ``seed`` … ``seed + seeds − 1`` (a sweep of B
             sets runs B simulations: give 1 or B).
+        noise_seed: pin the sensor-noise seed: one integer for every simulation (every row of
+            a sweep then meets the same noise: common random numbers), or one per simulation;
+            default the scenario's ``seed`` + the simulation's index.
         out: write the run into this folder, replacing it only if it holds an earlier run
             (``--out``).
         runs_dir: write the run into a new folder ``runs_dir/<name>/<UTC time>-<id>/`` and
@@ -142,6 +147,7 @@ def run_scenario(
             raise ConfigError(f"--connect {connect}: {why}")
     gains_file, one_set, sweep = gain_source.split(gains)
     nsim = gain_source.simulations(seeds, sweep)
+    noise = _noise_seeds(noise_seed, nsim)
     scenario = _load(os.fspath(name_or_path), overrides, unset, gains_file, nsim)
     if one_set is not None:
         scenario = gain_source.with_gains(scenario, one_set)
@@ -169,7 +175,7 @@ def run_scenario(
             with clock.phase("recording"):  # what the plan gives goes to it during the loop
                 background = prepare_background(background, plan, toml, paths, ids, live)
         with clock.phase("loop"):
-            data = run(plan, nsim, progress, gains=per_sim_gains)
+            data = run(plan, nsim, progress, gains=per_sim_gains, seeds=noise)
         measured = measure(data, toml, paths, ids, live, clock, background)
         metrics = timed(measured, run_id, data, clock)
         if stage is None:
@@ -181,6 +187,28 @@ def run_scenario(
         say(note)
     written = {n: stage.dest.folder / n for n in [*stage.names, manifest.MANIFEST]}
     return RunResult(metrics, data, scenario, stage.dest.folder, written)
+
+
+def _noise_seeds(noise_seed: int | Sequence[int] | None, nsim: int) -> list[int] | None:
+    """Each simulation's noise seed (None: the loop's default), checked.
+
+    Raises:
+        ConfigError: ``noise_seed: …``: not an integer >= 0, or not one per simulation.
+    """
+    if noise_seed is None:
+        return None
+    many: Any = noise_seed  # a sequence or an array of seeds, or one seed
+    given: list[Any] = list(many) if hasattr(many, "__len__") else [many] * nsim
+    allowed = f"an integer 0 .. 2**63 - 1, or {nsim} of them (one per simulation)"
+    try:
+        if isinstance(noise_seed, bool) or any(isinstance(v, bool) for v in given):
+            raise TypeError
+        values = [operator.index(v) for v in given]
+    except TypeError:
+        values = []
+    if len(values) != nsim or not all(0 <= v < 2**63 for v in values):
+        raise ConfigError(f"noise_seed: {noise_seed!r}; allowed: {allowed}")
+    return values
 
 
 def _to_stderr(note: str) -> None:

@@ -126,3 +126,29 @@ def test_notes_on_recovered_temporaries_go_to_notify(tmp_path: Path) -> None:
     assert [n.split(" (")[0] for n in notes] == [f"removed {stranded}"] and "2.0 MB" in notes[0]
     assert not stranded.exists() and result.folder is not None
     assert (tmp_path / "runs" / "circle" / "latest").resolve() == result.folder.resolve()
+
+
+def test_noise_seed_pins_every_row_of_a_sweep() -> None:
+    """Common random numbers: rows of a sweep meet the same noise only when the seed is pinned."""
+    noisy = ["duration=1.6"]  # disturbance_pulse has sensor noise; 1.6 s: the push included
+    kp, ki, kd = (g[0, 0] for g in sim.run_scenario("disturbance_pulse", noisy).data.gains)
+    same = tuple(np.stack([g, g]) for g in (kp, ki, kd))
+    free = sim.run_scenario("disturbance_pulse", noisy, gains=same, record=False)
+    a, b = (m["ee_position_rms_m"] for m in free.runs)
+    assert a != b and [m["seed"] for m in free.runs] == [0, 1]  # seed + row: other noise
+    pinned = sim.run_scenario("disturbance_pulse", noisy, gains=same, noise_seed=7, record=False)
+    assert [m["seed"] for m in pinned.runs] == [7, 7]
+    assert np.array_equal(pinned.data.q[0], pinned.data.q[1])
+    rows = sim.run_scenario(
+        "disturbance_pulse", noisy, gains=same, noise_seed=[1, 7], record=False
+    )
+    assert np.array_equal(rows.data.q[0], free.data.q[1])  # seed 1 is seed 1, in any row
+    assert np.array_equal(rows.data.q[1], pinned.data.q[0])
+
+
+@pytest.mark.parametrize("bad", [-1, True, 1.5, "3", [1, 2, 3], [1, -2]])
+def test_a_bad_noise_seed_is_one_line(bad: Any) -> None:
+    gains = tuple(np.ones((2, 6)) for _ in range(3))
+    with pytest.raises(IkservoError, match=r"^noise_seed: .*allowed: an integer") as caught:
+        sim.run_scenario("circle", SHORT, gains=gains, noise_seed=bad)
+    assert "\n" not in str(caught.value)
