@@ -29,7 +29,37 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
 
 
+def _settings(args: argparse.Namespace) -> Settings:
+    """The options checked (:class:`Settings`), before Optuna and the simulation are imported.
+
+    Raises:
+        ConfigError: the option's one-line error (exit 2).
+    """
+    return Settings(
+        tuple(args.scenario),
+        args.trials,
+        study=args.study,
+        storage=args.storage,
+        sampler=args.sampler,
+        space=args.space,
+        objectives=tuple(args.objective or ()),
+        batch=args.batch,
+        workers=args.workers,
+        timeout=args.timeout,
+        out=args.out,
+        record=args.record,
+        overrides=tuple(args.set or ()),
+        holdout=args.holdout,
+        seed=args.seed,
+        heartbeat=args.heartbeat,
+        noise_seeds=args.noise_seeds,
+        min_gain_margin_db=args.min_gain_margin,
+        min_phase_margin_deg=args.min_phase_margin,
+    )
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
+    _settings(args)  # a bad number answers now, not after seconds of imports
     import logging
 
     from ikservo.sim.cli.args import collect_from_now
@@ -54,6 +84,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         holdout=args.holdout,
         seed=args.seed,
         heartbeat=args.heartbeat,
+        noise_seeds=args.noise_seeds,
+        min_gain_margin_db=args.min_gain_margin,
+        min_phase_margin_deg=args.min_phase_margin,
     )
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
 
@@ -142,5 +175,29 @@ def add_tune(sub: _SubParsers) -> None:
         metavar="S",
         help="heartbeat interval [s]; a dead worker's trial is failed and retried "
         f"after twice that (default {Settings.heartbeat})",
+    )
+    p.add_argument(
+        "--noise-seeds",
+        type=_count,
+        default=Settings.noise_seeds,
+        metavar="S",
+        help="score every trial over S noise seeds of each scenario, the same seeds for every "
+        f"trial (common random numbers; default {Settings.noise_seeds})",
+    )
+    p.add_argument(
+        "--min-gain-margin",
+        type=finite_float,
+        default=Settings.min_gain_margin_db,
+        metavar="DB",
+        help="constraint: every joint loop's gain margin at least DB "
+        f"(default {Settings.min_gain_margin_db:g} dB)",
+    )
+    p.add_argument(
+        "--min-phase-margin",
+        type=finite_float,
+        default=Settings.min_phase_margin_deg,
+        metavar="DEG",
+        help="constraint: every joint loop's phase margin at least DEG "
+        f"(default {Settings.min_phase_margin_deg:g}°)",
     )
     p.set_defaults(func=_cmd_tune)

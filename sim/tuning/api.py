@@ -88,6 +88,9 @@ def tune(
     holdout: str | None = None,
     seed: int | None = None,
     heartbeat: int = Settings.heartbeat,
+    noise_seeds: int = Settings.noise_seeds,
+    min_gain_margin_db: float = Settings.min_gain_margin_db,
+    min_phase_margin_deg: float = Settings.min_phase_margin_deg,
     say: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Run (or continue) a tuning study, then compare its best servo with the baselines.
@@ -111,6 +114,9 @@ def tune(
         holdout: the scenario not tuned on (default: a shipped one of the same arm).
         seed: the samplers' seed.
         heartbeat: heartbeat interval [s]; a dead worker's trial fails after twice that.
+        noise_seeds: noise seeds every trial is scored over (the same for every trial).
+        min_gain_margin_db: the constraint on every joint loop's gain margin [dB].
+        min_phase_margin_deg: the constraint on every joint loop's phase margin [deg].
         say: where progress lines go (default: stdout).
 
     Raises:
@@ -137,6 +143,9 @@ def tune(
         holdout,
         seed,
         heartbeat,
+        noise_seeds=noise_seeds,
+        min_gain_margin_db=min_gain_margin_db,
+        min_phase_margin_deg=min_phase_margin_deg,
     )
     tell = say or _print
     kept = KeptWarnings()

@@ -17,7 +17,8 @@ The default (:data:`DEFAULT`) is the EE position RMS over the whole run in mm, p
 the mean saturated fraction of the ticks, plus 0.01 per unit of the feedback torque rate: 1 % of
 the ticks saturated costs as much as 0.1 mm, and so does a rate of 10 /s. With two objectives the
 study is multi-objective (a Pareto front); :data:`DEFAULT_PAIR` is tracking against effort. Each
-objective's value is the mean over the tuning scenarios of its value in each.
+objective's value is the mean over the tuning scenarios of its value in each, and in each
+scenario the mean over the noise seeds (``--noise-seeds``, the same seeds for every trial).
 """
 
 from __future__ import annotations
@@ -81,12 +82,24 @@ class Objective:
             effort: its :func:`feedback_torque_rate_rms` [1/s].
         """
         total = 0.0
-        for t in self.terms:
-            x = effort if t.key == EFFORT else _figure(metrics, t)
-            if x is None or not math.isfinite(x):
+        for t, x in zip(self.terms, self.figures(metrics, effort), strict=True):
+            if not math.isfinite(x):
                 return math.nan, f"{t.key} is undefined (null) in this run"
             total += t.weight * x
         return total, ""
+
+    def figures(self, metrics: dict[str, Any], effort: float) -> list[float]:
+        """Each term's figure, unweighted (NaN where undefined), in the terms' order."""
+        out = []
+        for t in self.terms:
+            x = effort if t.key == EFFORT else _figure(metrics, t)
+            out.append(math.nan if x is None else float(x))
+        return out
+
+
+def term_label(t: Term) -> str:
+    """A term's figure as a column name: ``whole_run.ee_position_rms_m``, ``KEY[j2]``."""
+    return t.key + (f"[{t.joint}]" if t.joint is not None else "")
 
 
 def parse_objective(text: str, joints: Sequence[str] | None = None) -> Objective:
@@ -139,8 +152,7 @@ def _parse(text: str, joints: Sequence[str] | None) -> Objective:
 
 
 def _show(t: Term) -> str:
-    joint = f"[{t.joint}]" if t.joint is not None else ""
-    return f"{t.weight:g}*{t.key}{joint}"
+    return f"{t.weight:g}*{term_label(t)}"
 
 
 def _figure(metrics: dict[str, Any], term: Term) -> float | None:

@@ -6,8 +6,10 @@
   ``pole_placement_gains.toml`` and ``manual_gains.toml`` the same for the
   baselines;
 - ``top_trials.csv``: the complete trials, best first (multi-objective: the Pareto front first),
-  with their values, parameters and values per scenario; ``failed_trials.csv``: each failed trial
-  and its reason; ``manual_tuning.csv``: every step test of the manual procedure;
+  with their values, parameters, values per scenario, the objective's terms (each figure, the
+  mean over scenarios and noise seeds), each joint's margins and whether they are met;
+  ``failed_trials.csv``: each failed trial and its reason; ``manual_tuning.csv``: every step
+  test of the manual procedure;
 - ``summary.json``: what :func:`ikservo.sim.tuning.summary.compare` gives, the trial counts and this
   run's physics steps per second;
 - PNGs (:mod:`ikservo.sim.tuning.plots`); ``recordings/trial_NNNNN_SCENARIO.rrd`` with ``--record``;
@@ -33,13 +35,15 @@ from ikservo.sim.metrics.schema import strict_json
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.scenario.gains_file import gains_file_text, gains_table
 from ikservo.sim.tuning import plots
-from ikservo.sim.tuning.evaluate import Batch, Evaluator, KeptRun
-from ikservo.sim.tuning.folder import Outputs, adopt_renamed
+from ikservo.sim.tuning.folder import Outputs
 from ikservo.sim.tuning.kept_warnings import LOG, KeptWarnings
+from ikservo.sim.tuning.margins import MARGINS, MarginLimits
+from ikservo.sim.tuning.objective import term_label
+from ikservo.sim.tuning.recordings import TrialRecorder, record
 from ikservo.sim.tuning.space import Candidate
 from ikservo.sim.tuning.storage import dashboard_command, stored_trials
 from ikservo.sim.tuning.study import FAIL_REASON, Context, Say
-from ikservo.sim.tuning.summary import best_trial, compare, holdout_plan
+from ikservo.sim.tuning.summary import compare, holdout_plan
 from ikservo.sim.tuning.worker import Progress
 
 __all__ = ["TrialRecorder", "dashboard", "holdout_plan", "write_all"]
@@ -66,8 +70,7 @@ def _write(
     ctx: Context, holdout: Plan | None, progress: Progress, staged: Outputs
 ) -> tuple[dict[str, Any], list[FrozenTrial], dict[str, Path]]:
     study, folder = ctx.study, ctx.folder
-    best = best_trial(study)
-    summary = compare(ctx, best, holdout)
+    summary, best = compare(ctx, holdout)
     summary["trials"] = stored_trials(study)
     summary["this_run"] = {
         "trials": progress.told,
@@ -99,13 +102,18 @@ def _write(
     text("failed_trials.csv", _failed_csv(failed))
     text("manual_tuning.csv", _manual_csv(ctx.baselines.manual_trials))
     text("summary.json", json.dumps(strict_json(summary), indent=2) + "\n")
-    for name, path in plots.write(ctx, best, staged.folder).items():
+    lines = {
+        n.replace("_", " "): r["objective"][0]
+        for n, r in rows.items()
+        if n != "tuned" and r["objective"]
+    }
+    for name, path in plots.write(ctx, best, staged.folder, lines).items():
         staged.names.append(name)
         paths[name] = folder / path.name
     if ctx.settings.record == "best" and best is not None:
         cand = ctx.space.candidate(best.params)
         plans = ctx.plans + ([holdout] if holdout is not None else [])
-        for rel in _record(staged.folder, plans, ctx, [best.number], [cand]):
+        for rel in record(staged.folder, plans, ctx, [best.number], [cand]):
             staged.names.append(rel)
             paths[rel] = folder / rel
     return summary, complete, paths
@@ -115,14 +123,11 @@ def gains_toml(ctx: Context, c: Candidate, label: str, path: Path) -> str:
     """A gains file: the command that reproduces a run with it, [servo] options, [servo.gains]."""
     first = ctx.plans[0].scenario.name
     sets = " ".join(f"--set {s}" for s in ctx.settings.overrides)
-    command = (
-        f"ikservo run {first} --gains {path} --set servo.anti_windup={c.anti_windup} "
-        f"--set servo.filter_tau={c.filter_tau!r}" + (f" {sets}" if sets else "")
-    )
+    command = f"ikservo run {first} --gains {path}" + (f" {sets}" if sets else "")
     objectives = "; ".join(o.text for o in ctx.objectives)
     header = (
         f"# {label}: the servo of ikservo tune\n# objectives: {objectives}\n"
-        f"# `--gains` takes [servo.gains]; reproduce the tuned run with:\n#   {command}\n"
+        f"# `--gains` takes the whole [servo] below; reproduce the tuned run with:\n#   {command}\n"
     )
     servo: dict[str, Any] = {
         "anti_windup": c.anti_windup,
@@ -146,8 +151,12 @@ def _ranked(study: optuna.Study) -> list[FrozenTrial]:
 
 
 def _trials_csv(trials: list[FrozenTrial], ctx: Context) -> str:
+    """The complete trials: values, parameters, per-scenario values, terms, margins, feasible."""
     params = list(ctx.space.distributions())
     scenarios = [p.scenario.name for p in ctx.plans]
+    terms = list(dict.fromkeys(term_label(t) for o in ctx.objectives for t in o.terms))
+    joints = [p.joint for p in ctx.plants]
+    limits = MarginLimits.of(ctx.settings)
     k = len(ctx.objectives)
     out = io.StringIO()
     w = csv.writer(out)
@@ -157,16 +166,24 @@ def _trials_csv(trials: list[FrozenTrial], ctx: Context) -> str:
             *(f"objective_{i}" for i in range(k)),
             *params,
             *(f"{s}_objective_{i}" for s in scenarios for i in range(k)),
+            *terms,
+            *(f"{j}_{m}" for j in joints for m in ("gain_margin_db", "phase_margin_deg")),
+            "margins_met",
         ]
     )
     for t in trials:
         per = t.user_attrs.get("scenarios", {})
+        figures = t.user_attrs.get("terms", {})
+        margins = t.user_attrs.get(MARGINS, {})
         w.writerow(
             [
                 t.number,
                 *t.values,
                 *(t.params.get(p, "") for p in params),
                 *(v for s in scenarios for v in per.get(s, [""] * k)),
+                *(figures.get(term, "") for term in terms),
+                *(v for j in joints for v in margins.get(j, ["", ""])),
+                limits.met(margins),
             ]
         )
     return out.getvalue()
@@ -201,65 +218,6 @@ def _manual_csv(trials: dict[str, list[dict[str, Any]]]) -> str:
         for row in rows:
             w.writerow([joint, *(row[k] for k in keys)])
     return out.getvalue()
-
-
-class TrialRecorder:
-    """``--record all``: every trial's recordings, after each batch (the batch's own runs)."""
-
-    def __init__(self, ctx: Context) -> None:
-        """Record into ``ctx.folder/recordings``."""
-        self.ctx = ctx
-
-    def __call__(self, asked: list[optuna.trial.Trial], batch: Batch) -> None:
-        """Write one recording per trial and scenario.
-
-        Each is written under a temporary name, listed in the folder's manifest and renamed
-        into place: a kill leaves a temporary, never an unlisted recording.
-        """
-        from ikservo.sim.runs.output import new_run_id
-        from ikservo.sim.runs.recovery import temporary
-
-        folder = self.ctx.folder / "recordings"
-        folder.mkdir(exist_ok=True)
-        for plan in self.ctx.plans:
-            for kept in batch.runs.get(plan.scenario.name, []):
-                numbers = [asked[i].number for i in kept.sims]
-                names = [_recording_name(n, plan) for n in numbers]
-                temps = [temporary(folder / n, "new", new_run_id()) for n in names]
-                _write_recordings(temps, plan, kept)
-                written = {f"recordings/{n}": t for n, t in zip(names, temps, strict=True)}
-                adopt_renamed(self.ctx.folder, written)
-
-
-def _recording_name(number: int, plan: Plan) -> str:
-    return f"trial_{number:05d}_{plan.scenario.name}.rrd"
-
-
-def _write_recordings(files: list[Path], plan: Plan, kept: KeptRun) -> None:
-    """One recording per simulation of a kept run, into ``files`` (one per simulation)."""
-    from ikservo.sim import recording
-    from ikservo.sim.scenario.scenario import to_tables
-    from ikservo.sim.scenario.toml_writer import dump_toml
-
-    paths: list[Path | None] = list(files)
-    ids = [recording.new_recording_id() for _ in files]
-    toml = dump_toml(to_tables(plan.scenario))
-    recording.write(kept.data, kept.ee, kept.metrics, toml, paths, ids)
-
-
-def _record(
-    folder: Path, plans: list[Plan], ctx: Context, numbers: list[int], cands: list[Candidate]
-) -> list[str]:
-    """Record the candidates on each plan into ``folder/recordings``; the relative paths."""
-    (folder / "recordings").mkdir(exist_ok=True)
-    written = []
-    for plan in plans:
-        batch = Evaluator([plan], ctx.objectives, ctx.plants).evaluate(cands, keep=True)
-        for kept in batch.runs.get(plan.scenario.name, []):
-            names = [_recording_name(numbers[i], plan) for i in kept.sims]
-            _write_recordings([folder / "recordings" / n for n in names], plan, kept)
-            written += [f"recordings/{n}" for n in names]
-    return written
 
 
 def _fmt(values: list[float] | None, failure: str) -> str:

@@ -1,7 +1,8 @@
 """The PNGs of a tuning run: Optuna's plots and the best servo's predicted and simulated steps.
 
 - ``history.png``: ``optuna.visualization.matplotlib.plot_optimization_history`` (the first
-  objective when there are several);
+  objective when there are several), with the baselines' values on the tuning scenarios as
+  horizontal lines (pole placement, the manual procedure);
 - ``importances.png``: ``plot_param_importances`` (fANOVA), once two trials are complete;
 - ``pareto_front.png``: ``plot_pareto_front``, for a multi-objective study;
 - ``step_response.png``: a step of each joint (the default of ``ikservo gains step``,
@@ -35,8 +36,21 @@ from ikservo.sim.tuning.study import Context
 STEP_SECONDS = 0.5
 
 
-def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> dict[str, Path]:
-    """Write the PNGs that can be drawn into ``folder``; return them by name."""
+def write(
+    ctx: Context,
+    best: optuna.trial.FrozenTrial | None,
+    folder: Path,
+    baselines: dict[str, float] | None = None,
+) -> dict[str, Path]:
+    """Write the PNGs that can be drawn into ``folder``; return them by name.
+
+    Args:
+        ctx: the study's context.
+        best: the chosen trial (its step responses), or None.
+        folder: where to write.
+        baselines: by name, each baseline's (first) objective on the tuning scenarios: the
+            history's horizontal lines.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,7 +64,7 @@ def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> 
     label = "objective 0" if multi else "Objective Value"
 
     def history() -> Any:
-        return ovm.plot_optimization_history(study, target=target, target_name=label)
+        return history_axes(study, baselines or {})
 
     def importances() -> Any:
         return ovm.plot_param_importances(study, target=target, target_name=label)
@@ -78,6 +92,32 @@ def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> 
     if best is not None:
         out["step_response.png"] = _step_plot(ctx, best, folder)
     return out
+
+
+def history_axes(study: optuna.Study, baselines: dict[str, float]) -> Any:
+    """Optuna's optimization history (objective 0) with each baseline as a horizontal line.
+
+    Args:
+        study: the study.
+        baselines: by label, the value of each line (the baselines' objective 0).
+
+    Returns:
+        the matplotlib Axes.
+    """
+    from optuna.visualization import matplotlib as ovm
+
+    multi = len(study.directions) > 1
+    target = (lambda t: t.values[0]) if multi else None
+    label = "objective 0" if multi else "Objective Value"
+    ax = ovm.plot_optimization_history(study, target=target, target_name=label)
+    for (name, value), style in zip(baselines.items(), ("--", ":", "-."), strict=False):
+        ax.axhline(value, color="k", linestyle=style, linewidth=1.2, label=name)
+    if baselines:
+        ax.legend(fontsize=8)
+        values = [t.values[0] for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))]
+        if min([*values, *baselines.values()]) > 0:
+            ax.set_yscale("log")  # the baselines can lie decades above the trials
+    return ax
 
 
 def _save(fig: Any, path: Path) -> Path:

@@ -15,6 +15,7 @@ from ikservo.models.errors import ConfigError, name_problem, safe_name
 
 SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "grid")
 RECORD = ("best", "all", "none")
+MAX_NOISE_SEEDS = 64
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,11 @@ class Settings:
         holdout: the held-out scenario (None: one chosen for the model, see tune()).
         seed: the samplers' seed (worker i uses seed + i; None: random).
         heartbeat: heartbeat interval [s], >= 1 (grace period: twice that).
+        noise_seeds: noise seeds each trial is scored over, 1-64: seeds ``seed`` …
+            ``seed + noise_seeds − 1`` of each scenario, the same for every trial of the study
+            (common random numbers); the objective is the mean over them.
+        min_gain_margin_db: the least gain margin of every joint's loop [dB] (a constraint), 0-40.
+        min_phase_margin_deg: the least phase margin of every joint's loop [deg], 0-90.
     """
 
     scenarios: tuple[str, ...]
@@ -57,6 +63,9 @@ class Settings:
     holdout: str | None = None
     seed: int | None = None
     heartbeat: int = 10
+    noise_seeds: int = 3
+    min_gain_margin_db: float = 6.0
+    min_phase_margin_deg: float = 45.0
 
     def __post_init__(self) -> None:
         """Check every option (one-line errors naming the option)."""
@@ -67,10 +76,26 @@ class Settings:
             "--batch": (self.batch, 1),
             "--workers": (self.workers, 1),
             "--heartbeat": (self.heartbeat, 1),
+            "--noise-seeds": (self.noise_seeds, 1),
         }
         for name, (value, low) in counts.items():
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ConfigError(f"{name}: must be an integer >= {low}, got {value!r}")
+        if self.noise_seeds > MAX_NOISE_SEEDS:
+            raise ConfigError(
+                f"--noise-seeds: must be an integer 1 .. {MAX_NOISE_SEEDS}, got {self.noise_seeds}"
+            )
+        for option, margin, top in (
+            ("--min-gain-margin", self.min_gain_margin_db, 40.0),
+            ("--min-phase-margin", self.min_phase_margin_deg, 90.0),
+        ):
+            if (
+                isinstance(margin, bool)
+                or not isinstance(margin, int | float)
+                or not 0 <= margin <= top
+            ):
+                unit = "dB" if top == 40.0 else "degrees"
+                raise ConfigError(f"{option}: must be 0 .. {top:g} {unit}, got {margin!r}")
         if self.sampler not in SAMPLERS:
             raise ConfigError(f"--sampler {self.sampler!r}: allowed: {', '.join(SAMPLERS)}")
         if self.record not in RECORD:
@@ -85,6 +110,15 @@ class Settings:
             safe_name(self.study, "--study")
         elif problem := name_problem(self.study_name):
             raise ConfigError(f"--study: the default name ({problem}); give --study NAME")
+
+    @property
+    def robust(self) -> dict[str, int | float]:
+        """The noise seeds and the margins, as the study stores them (``ikservo.robust``)."""
+        return {
+            "noise_seeds": self.noise_seeds,
+            "min_gain_margin_db": self.min_gain_margin_db,
+            "min_phase_margin_deg": self.min_phase_margin_deg,
+        }
 
     @property
     def study_name(self) -> str:

@@ -5,11 +5,8 @@ space on the first scenario's plants and checks the objectives against its joint
 :func:`find_study` looks the study up and checks it, reading only; :func:`open_context` then
 creates the study (when new) once every input has been checked. A study stores what
 makes its trials comparable as user attributes (``ikservo.space``, ``ikservo.objectives``,
-``ikservo.scenarios``) plus the baselines; a worker that continues it with anything else is
-refused (exit 2). :func:`work` is one worker's ask-and-tell loop: per batch, fail the trials of
-dead workers (heartbeat), ask B trials, evaluate them in one batched simulation per scenario and
-anti-windup mode, and tell each its values or its failure (``fail_reason``), until its trials
-are done, the time is up, the grid is exhausted or a stop was requested (between batches).
+``ikservo.scenarios``, ``ikservo.robust``: noise seeds, margins) plus the baselines; a worker
+that continues it with anything else is refused (exit 2). :mod:`~.worker` runs the trials.
 """
 
 from __future__ import annotations
@@ -31,6 +28,7 @@ from ikservo.models.errors import ConfigError
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.baselines import Baselines, compute_baselines
 from ikservo.sim.tuning.evaluate import Evaluator
+from ikservo.sim.tuning.margins import MarginLimits
 from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
 from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import SearchSpace
@@ -150,6 +148,7 @@ def resolve(s: Settings, plans: list[Plan]) -> Setup:
         "space": space.as_dict(),
         "objectives": [o.text for o in objectives],
         "scenarios": {"names": [p.scenario.name for p in plans], "set": list(s.overrides)},
+        "robust": s.robust,
     }
     return Setup(plans, plants, space, objectives, json.loads(json.dumps(stored)))
 
@@ -183,6 +182,7 @@ def check_same(s: Settings, study: optuna.Study, setup: Setup) -> None:
         if s.objectives
         else f"--objective (not given: the default of --sampler {s.sampler})",
         "scenarios": "the scenarios and --set",
+        "robust": "--noise-seeds, --min-gain-margin and --min-phase-margin",
     }
     stored = study.user_attrs
     n, made = len(setup.objectives), len(study.directions)
@@ -232,7 +232,7 @@ def open_context(
         say("computing the baselines (pole placement, the manual procedure)")
         baselines = compute_baselines(first, setup.plants)
         study.set_user_attr(ATTR + "baselines", baselines.as_dict())
-        for key in ("objectives", "scenarios", "space"):
+        for key in ("objectives", "scenarios", "robust", "space"):
             study.set_user_attr(ATTR + key, setup.stored[key])
     else:
         baselines = Baselines.from_dict(stored[ATTR + "baselines"])
@@ -246,7 +246,7 @@ def open_context(
         storage_name,
         study,
         baselines,
-        Evaluator(setup.plans, setup.objectives, setup.plants),
+        Evaluator(setup.plans, setup.objectives, setup.plants, s.noise_seeds),
         folder,
     )
 
@@ -267,7 +267,7 @@ def worker_context(s: Settings, folder: Path) -> Context:
 
 
 def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.samplers.BaseSampler:
-    """The sampler of one worker (seed + worker when seeded).
+    """The sampler of one worker (seed + worker); TPE, NSGA-II and GP with the margins' constraints.
 
     Raises:
         ConfigError: ``gp`` without PyTorch, ``cmaes`` without the cmaes package.
@@ -276,10 +276,13 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
 
     seed = None if s.seed is None else s.seed + worker
     samplers = optuna.samplers
+    constraints = MarginLimits.of(s).constraints_func()  # the loops' margins (margins.py)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if s.sampler == "tpe":  # constant liar: a batch's running trials repel each other
-            return samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
+            return samplers.TPESampler(
+                seed=seed, multivariate=True, constant_liar=True, constraints_func=constraints
+            )
         if s.sampler == "cmaes":
             if importlib.util.find_spec("cmaes") is None:
                 raise ConfigError(
@@ -291,7 +294,7 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
                 raise ConfigError(
                     "--sampler gp needs PyTorch (make rl installs it, from requirements-rl.lock)"
                 )
-            return samplers.GPSampler(seed=seed)
+            return samplers.GPSampler(seed=seed, constraints_func=constraints)
         if s.sampler == "nsga2":
-            return samplers.NSGAIISampler(seed=seed)
+            return samplers.NSGAIISampler(seed=seed, constraints_func=constraints)
         return samplers.GridSampler(space.grid(), seed=seed)

@@ -137,7 +137,8 @@ def _batch(
         for t, outcome in zip(asked, batch.outcomes, strict=True):
             heartbeat.done(t._trial_id)
             t.set_user_attr("worker", WORKER)
-            t.set_user_attr("scenarios", outcome.per_scenario)
+            for key, value in outcome.user_attrs().items():  # per scenario, terms, margins
+                t.set_user_attr(key, value)
             if outcome.failure:
                 t.set_user_attr(FAIL_REASON, outcome.failure)
                 study.tell(t, state=TrialState.FAIL)

@@ -132,7 +132,7 @@ def test_noise_seed_pins_every_row_of_a_sweep() -> None:
     """Common random numbers: rows of a sweep meet the same noise only when the seed is pinned."""
     noisy = ["duration=1.6"]  # disturbance_pulse has sensor noise; 1.6 s: the push included
     kp, ki, kd = (g[0, 0] for g in sim.run_scenario("disturbance_pulse", noisy).data.gains)
-    same = tuple(np.stack([g, g]) for g in (kp, ki, kd))
+    same = (np.stack([kp, kp]), np.stack([ki, ki]), np.stack([kd, kd]))
     free = sim.run_scenario("disturbance_pulse", noisy, gains=same, record=False)
     a, b = (m["ee_position_rms_m"] for m in free.runs)
     assert a != b and [m["seed"] for m in free.runs] == [0, 1]  # seed + row: other noise
@@ -148,7 +148,7 @@ def test_noise_seed_pins_every_row_of_a_sweep() -> None:
 
 @pytest.mark.parametrize("bad", [-1, True, 1.5, "3", [1, 2, 3], [1, -2]])
 def test_a_bad_noise_seed_is_one_line(bad: Any) -> None:
-    gains = tuple(np.ones((2, 6)) for _ in range(3))
+    gains = (np.ones((2, 6)), np.ones((2, 6)), np.ones((2, 6)))
     with pytest.raises(IkservoError, match=r"^noise_seed: .*allowed: an integer") as caught:
         sim.run_scenario("circle", SHORT, gains=gains, noise_seed=bad)
     assert "\n" not in str(caught.value)

@@ -198,22 +198,27 @@ def test_best_gains_round_trip_through_ikservo_run(study_dir: Path, tmp_path: Pa
     table = tomllib.loads(f.read_text())
     command = next(line for line in f.read_text().splitlines() if "ikservo run" in line).split()
     sets = [command[i + 1] for i, a in enumerate(command) if a == "--set"]
+    assert sets == SHORT  # the study's own overrides: the file carries the whole servo
     assert table["servo"]["anti_windup"] == best["anti_windup"]
     run = sim.run_scenario("circle", sets, gains=f)
-    m = run.metrics
     plan = run.data.plan
+    assert (plan.servo.filter_tau, plan.servo.anti_windup.value) == (
+        best["filter_tau_s"],
+        best["anti_windup"],
+    )  # the tuned filter and anti-windup reached the run, not only the gains
+    m = run.metrics
     servo = run.data.servo
     limit, dt = plan.servo.torque_limit, plan.timeline.rates.servo_dt
     effort = feedback_torque_rate_rms(servo.tau, servo.ff, limit, dt)
     value, _ = parse_objective(summary["objectives"][0]).value(m, float(effort[0]))
-    assert value == pytest.approx(best["objective"][0], rel=1e-6)
+    assert value == pytest.approx(best["objective"][0], rel=1e-6)  # circle: no noise, seeds agree
     study = optuna.load_study(
         study_name=summary["study"],
         storage=optuna.storages.JournalStorage(
             JournalFileBackend(str(study_dir / "study.journal"))
         ),
     )
-    assert study.best_value == pytest.approx(value, rel=1e-6)
+    assert study.trials[summary["best_trial"]].value == pytest.approx(value, rel=1e-6)
     flags = [x for s in sets for x in ("--set", s)]
     folder = tmp_path / "run"  # not into the tuning folder: refused there
     code = main(["run", "circle", "--gains", str(f), *flags, "--no-record", "--out", str(folder)])

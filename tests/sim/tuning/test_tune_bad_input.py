@@ -145,6 +145,9 @@ def _option_cases(root: Path, f: dict[str, Path]) -> Iterator[tuple[str, str, li
         "--holdout": ["circle", "stanford_circle", "planar_2r", "no_such", str(f["missing"])],
         "--seed": ["-1", "2147483648", "x"],
         "--heartbeat": ["0", "x"],
+        "--noise-seeds": ["0", "65", "x", "1.5"],
+        "--min-gain-margin": ["-1", "41", "nan", "x"],
+        "--min-phase-margin": ["-1", "91", "inf", "x"],
     }
     for option, bad in values.items():
         for value in bad:

@@ -32,6 +32,9 @@ def test_a_study_searches_the_observer_and_writes_the_best_one(tmp_path: Path) -
     assert 0.0 <= hz <= 30.0 and "observer_hz" not in rows["pole_placement"]
     written = tomllib.loads((out / "best_gains.toml").read_text())["servo"]["observer"]
     assert written == ({"type": "momentum", "bandwidth": hz} if hz > 0 else {"type": "none"})
+    run = sim.run_scenario("payload_step", ["duration=2.0"], gains=out / "best_gains.toml")
+    observer = run.data.plan.observer  # the tuned observer reached the run
+    assert (observer.on, observer.bandwidth if observer.on else 0.0) == (hz > 0, hz)
 
 
 def test_each_candidate_runs_its_own_observer_and_zero_is_none() -> None:

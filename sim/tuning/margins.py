@@ -1,0 +1,179 @@
+"""Stability margins of a candidate's per-joint loops: the study's constraints.
+
+Each joint's loop is the linear model :func:`ikservo.controllers.design.loops` builds (the plant
+sampled at the servo period, the filtered PID, the observer when the candidate has one), at the
+first tuning scenario's initial configuration, broken at the plant input; python-control's
+``stability_margins`` gives its gain margin and phase margin, as ``ikservo gains design``
+predicts them. A candidate is feasible when every joint has at least
+:attr:`MarginLimits.min_gain_margin_db` and :attr:`MarginLimits.min_phase_margin_deg` — a
+textbook's 6 dB and 45° by default. The margins go into each trial's user attrs (``margins``);
+the samplers that take constraints (TPE, NSGA-II, GP) get them as Optuna's ``constraints_func``
+(a value <= 0 is met), and the best trial is chosen among the feasible ones.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ikservo.controllers.placement import JointPlant
+from ikservo.sim.tuning.settings import Settings
+from ikservo.sim.tuning.space import Candidate
+
+Array = npt.NDArray[np.float64]
+MARGINS = "margins"  # a trial's user attr: {joint: [gain margin dB, phase margin deg]}
+CAP = 999.0  # a margin python-control finds infinite (no crossover) is stored as this
+
+
+@dataclass(frozen=True)
+class MarginLimits:
+    """The least margins a feasible servo has on every joint.
+
+    Attributes:
+        min_gain_margin_db: gain margin [dB], >= 0.
+        min_phase_margin_deg: phase margin [deg], 0-90.
+    """
+
+    min_gain_margin_db: float = Settings.min_gain_margin_db
+    min_phase_margin_deg: float = Settings.min_phase_margin_deg
+
+    @classmethod
+    def of(cls, s: Settings) -> MarginLimits:
+        """The limits a run was asked for (checked by :class:`Settings`)."""
+        return cls(s.min_gain_margin_db, s.min_phase_margin_deg)
+
+    def violations(self, margins: dict[str, Sequence[float]]) -> list[float]:
+        """Optuna's constraint values: [6 dB − worst GM, 45° − worst PM]; <= 0 each is met.
+
+        Args:
+            margins: per joint, (gain margin [dB], phase margin [deg]), as :func:`loop_margins`.
+        """
+        worst_gm = min(m[0] for m in margins.values())
+        worst_pm = min(m[1] for m in margins.values())
+        return [self.min_gain_margin_db - worst_gm, self.min_phase_margin_deg - worst_pm]
+
+    def met(self, margins: dict[str, Sequence[float]] | None) -> bool:
+        """Whether every joint has the margins (False without margins: a failed trial)."""
+        return bool(margins) and all(v <= 0 for v in self.violations(margins or {}))
+
+    def constraints_func(self) -> Any:
+        """Optuna's ``constraints_func``: a trial's violations from its ``margins`` user attr.
+
+        A trial without margins (failed before they were stored) counts as infeasible.
+        """
+
+        def constraints(trial: Any) -> list[float]:
+            margins = trial.user_attrs.get(MARGINS)
+            return self.violations(margins) if margins else [CAP, CAP]
+
+        return constraints
+
+
+def loop_margins(
+    plants: Sequence[JointPlant], c: Candidate, zoh: Sequence[tuple[Array, Array]] | None = None
+) -> dict[str, list[float]]:
+    """Each joint's (gain margin [dB], phase margin [deg]) with the candidate's servo.
+
+    The gain margin is the least gain change, up or down, that destabilises the loop, in dB
+    (these loops are conditionally stable: a gain drop, as a heavier payload gives, can
+    destabilise them as a rise can); the phase margin the least over the gain crossovers.
+    Both come from the loop's frequency response on a grid up to Nyquist, the loop as
+    :func:`ikservo.controllers.design.loops` builds it. A test checks them against the closed
+    loop's eigenvalues and python-control's ``stability_margins`` (which, on these loops with a
+    double pole at z = 1, sometimes takes a phase crossover that is not one).
+
+    Args:
+        plants: the joints' plants, in chain order.
+        c: the candidate (gains of shape (n,), filter, observer).
+        zoh: each plant's (Ad (2, 2), Bd (2, 1)) sampled at its period (default: computed).
+
+    Returns:
+        by joint name, [GM, PM]; a margin without a crossover is :data:`CAP`.
+    """
+    g = c.gains
+    out = {}
+    for j, p in enumerate(plants):
+        kp, ki, kd = float(g.kp[j]), float(g.ki[j]), float(g.kd[j])
+        z = _unit_circle(p.dt)
+        if c.observer_hz:
+            from ikservo.controllers.design import loops
+
+            L, _, _ = loops(p, kp, ki, kd, c.filter_tau, c.observer_hz)
+            A, B, C = (np.asarray(m) for m in (L.A, L.B, L.C))
+            eye = np.eye(A.shape[0])
+            x = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (z.size, *B.shape)))
+            response = (C @ x)[:, 0, 0]
+        else:
+            Ad, Bd = zoh[j] if zoh is not None else zoh_plant(p)
+            response = _pid_loop(z, Ad, Bd, p.dt, kp, ki, kd, c.filter_tau)
+        out[p.joint] = _margins(response)
+    return out
+
+
+def zoh_plant(plant: JointPlant) -> tuple[Array, Array]:
+    """The plant sampled with a zero-order hold at its period: (Ad (2, 2), Bd (2, 1))."""
+    from ikservo.controllers.design import loops
+
+    L, _, _ = loops(plant, 0.0, 0.0, 0.0)
+    return np.asarray(L.A)[:2, :2].copy(), np.asarray(L.B)[:2].copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _unit_circle(dt: float) -> npt.NDArray[np.complex128]:
+    """Points z = exp(jω dt), ω from 0.01 rad/s to Nyquist: log-spaced, denser near Nyquist."""
+    top = math.pi / dt
+    w = np.unique(np.concatenate([np.geomspace(1e-2, top, 1500), np.linspace(0.3, 1, 400) * top]))
+    z: npt.NDArray[np.complex128] = np.exp(1j * w * dt)
+    z.flags.writeable = False
+    return z
+
+
+def _pid_loop(
+    z: npt.NDArray[np.complex128],
+    Ad: Array,
+    Bd: Array,
+    dt: float,
+    kp: float,
+    ki: float,
+    kd: float,
+    tau: float,
+) -> npt.NDArray[np.complex128]:
+    """L(z) of the servo's PID on the sampled plant, broken at the plant input, shape (w,).
+
+    The servo of :func:`ikservo.controllers.design.loops`: u = −K(z) [y, ẏ] with K(z) =
+    [kp + ki dt + ki dt/(z − 1), α kd + (1 − α) α kd/(z − 1 + α)], α = dt/(τ + dt); the plant
+    [y, ẏ] = (zI − Ad)⁻¹ Bd u. L = K(z) (zI − Ad)⁻¹ Bd.
+    """
+    alpha = dt / (tau + dt)
+    (a, b), (c, d) = Ad
+    det = (z - a) * (z - d) - b * c
+    y = ((z - d) * Bd[0, 0] + b * Bd[1, 0]) / det
+    yd = (c * Bd[0, 0] + (z - a) * Bd[1, 0]) / det
+    k_y = kp + ki * dt + ki * dt / (z - 1)
+    k_yd = alpha * kd + (1 - alpha) * alpha * kd / (z - 1 + alpha)
+    out: npt.NDArray[np.complex128] = k_y * y + k_yd * yd
+    return out
+
+
+def _margins(L: npt.NDArray[np.complex128]) -> list[float]:
+    """[GM dB, PM deg] from a loop's frequency response up to Nyquist (see :func:`loop_margins`)."""
+    mag_db = 20 * np.log10(np.abs(L))
+    phase = np.degrees(np.unwrap(np.angle(L)))
+    gm = [abs(float(mag_db[-1]))] if L[-1].real < 0 else []  # at Nyquist L is real
+    turns = np.floor((phase + 180.0) / 360.0)
+    for i in np.flatnonzero(np.diff(turns)):
+        edge = 360.0 * max(turns[i], turns[i + 1]) - 180.0
+        f = (edge - phase[i]) / (phase[i + 1] - phase[i])
+        gm.append(abs(float(mag_db[i] + f * (mag_db[i + 1] - mag_db[i]))))
+    pm = []
+    for i in np.flatnonzero(np.diff(np.sign(mag_db))):
+        f = -mag_db[i] / (mag_db[i + 1] - mag_db[i])
+        at = phase[i] + f * (phase[i + 1] - phase[i])
+        pm.append(float((at + 360.0) % 360.0 - 180.0))
+    return [min([*gm, CAP]), min([*pm, CAP])]
