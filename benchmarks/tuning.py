@@ -1,48 +1,108 @@
-"""Tuning throughput against bare ``mujoco.batch`` stepping of the same model, in the same run.
+"""Tuning against two baselines measured in the same run: bare stepping, and a bare-Optuna script.
 
-The figure is physics steps per second. The baseline steps the model bare in a
-``mujoco.batch.Batch`` of the tuning batch's size, 100 steps per call, on every core (its best
-rate: no servo, no setpoints, no metrics). The tuning run is :func:`sim.tune` as ``ikservo tune``
-runs it: the default space, objective and TPE sampler, the journal-file storage in a fresh
-folder, B trials per batched simulation, every trial on the scenarios below; its rate counts the
-physics steps of the trials per wall second of the worker loop — sampler, storage, heartbeat,
-metrics and objective included (the planning, baselines and outputs before and after are not).
-Bare and tuning runs alternate, and each rate is the median of its repeats (the machine is
-shared). Target: ratio >= 0.6.
+1. **Throughput** (physics steps per second). The baseline steps the model bare in a
+   ``mujoco.batch.Batch`` of the tuning batch's size × the noise seeds, 100 steps per call, on
+   every core (its best rate: no servo, no setpoints, no metrics). The tuning run is
+   :func:`sim.tune` as ``ikservo tune`` runs it (the default space, objective, noise seeds and
+   TPE sampler, the journal file in a fresh folder, B trials per batch) on the scenarios below;
+   its rate counts the trials' physics steps per wall second of the worker loop — sampler,
+   storage, heartbeat, metrics, margins and objective included. Target: ratio >= 0.6.
+2. **End to end** (wall seconds of a whole process, imports included). The README's study,
+   ``ikservo tune disturbance_pulse --trials 48 --batch 16 --holdout payload_step --seed S``,
+   against :func:`bare_optuna`: what a user would write with Optuna alone (about 40 lines,
+   TPE multivariate + constant liar, 48 trials in batches of 16) through
+   ``sim.run_scenario(gains=(B·S, n), noise_seed=...)``, scoring the same default objective on
+   the same noise seeds. Its space is the tool's gains (placement bandwidth and damping per
+   joint); ``run_scenario`` cannot sweep the filter and the anti-windup mode, which the tool
+   also searches. The tool's time includes what the script does not do: the baselines, the
+   margins, the choice on the held-out scenario and the outputs. Target: tool <= 1.2x.
 
-Run: ``.venv/bin/python benchmarks/tuning.py``
+Both comparisons alternate their two sides (the machine is shared) and report medians and the
+spread of the per-round ratios.
+
+Run: ``.venv/bin/python benchmarks/tuning.py`` (``--bare SEED``: the script alone, printing its
+best value).
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import mujoco
-import mujoco.batch
-import numpy as np
-
 sys.path[0] = str(Path(__file__).resolve().parents[1])  # benchmarks/ik.py would shadow ik
-import optuna
-
-from ikservo import sim
-from ikservo.sim.loop.planned import run
-from ikservo.sim.planning.plan import Plan, make_plan
-from ikservo.sim.scenario.scenario import load_scenario
 
 SCENARIOS = ["circle", "payload_step", "disturbance_pulse"]  # 7.2 + 4 + 3 s per trial
 TRIALS, BATCH, REPEATS = 48, 16, 3
-TARGET = 0.6
+STUDY = ["disturbance_pulse", "--trials", "48", "--batch", "16", "--holdout", "payload_step"]
+TARGET, TARGET_END_TO_END = 0.6, 1.2
 
 
-def bare_rate(model: mujoco.MjModel, q0: np.ndarray, nsim: int, steps: int) -> float:
+def bare_optuna(seed: int, scenario: str = "disturbance_pulse") -> float:
+    """The bare-Optuna tuner (see the module docstring); returns the best objective value."""
+    import numpy as np
+    import optuna
+
+    import ikservo
+    from ikservo.controllers.placement import joint_plants, place_gains
+    from ikservo.sim.planning.plan import make_plan
+    from ikservo.sim.scenario.scenario import load_scenario
+    from ikservo.sim.tuning.settings import Settings
+    from ikservo.sim.tuning.space import DEFAULTS
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    plan = make_plan(load_scenario(scenario))
+    plants = joint_plants(plan.nominal, plan.chain, plan.q0, plan.timeline.rates.servo_dt)
+    S, limit = Settings.noise_seeds, plan.servo.torque_limit  # the tool's default noise seeds
+    space: dict[str, optuna.distributions.BaseDistribution] = {}
+    hz, zeta = DEFAULTS["bandwidth_hz"], DEFAULTS["damping"]  # the tool's default bounds
+    for p in plants:
+        space[f"{p.joint}.bandwidth_hz"] = optuna.distributions.FloatDistribution(*hz, log=True)
+        space[f"{p.joint}.damping"] = optuna.distributions.FloatDistribution(*zeta)
+    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
+    study = optuna.create_study(sampler=sampler)
+    for _ in range(TRIALS // BATCH):
+        trials = [study.ask(space) for _ in range(BATCH)]
+        gains = np.array(
+            [
+                [place_gains(p, t.params[f"{p.joint}.bandwidth_hz"], t.params[f"{p.joint}.damping"])
+                 for p in plants]
+                for t in trials
+            ]
+        )  # fmt: skip  # (B, n, 3)
+        kp, ki, kd = np.repeat(gains, S, axis=0).transpose(2, 0, 1)  # each trial S times
+        seeds = [plan.scenario.seed + k for k in range(S)] * BATCH
+        r = ikservo.run_scenario(scenario, gains=(kp, ki, kd), noise_seed=seeds, record=False)
+        rate = np.diff(r.data.servo.tau - r.data.servo.ff, axis=1) / (
+            limit * plan.timeline.rates.servo_dt
+        )
+        effort = np.sqrt(np.nanmean(rate**2, axis=(1, 2)))
+        value = [
+            1000 * m["whole_run"]["ee_position_rms_m"]
+            + 10 * np.mean(m["saturation_fraction"])
+            + 0.01 * e
+            for m, e in zip(r.runs, effort, strict=True)
+        ]
+        for b, t in enumerate(trials):
+            study.tell(t, float(np.mean(value[b * S : (b + 1) * S])))
+    return float(study.best_value)
+
+
+def _bare_rate(nsim: int, steps: int) -> float:
     """Bare mujoco.batch steps per second for nsim simulations (100 steps per call)."""
-    batch = mujoco.batch.Batch(model, nsim, nthread=os.cpu_count() or 1)
-    batch.bind("qpos")[:] = q0
+    import mujoco.batch
+
+    from ikservo.sim.planning.plan import make_plan
+    from ikservo.sim.scenario.scenario import load_scenario
+
+    plan = make_plan(load_scenario(SCENARIOS[0]))
+    batch = mujoco.batch.Batch(plan.loaded.model, nsim, nthread=os.cpu_count() or 1)
+    batch.bind("qpos")[:] = plan.q0
     batch.step(nstep=100)
     start = time.perf_counter()
     for _ in range(steps // (100 * nsim)):
@@ -50,55 +110,86 @@ def bare_rate(model: mujoco.MjModel, q0: np.ndarray, nsim: int, steps: int) -> f
     return (steps // (100 * nsim)) * 100 * nsim / (time.perf_counter() - start)
 
 
-def loop_rate(plans: list[Plan], nsim: int) -> float:
-    """The closed loop alone (sim.loop.planned.run, no sampler or metrics), steps per second."""
-    steps = seconds = 0.0
-    for plan in plans:
-        data = run(plan, nsim)
-        steps += data.q.shape[0] * data.q.shape[1] * plan.timeline.rates.substeps
-        seconds += data.wall_seconds
-    return steps / seconds
-
-
-def tuning_rate(folder: Path, trials: int, batch: int) -> tuple[float, float]:
+def _tuning_rate(folder: Path) -> tuple[float, float]:
     """(physics steps per second of the worker loop, seconds per trial of it)."""
+    from ikservo import sim
+
     shutil.rmtree(folder, ignore_errors=True)
-    result = sim.tune(SCENARIOS, trials, batch=batch, out=folder, seed=0, say=lambda s: None)
+    result = sim.tune(SCENARIOS, TRIALS, batch=BATCH, out=folder, seed=0, say=lambda s: None)
     p = result.progress
     return p.steps_per_second, p.physics_steps / p.steps_per_second / p.told
 
 
-def main() -> None:
-    """Print the table."""
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    plans = [make_plan(load_scenario(s)) for s in SCENARIOS]
-    plan = plans[0]
-    model = plan.loaded.model
+def _seconds(argv: list[str]) -> tuple[float, str]:
+    """Wall seconds of a command, and its standard output."""
+    start = time.perf_counter()
+    done = subprocess.run(argv, check=True, capture_output=True, text=True)
+    return time.perf_counter() - start, done.stdout
+
+
+def throughput() -> None:
+    """Print part 1."""
+    from ikservo.sim.tuning.settings import Settings
+
+    nsim = BATCH * Settings.noise_seeds
     scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-bench-"))
-    sim.tune(SCENARIOS, BATCH, batch=BATCH, out=scratch / "warm", say=lambda s: None)  # caches
-    bare, loop, tuned, per_trial = [], [], [], []
+    bare, tuned, per_trial = [], [], []
     for r in range(REPEATS):
-        bare.append(bare_rate(model, plan.q0, BATCH, 2_000_000))
-        loop.append(loop_rate(plans, BATCH))
-        rate, seconds = tuning_rate(scratch / f"run{r}", TRIALS, BATCH)
+        bare.append(_bare_rate(nsim, 2_000_000))
+        rate, seconds = _tuning_rate(scratch / f"run{r}")
         tuned.append(rate)
         per_trial.append(seconds)
     shutil.rmtree(scratch)
-    b, t = float(np.median(bare)), float(np.median(tuned))
-    steps = sum(p.timeline.t_servo.size * p.timeline.rates.substeps for p in plans)
+    b, t = statistics.median(bare), statistics.median(tuned)
+    ratios = [x / y for x, y in zip(tuned, bare, strict=True)]
     print(
-        f"model {plan.loaded.name}, {os.cpu_count()} cores; tuning scenarios {', '.join(SCENARIOS)}"
-        f" ({steps} physics steps per trial); {TRIALS} trials, batch {BATCH}, TPE, journal file"
+        f"1. throughput, {os.cpu_count()} cores; tuning scenarios {', '.join(SCENARIOS)}; "
+        f"{TRIALS} trials, batch {BATCH} x {Settings.noise_seeds} noise seeds, TPE, journal file"
     )
-    print(f"{'bare mujoco.batch step (' + str(BATCH) + ' simulations)':<52} {b:>12,.0f} steps/s")
-    lr = float(np.median(loop))
-    label = "closed loop alone (ikservo.sim.loop.planned.run, same batch)"
-    print(f"{label:<52} {lr:>12,.0f} steps/s  ({lr / b:.2f}x bare)")
+    print(f"   {'bare mujoco.batch step (' + str(nsim) + ' simulations)':<50} {b:>12,.0f} steps/s")
     print(
-        f"{'tuning (sampler, storage, metrics included)':<52} {t:>12,.0f} steps/s"
-        f"  ({np.median(per_trial) * 1e3:.0f} ms per trial)"
+        f"   {'tuning (sampler, storage, metrics included)':<50} {t:>12,.0f} steps/s"
+        f"  ({statistics.median(per_trial) * 1e3:.0f} ms per trial)"
     )
-    print(f"ratio tuning / bare: {t / b:.2f} (target >= {TARGET})")
+    print(
+        f"   ratio tuning / bare: {t / b:.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f}; "
+        f"target >= {TARGET})"
+    )
+
+
+def end_to_end(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
+    """Print part 2: the tool and the bare script, alternating, one round per seed."""
+    ikservo = str(Path(sys.executable).parent / "ikservo")
+    scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-e2e-"))
+    tool_s, bare_s, rows = [], [], []
+    for seed in seeds:
+        out = scratch / f"s{seed}"
+        t, stdout = _seconds([ikservo, "tune", *STUDY, "--seed", str(seed), "--out", str(out)])
+        b, best = _seconds([sys.executable, __file__, "--bare", str(seed)])
+        line = next(x for x in stdout.splitlines() if x.startswith("top trials:"))
+        tool_best = line.split("(")[1].split(")")[0]
+        tool_s.append(t)
+        bare_s.append(b)
+        rows.append(f"   seed {seed}: tool {t:.1f} s (best {tool_best}), bare {b:.1f} s "
+                    f"(best {float(best):.5g}), ratio {t / b:.2f}")  # fmt: skip
+    shutil.rmtree(scratch)
+    ratios = [t / b for t, b in zip(tool_s, bare_s, strict=True)]
+    print(f"2. end to end: ikservo tune {' '.join(STUDY)} --seed S against the bare-Optuna script")
+    print("\n".join(rows))
+    print(
+        f"   median: tool {statistics.median(tool_s):.1f} s, bare {statistics.median(bare_s):.1f}"
+        f" s; ratio {statistics.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f};"
+        f" target <= {TARGET_END_TO_END})"
+    )
+
+
+def main() -> None:
+    """Print both tables (or, with ``--bare SEED``, run the bare script alone)."""
+    if sys.argv[1:2] == ["--bare"]:
+        print(bare_optuna(int(sys.argv[2])))
+        return
+    end_to_end()
+    throughput()
 
 
 if __name__ == "__main__":

@@ -55,6 +55,7 @@ def _settings(args: argparse.Namespace) -> Settings:
         noise_seeds=args.noise_seeds,
         min_gain_margin_db=args.min_gain_margin,
         min_phase_margin_deg=args.min_phase_margin,
+        max_compliance_db=args.max_compliance,
     )
 
 
@@ -87,6 +88,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         noise_seeds=args.noise_seeds,
         min_gain_margin_db=args.min_gain_margin,
         min_phase_margin_deg=args.min_phase_margin,
+        max_compliance_db=args.max_compliance,
     )
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
 
@@ -199,5 +201,13 @@ def add_tune(sub: _SubParsers) -> None:
         metavar="DEG",
         help="constraint: every joint loop's phase margin at least DEG "
         f"(default {Settings.min_phase_margin_deg:g}°)",
+    )
+    p.add_argument(
+        "--max-compliance",
+        type=finite_float,
+        default=Settings.max_compliance_db,
+        metavar="DB",
+        help="constraint: no joint's peak compliance (position per torque) more than DB above "
+        f"the default design's (default {Settings.max_compliance_db:g} dB: none softer)",
     )
     p.set_defaults(func=_cmd_tune)

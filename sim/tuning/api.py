@@ -91,6 +91,7 @@ def tune(
     noise_seeds: int = Settings.noise_seeds,
     min_gain_margin_db: float = Settings.min_gain_margin_db,
     min_phase_margin_deg: float = Settings.min_phase_margin_deg,
+    max_compliance_db: float = Settings.max_compliance_db,
     say: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Run (or continue) a tuning study, then compare its best servo with the baselines.
@@ -117,6 +118,8 @@ def tune(
         noise_seeds: noise seeds every trial is scored over (the same for every trial).
         min_gain_margin_db: the constraint on every joint loop's gain margin [dB].
         min_phase_margin_deg: the constraint on every joint loop's phase margin [deg].
+        max_compliance_db: the constraint on every joint's compliance against the default
+            design's [dB] (:mod:`ikservo.sim.tuning.margins`).
         say: where progress lines go (default: stdout).
 
     Raises:
@@ -146,6 +149,7 @@ def tune(
         noise_seeds=noise_seeds,
         min_gain_margin_db=min_gain_margin_db,
         min_phase_margin_deg=min_phase_margin_deg,
+        max_compliance_db=max_compliance_db,
     )
     tell = say or _print
     kept = KeptWarnings()

@@ -1,14 +1,23 @@
-"""Stability margins of a candidate's per-joint loops: the study's constraints.
+"""Robustness of a candidate's per-joint loops: the study's constraints.
 
 Each joint's loop is the linear model :func:`ikservo.controllers.design.loops` builds (the plant
 sampled at the servo period, the filtered PID, the observer when the candidate has one), at the
-first tuning scenario's initial configuration, broken at the plant input; python-control's
-``stability_margins`` gives its gain margin and phase margin, as ``ikservo gains design``
-predicts them. A candidate is feasible when every joint has at least
-:attr:`MarginLimits.min_gain_margin_db` and :attr:`MarginLimits.min_phase_margin_deg` — a
-textbook's 6 dB and 45° by default. The margins go into each trial's user attrs (``margins``);
-the samplers that take constraints (TPE, NSGA-II, GP) get them as Optuna's ``constraints_func``
-(a value <= 0 is met), and the best trial is chosen among the feasible ones.
+first tuning scenario's initial configuration. Three figures per joint, from its frequency
+response up to Nyquist:
+
+- the gain margin [dB] and the phase margin [deg] of the loop broken at the plant input, as
+  ``ikservo gains design`` predicts them with python-control;
+- the compliance [dB]: the peak of the position's response to a torque at the joint,
+  |y/τ_d| = |P/(1 + L)| [rad/(N·m)], against the same peak with the default design's gains
+  (``[servo.design]``'s pole placement): 0 dB is as stiff as the default, > 0 dB softer.
+
+A candidate is feasible when every joint has at least :attr:`MarginLimits.min_gain_margin_db`
+and :attr:`MarginLimits.min_phase_margin_deg` — a textbook's 6 dB and 45° by default — and at
+most :attr:`MarginLimits.max_compliance_db` (0 dB: no joint softer than the default design; a
+joint that the tuning scenarios barely move would otherwise drift to gains that no scenario
+checks, and do worse on one that moves it). The figures go into each trial's user attrs
+(``margins``); the samplers that take constraints (TPE, NSGA-II, GP) get them as Optuna's
+``constraints_func`` (a value <= 0 is met), and the best trial is chosen among the feasible ones.
 """
 
 from __future__ import annotations
@@ -27,36 +36,47 @@ from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import Candidate
 
 Array = npt.NDArray[np.float64]
-MARGINS = "margins"  # a trial's user attr: {joint: [gain margin dB, phase margin deg]}
+MARGINS = (
+    "margins"  # a trial's user attr: {joint: [gain margin dB, phase margin deg, compliance dB]}
+)
+MARGIN_COLUMNS = ("gain_margin_db", "phase_margin_deg", "compliance_db")  # top_trials.csv
 CAP = 999.0  # a margin python-control finds infinite (no crossover) is stored as this
 
 
 @dataclass(frozen=True)
 class MarginLimits:
-    """The least margins a feasible servo has on every joint.
+    """What a feasible servo has on every joint.
 
     Attributes:
-        min_gain_margin_db: gain margin [dB], >= 0.
-        min_phase_margin_deg: phase margin [deg], 0-90.
+        min_gain_margin_db: the least gain margin [dB], >= 0.
+        min_phase_margin_deg: the least phase margin [deg], 0-90.
+        max_compliance_db: the most compliance against the default design [dB].
     """
 
     min_gain_margin_db: float = Settings.min_gain_margin_db
     min_phase_margin_deg: float = Settings.min_phase_margin_deg
+    max_compliance_db: float = Settings.max_compliance_db
 
     @classmethod
     def of(cls, s: Settings) -> MarginLimits:
         """The limits a run was asked for (checked by :class:`Settings`)."""
-        return cls(s.min_gain_margin_db, s.min_phase_margin_deg)
+        return cls(s.min_gain_margin_db, s.min_phase_margin_deg, s.max_compliance_db)
 
     def violations(self, margins: dict[str, Sequence[float]]) -> list[float]:
-        """Optuna's constraint values: [6 dB − worst GM, 45° − worst PM]; <= 0 each is met.
+        """Optuna's constraint values, <= 0 each when met.
+
+        [6 dB − the worst gain margin, 45° − the worst phase margin, the worst compliance − 0 dB]
+        with the default limits.
 
         Args:
-            margins: per joint, (gain margin [dB], phase margin [deg]), as :func:`loop_margins`.
+            margins: per joint, [GM dB, PM deg, compliance dB], as :func:`loop_margins`.
         """
-        worst_gm = min(m[0] for m in margins.values())
-        worst_pm = min(m[1] for m in margins.values())
-        return [self.min_gain_margin_db - worst_gm, self.min_phase_margin_deg - worst_pm]
+        worst = [f(m[i] for m in margins.values()) for i, f in enumerate((min, min, max))]
+        return [
+            self.min_gain_margin_db - worst[0],
+            self.min_phase_margin_deg - worst[1],
+            worst[2] - self.max_compliance_db,
+        ]
 
     def met(self, margins: dict[str, Sequence[float]] | None) -> bool:
         """Whether every joint has the margins (False without margins: a failed trial)."""
@@ -70,7 +90,7 @@ class MarginLimits:
 
         def constraints(trial: Any) -> list[float]:
             margins = trial.user_attrs.get(MARGINS)
-            return self.violations(margins) if margins else [CAP, CAP]
+            return self.violations(margins) if margins else [CAP, CAP, CAP]
 
         return constraints
 
@@ -78,7 +98,7 @@ class MarginLimits:
 def loop_margins(
     plants: Sequence[JointPlant], c: Candidate, zoh: Sequence[tuple[Array, Array]] | None = None
 ) -> dict[str, list[float]]:
-    """Each joint's (gain margin [dB], phase margin [deg]) with the candidate's servo.
+    """Each joint's [gain margin dB, phase margin deg, compliance dB] with the candidate's servo.
 
     The gain margin is the least gain change, up or down, that destabilises the loop, in dB
     (these loops are conditionally stable: a gain drop, as a heavier payload gives, can
@@ -86,7 +106,8 @@ def loop_margins(
     Both come from the loop's frequency response on a grid up to Nyquist, the loop as
     :func:`ikservo.controllers.design.loops` builds it. A test checks them against the closed
     loop's eigenvalues and python-control's ``stability_margins`` (which, on these loops with a
-    double pole at z = 1, sometimes takes a phase crossover that is not one).
+    double pole at z = 1, sometimes takes a phase crossover that is not one). The compliance is
+    the peak of |P/(1 + L)| over the grid against the default design's (see the module docstring).
 
     Args:
         plants: the joints' plants, in chain order.
@@ -94,7 +115,7 @@ def loop_margins(
         zoh: each plant's (Ad (2, 2), Bd (2, 1)) sampled at its period (default: computed).
 
     Returns:
-        by joint name, [GM, PM]; a margin without a crossover is :data:`CAP`.
+        by joint name, [GM, PM, compliance]; a margin without a crossover is :data:`CAP`.
     """
     g = c.gains
     out = {}
@@ -104,16 +125,39 @@ def loop_margins(
         if c.observer_hz:
             from ikservo.controllers.design import loops
 
-            L, _, _ = loops(p, kp, ki, kd, c.filter_tau, c.observer_hz)
-            A, B, C = (np.asarray(m) for m in (L.A, L.B, L.C))
-            eye = np.eye(A.shape[0])
-            x = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (z.size, *B.shape)))
-            response = (C @ x)[:, 0, 0]
+            L, _, T_d = loops(p, kp, ki, kd, c.filter_tau, c.observer_hz)
+            response, compliance = _response(L, z), _response(T_d, z)
         else:
             Ad, Bd = zoh[j] if zoh is not None else zoh_plant(p)
-            response = _pid_loop(z, Ad, Bd, p.dt, kp, ki, kd, c.filter_tau)
-        out[p.joint] = _margins(response)
+            response, plant = _pid_loop(z, Ad, Bd, p.dt, kp, ki, kd, c.filter_tau)
+            compliance = plant / (1 + response)
+        peak = float(np.abs(compliance).max())
+        stiffness = 20 * math.log10(peak / _default_peak(p)) if np.isfinite(peak) else CAP
+        out[p.joint] = [*_margins(response), min(stiffness, CAP)]
     return out
+
+
+def _response(system: Any, z: npt.NDArray[np.complex128]) -> npt.NDArray[np.complex128]:
+    """C (zI − A)⁻¹ B of a python-control state-space system at the points z, shape (w,)."""
+    A, B, C = (np.asarray(m) for m in (system.A, system.B, system.C))
+    eye = np.eye(A.shape[0])
+    x = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (z.size, *B.shape)))
+    out: npt.NDArray[np.complex128] = (C @ x)[:, 0, 0]
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _default_peak(plant: JointPlant) -> float:
+    """The compliance peak [rad/(N·m)] of the default design's gains on this plant."""
+    from ikservo.controllers.placement import place_gains
+    from ikservo.sim.scenario.schema import default_of
+    from ikservo.sim.scenario.tables import DesignSpec
+
+    kp, ki, kd = place_gains(
+        plant, default_of(DesignSpec, "bandwidth"), default_of(DesignSpec, "damping")
+    )
+    L, plant_y = _pid_loop(_unit_circle(plant.dt), *zoh_plant(plant), plant.dt, kp, ki, kd, 0.0)
+    return float(np.abs(plant_y / (1 + L)).max())
 
 
 def zoh_plant(plant: JointPlant) -> tuple[Array, Array]:
@@ -143,8 +187,8 @@ def _pid_loop(
     ki: float,
     kd: float,
     tau: float,
-) -> npt.NDArray[np.complex128]:
-    """L(z) of the servo's PID on the sampled plant, broken at the plant input, shape (w,).
+) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128]]:
+    """(L(z), P(z)): the PID's loop broken at the plant input, and the plant's y/u; (w,) each.
 
     The servo of :func:`ikservo.controllers.design.loops`: u = −K(z) [y, ẏ] with K(z) =
     [kp + ki dt + ki dt/(z − 1), α kd + (1 − α) α kd/(z − 1 + α)], α = dt/(τ + dt); the plant
@@ -157,8 +201,8 @@ def _pid_loop(
     yd = (c * Bd[0, 0] + (z - a) * Bd[1, 0]) / det
     k_y = kp + ki * dt + ki * dt / (z - 1)
     k_yd = alpha * kd + (1 - alpha) * alpha * kd / (z - 1 + alpha)
-    out: npt.NDArray[np.complex128] = k_y * y + k_yd * yd
-    return out
+    L: npt.NDArray[np.complex128] = k_y * y + k_yd * yd
+    return L, y
 
 
 def _margins(L: npt.NDArray[np.complex128]) -> list[float]:

@@ -37,7 +37,7 @@ from ikservo.sim.scenario.gains_file import gains_file_text, gains_table
 from ikservo.sim.tuning import plots
 from ikservo.sim.tuning.folder import Outputs
 from ikservo.sim.tuning.kept_warnings import LOG, KeptWarnings
-from ikservo.sim.tuning.margins import MARGINS, MarginLimits
+from ikservo.sim.tuning.margins import MARGIN_COLUMNS, MARGINS, MarginLimits
 from ikservo.sim.tuning.objective import term_label
 from ikservo.sim.tuning.recordings import TrialRecorder, record
 from ikservo.sim.tuning.space import Candidate
@@ -167,7 +167,7 @@ def _trials_csv(trials: list[FrozenTrial], ctx: Context) -> str:
             *params,
             *(f"{s}_objective_{i}" for s in scenarios for i in range(k)),
             *terms,
-            *(f"{j}_{m}" for j in joints for m in ("gain_margin_db", "phase_margin_deg")),
+            *(f"{j}_{m}" for j in joints for m in MARGIN_COLUMNS),
             "margins_met",
         ]
     )
@@ -182,7 +182,7 @@ def _trials_csv(trials: list[FrozenTrial], ctx: Context) -> str:
                 *(t.params.get(p, "") for p in params),
                 *(v for s in scenarios for v in per.get(s, [""] * k)),
                 *(figures.get(term, "") for term in terms),
-                *(v for j in joints for v in margins.get(j, ["", ""])),
+                *(v for j in joints for v in margins.get(j, [""] * len(MARGIN_COLUMNS))),
                 limits.met(margins),
             ]
         )

@@ -109,7 +109,9 @@ def history_axes(study: optuna.Study, baselines: dict[str, float]) -> Any:
     multi = len(study.directions) > 1
     target = (lambda t: t.values[0]) if multi else None
     label = "objective 0" if multi else "Objective Value"
-    ax = ovm.plot_optimization_history(study, target=target, target_name=label)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        ax = ovm.plot_optimization_history(study, target=target, target_name=label)
     for (name, value), style in zip(baselines.items(), ("--", ":", "-."), strict=False):
         ax.axhline(value, color="k", linestyle=style, linewidth=1.2, label=name)
     if baselines:

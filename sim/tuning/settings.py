@@ -45,6 +45,8 @@ class Settings:
             (common random numbers); the objective is the mean over them.
         min_gain_margin_db: the least gain margin of every joint's loop [dB] (a constraint), 0-40.
         min_phase_margin_deg: the least phase margin of every joint's loop [deg], 0-90.
+        max_compliance_db: the most compliance of every joint against the default design's
+            [dB], -40 .. 40 (0: no joint softer; see :mod:`~ikservo.sim.tuning.margins`).
     """
 
     scenarios: tuple[str, ...]
@@ -66,6 +68,7 @@ class Settings:
     noise_seeds: int = 3
     min_gain_margin_db: float = 6.0
     min_phase_margin_deg: float = 45.0
+    max_compliance_db: float = 0.0
 
     def __post_init__(self) -> None:
         """Check every option (one-line errors naming the option)."""
@@ -85,17 +88,17 @@ class Settings:
             raise ConfigError(
                 f"--noise-seeds: must be an integer 1 .. {MAX_NOISE_SEEDS}, got {self.noise_seeds}"
             )
-        for option, margin, top in (
-            ("--min-gain-margin", self.min_gain_margin_db, 40.0),
-            ("--min-phase-margin", self.min_phase_margin_deg, 90.0),
+        for option, margin, bottom, top, unit in (
+            ("--min-gain-margin", self.min_gain_margin_db, 0.0, 40.0, "dB"),
+            ("--min-phase-margin", self.min_phase_margin_deg, 0.0, 90.0, "degrees"),
+            ("--max-compliance", self.max_compliance_db, -40.0, 40.0, "dB"),
         ):
             if (
                 isinstance(margin, bool)
                 or not isinstance(margin, int | float)
-                or not 0 <= margin <= top
+                or not bottom <= margin <= top
             ):
-                unit = "dB" if top == 40.0 else "degrees"
-                raise ConfigError(f"{option}: must be 0 .. {top:g} {unit}, got {margin!r}")
+                raise ConfigError(f"{option}: must be {bottom:g} .. {top:g} {unit}, got {margin!r}")
         if self.sampler not in SAMPLERS:
             raise ConfigError(f"--sampler {self.sampler!r}: allowed: {', '.join(SAMPLERS)}")
         if self.record not in RECORD:
@@ -118,6 +121,7 @@ class Settings:
             "noise_seeds": self.noise_seeds,
             "min_gain_margin_db": self.min_gain_margin_db,
             "min_phase_margin_deg": self.min_phase_margin_deg,
+            "max_compliance_db": self.max_compliance_db,
         }
 
     @property

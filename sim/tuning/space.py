@@ -14,7 +14,8 @@ joints), the anti-windup mode and, when the file asks, the disturbance observer'
 takes the defaults below::
 
     coordinates = "placement"       # or "raw"
-    bandwidth_hz = [1.0, 30.0]      # [Hz], log-uniform (placement)
+    bandwidth_hz = [5.0, 30.0]      # [Hz], log-uniform (placement); default from the default
+                                    # design's bandwidth ([servo.design], 5 Hz) up
     damping = [0.4, 2.0]            # ζ, uniform (placement)
     kp = [10.0, 1e5]                # [N·m/rad], log-uniform (raw; ki, kd alike)
     filter_tau_s = [0.0, 0.002]     # [s], uniform; one number (or [x, x]) fixes it
@@ -46,6 +47,8 @@ import numpy as np
 from ikservo.controllers.gains import PIDGains
 from ikservo.controllers.pid import AntiWindup
 from ikservo.controllers.placement import JointPlant, place_gains
+from ikservo.sim.scenario.schema import default_of
+from ikservo.sim.scenario.tables import DesignSpec
 
 if TYPE_CHECKING:
     import optuna
@@ -55,7 +58,9 @@ GAIN_KEYS = {"placement": ("bandwidth_hz", "damping"), "raw": ("kp", "ki", "kd")
 LOG_SCALE = frozenset({"bandwidth_hz", "kp", "ki", "kd"})
 DEFAULTS: dict[str, Any] = {
     "coordinates": "placement",
-    "bandwidth_hz": [1.0, 30.0],
+    # no softer than the default design: a joint the tuning scenarios barely move would drift
+    # to gains no scenario checks (the margins' compliance constraint says the same)
+    "bandwidth_hz": [default_of(DesignSpec, "bandwidth"), 30.0],
     "damping": [0.4, 2.0],
     "filter_tau_s": [0.0, 0.002],
     "anti_windup": [m.value for m in AntiWindup],

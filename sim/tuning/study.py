@@ -182,7 +182,7 @@ def check_same(s: Settings, study: optuna.Study, setup: Setup) -> None:
         if s.objectives
         else f"--objective (not given: the default of --sampler {s.sampler})",
         "scenarios": "the scenarios and --set",
-        "robust": "--noise-seeds, --min-gain-margin and --min-phase-margin",
+        "robust": "--noise-seeds, --min-gain-margin, --min-phase-margin, --max-compliance",
     }
     stored = study.user_attrs
     n, made = len(setup.objectives), len(study.directions)

@@ -6,13 +6,14 @@ by training score are run on the held-out scenario, and the best there is the re
 multi-objective study, the shortlist is the feasible Pareto front's trials nearest the utopia
 point once each objective is scaled to [0, 1], a knee, and the held-out values choose the same
 way). Without a held-out scenario, the best by training score; when no trial meets the margins,
-the shortlist is taken from every complete trial (``summary.json`` says so). The tuned servo and
+the shortlist is the least infeasible trials (``summary.json`` says so). The tuned servo and
 the two baselines (:mod:`ikservo.sim.tuning.baselines`) are then evaluated again on the tuning
 scenarios, with the same objectives and noise seeds, in one batch per scenario.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -52,11 +53,15 @@ def shortlist(study: optuna.Study, limits: MarginLimits) -> tuple[list[FrozenTri
     """The trials the held-out scenario chooses from, best first; and whether they are feasible.
 
     Single objective: the :data:`SHORTLIST` best feasible trials; several: the feasible Pareto
-    front's, knee first. With no feasible trial, the same over every complete trial.
+    front's, knee first. With no feasible trial, the :data:`SHORTLIST` least infeasible (the
+    violations summed), then by the first objective.
     """
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     feasible = [t for t in complete if limits.met(t.user_attrs.get(MARGINS))]
-    pool = feasible or complete
+    if not feasible and complete:  # the least violation first, then the training score
+        ranked = sorted(complete, key=lambda t: (_violation(t, limits), t.values[0], t.number))
+        return ranked[:SHORTLIST], False
+    pool = feasible
     if not pool:
         return [], False
     if len(study.directions) == 1:
@@ -65,6 +70,12 @@ def shortlist(study: optuna.Study, limits: MarginLimits) -> tuple[list[FrozenTri
         front = _front(pool)
         ranked = [front[i] for i in _knee_order(np.array([t.values for t in front]))]
     return ranked[:SHORTLIST], bool(feasible)
+
+
+def _violation(t: FrozenTrial, limits: MarginLimits) -> float:
+    """A trial's constraint violations summed (0: feasible)."""
+    margins = t.user_attrs.get(MARGINS)
+    return sum(max(v, 0.0) for v in limits.violations(margins)) if margins else math.inf
 
 
 def best_trial(study: optuna.Study, limits: MarginLimits) -> FrozenTrial | None:

@@ -158,7 +158,8 @@ def test_diverging_and_unstable_candidates_fail_with_their_reason(plants: Any) -
     push = ["disturbance[0].force=[0.0,0.0,-100000.0]", "duration=2"]  # 100 kN on the tool
     plan = make_plan(load_scenario("disturbance_pulse", push))
     space = load_space(None, plants)
-    ok = space.candidate({})  # every parameter at its low bound: 1 Hz, ζ = 0.4
+    soft = {f"j{i}.bandwidth_hz": 1.0 for i in range(1, 7)}  # 1 Hz, ζ = 0.4: it diverges
+    ok = space.candidate(soft)
     evaluator = Evaluator([plan], [parse_objective(DEFAULT)], plants)
     from ikservo.sim.tuning.space import Candidate
 

@@ -148,6 +148,7 @@ def _option_cases(root: Path, f: dict[str, Path]) -> Iterator[tuple[str, str, li
         "--noise-seeds": ["0", "65", "x", "1.5"],
         "--min-gain-margin": ["-1", "41", "nan", "x"],
         "--min-phase-margin": ["-1", "91", "inf", "x"],
+        "--max-compliance": ["-41", "41", "nan", "x"],
     }
     for option, bad in values.items():
         for value in bad:

@@ -58,7 +58,7 @@ def test_the_margins_agree_with_the_closed_loop_and_python_control(seed: int) ->
     plant = JointPlant("j", float(rng.uniform(0.05, 5)), float(rng.uniform(0, 10)), 1e-3)
     kp, ki, kd = place_gains(plant, float(rng.uniform(1, 30)), float(rng.uniform(0.4, 2.0)))
     tau, hz = float(rng.uniform(0, 0.002)), (20.0 if seed == 3 else None)
-    gm, pm = _one(plant, kp, ki, kd, tau, hz)
+    gm, pm, _ = _one(plant, kp, ki, kd, tau, hz)
     truth = _gain_margin_by_eigenvalues(plant, kp, ki, kd, tau, hz or 0.0)
     assert gm == pytest.approx(truth, abs=0.05)  # [dB]
     L, _, _ = loops(plant, kp, ki, kd, tau, hz or 0.0)
@@ -71,7 +71,8 @@ def test_the_margins_agree_with_the_closed_loop_and_python_control(seed: int) ->
 def test_python_control_and_the_margins_agree_at_the_default_design() -> None:
     plant = JointPlant("j", 4.4, 9.5, 1e-3)
     kp, ki, kd = place_gains(plant, 5.0, 0.8)
-    gm, pm = _one(plant, kp, ki, kd, 0.0, None)
+    gm, pm, compliance = _one(plant, kp, ki, kd, 0.0, None)
+    assert compliance == pytest.approx(0.0, abs=1e-9)  # the default design against itself
     L, _, _ = loops(plant, kp, ki, kd)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -80,8 +81,29 @@ def test_python_control_and_the_margins_agree_at_the_default_design() -> None:
     assert pm == pytest.approx(pm_control, abs=0.01)
     limits = MarginLimits()
     assert (limits.min_gain_margin_db, limits.min_phase_margin_deg) == (6.0, 45.0)
-    assert limits.met({"j": [gm, pm]}) and not limits.met({"j": [gm, 44.0]})
-    assert limits.violations({"j": [gm, pm], "k": [5.0, 80.0]}) == [1.0, 45.0 - pm]
+    assert limits.max_compliance_db == 0.0
+    assert limits.met({"j": [gm, pm, 0.0]}) and not limits.met({"j": [gm, 44.0, 0.0]})
+    assert not limits.met({"j": [gm, pm, 0.5]})
+    assert limits.violations({"j": [gm, pm, -3.0], "k": [5.0, 80.0, 2.0]}) == [1.0, 45.0 - pm, 2.0]
+
+
+@pytest.mark.parametrize(("hz", "tau", "observer"), [(2.0, 0.0, None), (12.0, 0.001, None),
+                                                     (8.0, 0.0, 15.0)])  # fmt: skip
+def test_the_compliance_is_the_disturbance_response_peak_against_the_default_design(
+    hz: float, tau: float, observer: float | None
+) -> None:
+    plant = JointPlant("j", 2.0, 3.0, 1e-3)
+    kp, ki, kd = place_gains(plant, hz, 0.8)
+    _, _, compliance = _one(plant, kp, ki, kd, tau, observer)
+    omega = np.geomspace(1e-2, np.pi / plant.dt, 20000)
+
+    def peak(*gains: float, tau: float = 0.0, observer: float = 0.0) -> float:
+        _, _, T_d = loops(plant, *gains, tau, observer)
+        return float(np.abs(control.frequency_response(T_d, omega).complex).max())
+
+    ratio = peak(kp, ki, kd, tau=tau, observer=observer or 0.0) / peak(*place_gains(plant, 5, 0.8))
+    assert compliance == pytest.approx(20 * np.log10(ratio), abs=0.05)  # [dB]
+    assert (compliance > 0) == (hz < 5.0)  # softer below the default design's 5 Hz
 
 
 def test_every_trial_meets_the_same_noise_and_scores_its_mean() -> None:
@@ -143,6 +165,7 @@ def test_trials_keep_their_terms_and_margins_and_the_sampler_its_constraints(
     study = _study(robust_study)
     assert study.user_attrs["ikservo.robust"] == {
         "noise_seeds": 3, "min_gain_margin_db": 6.0, "min_phase_margin_deg": 45.0,
+        "max_compliance_db": 0.0,
     }  # fmt: skip
     limits = MarginLimits()
     for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,)):
@@ -152,7 +175,7 @@ def test_trials_keep_their_terms_and_margins_and_the_sampler_its_constraints(
     with (robust_study / "top_trials.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert {"whole_run.ee_position_rms_m", "feedback_torque_rate_rms", "j2_gain_margin_db",
-            "j2_phase_margin_deg", "margins_met"} <= set(rows[0])  # fmt: skip
+            "j2_phase_margin_deg", "j2_compliance_db", "margins_met"} <= set(rows[0])  # fmt: skip
     first = study.trials[int(rows[0]["trial"])]
     assert float(rows[0]["saturation_fraction"]) == first.user_attrs["terms"]["saturation_fraction"]
 
@@ -206,6 +229,7 @@ def test_continuing_with_other_noise_seeds_is_refused(
         (["--noise-seeds", "65"], "--noise-seeds: must be an integer 1 .. 64"),
         (["--min-gain-margin", "-1"], "--min-gain-margin: must be 0 .. 40 dB"),
         (["--min-phase-margin", "91"], "--min-phase-margin: must be 0 .. 90 degrees"),
+        (["--max-compliance", "50"], "--max-compliance: must be -40 .. 40 dB"),
     ],
 )
 def test_bad_numbers_answer_before_the_heavy_imports(
