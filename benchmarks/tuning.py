@@ -60,10 +60,12 @@ def bare_optuna(seed: int, scenario: str = "disturbance_pulse") -> float:
     plants = joint_plants(plan.nominal, plan.chain, plan.q0, plan.timeline.rates.servo_dt)
     S, limit = Settings.noise_seeds, plan.servo.torque_limit  # the tool's default noise seeds
     space: dict[str, optuna.distributions.BaseDistribution] = {}
-    hz, zeta = DEFAULTS["bandwidth_hz"], DEFAULTS["damping"]  # the tool's default bounds
+    (hz_low, hz_high), (z_low, z_high) = DEFAULTS["bandwidth_hz"], DEFAULTS["damping"]  # the tool's
     for p in plants:
-        space[f"{p.joint}.bandwidth_hz"] = optuna.distributions.FloatDistribution(*hz, log=True)
-        space[f"{p.joint}.damping"] = optuna.distributions.FloatDistribution(*zeta)
+        space[f"{p.joint}.bandwidth_hz"] = optuna.distributions.FloatDistribution(
+            hz_low, hz_high, log=True
+        )
+        space[f"{p.joint}.damping"] = optuna.distributions.FloatDistribution(z_low, z_high)
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
     study = optuna.create_study(sampler=sampler)
     for _ in range(TRIALS // BATCH):

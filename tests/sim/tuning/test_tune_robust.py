@@ -97,8 +97,8 @@ def test_the_compliance_is_the_disturbance_response_peak_against_the_default_des
     _, _, compliance = _one(plant, kp, ki, kd, tau, observer)
     omega = np.geomspace(1e-2, np.pi / plant.dt, 20000)
 
-    def peak(*gains: float, tau: float = 0.0, observer: float = 0.0) -> float:
-        _, _, T_d = loops(plant, *gains, tau, observer)
+    def peak(kp: float, ki: float, kd: float, tau: float = 0.0, observer: float = 0.0) -> float:
+        _, _, T_d = loops(plant, kp, ki, kd, tau, observer)
         return float(np.abs(control.frequency_response(T_d, omega).complex).max())
 
     ratio = peak(kp, ki, kd, tau=tau, observer=observer or 0.0) / peak(*place_gains(plant, 5, 0.8))
