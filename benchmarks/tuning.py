@@ -146,7 +146,8 @@ def throughput() -> None:
     ratios = [x / y for x, y in zip(tuned, bare, strict=True)]
     print(
         f"1. throughput, {os.cpu_count()} cores; tuning scenarios {', '.join(SCENARIOS)}; "
-        f"{TRIALS} trials, batch {BATCH} x {Settings.noise_seeds} noise seeds, TPE, journal file"
+        f"{TRIALS} trials, batch {BATCH} (x {Settings.noise_seeds} noise seeds where noisy), "
+        "TPE, journal file"
     )
     print(f"   {'bare mujoco.batch step (' + str(nsim) + ' simulations)':<50} {b:>12,.0f} steps/s")
     print(

@@ -9,7 +9,7 @@ recording every trial.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import control
@@ -56,10 +56,10 @@ class StepResponse:
     saturation_fraction: float = 0.0
 
 
-def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains) -> PIDServo:
+def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains, batch: int = 1) -> PIDServo:
     """Return a servo for the chain at the physics rate, torque limits read from the model."""
     limits = torque_limits(model, joint_actuators(model, chain.joint_ids))
-    return PIDServo(gains, ServoConfig(dt=float(model.opt.timestep), torque_limit=limits))
+    return PIDServo(gains, ServoConfig(dt=float(model.opt.timestep), torque_limit=limits), batch)
 
 
 def simulate_joint_step(
@@ -84,14 +84,41 @@ def simulate_joint_step(
         q0: start configuration (default the chain's qpos0).
         gravity_compensation: add qfrc_bias at the measured state to every joint.
     """
-    if joint not in chain.joint_names:
-        raise UnknownNameError("joint", joint, list(chain.joint_names))
-    k = chain.joint_names.index(joint)
-    data = mujoco.MjData(model)
+    (r,) = simulate_joint_steps(
+        model, chain, [gains], [joint], [size], duration, q0, gravity_compensation
+    )
+    return r
+
+
+def simulate_joint_steps(
+    model: mujoco.MjModel,
+    chain: Chain,
+    gains: Sequence[PIDGains],
+    joints: Sequence[str],
+    sizes: Sequence[float],
+    duration: float = 1.0,
+    q0: npt.ArrayLike | None = None,
+    gravity_compensation: bool = True,
+) -> list[StepResponse]:
+    """:func:`simulate_joint_step` for several steps at once: one MjData each, one servo batch.
+
+    Step b steps ``joints[b]`` by ``sizes[b]`` with ``gains[b]``; each response is the one
+    :func:`simulate_joint_step` gives alone (the same operations on each simulation's numbers),
+    for about the cost of one.
+    """
+    for joint in joints:
+        if joint not in chain.joint_names:
+            raise UnknownNameError("joint", joint, list(chain.joint_names))
+    B = len(joints)
+    ks = np.array([chain.joint_names.index(j) for j in joints])
     start = model.qpos0[chain.qpos_adr] if q0 is None else np.asarray(q0, dtype=np.float64)
-    data.qpos[chain.qpos_adr] = start
-    mujoco.mj_forward(model, data)
-    servo = servo_for(model, chain, gains)
+    datas = [mujoco.MjData(model) for _ in range(B)]
+    for data in datas:
+        data.qpos[chain.qpos_adr] = start
+        mujoco.mj_forward(model, data)
+    servo = servo_for(model, chain, gains[0], B)
+    servo.set_gains((np.stack([g.kp for g in gains]), np.stack([g.ki for g in gains]),
+                     np.stack([g.kd for g in gains])))  # fmt: skip
     ff = Feedforward(
         model,
         chain.qpos_adr,
@@ -99,22 +126,35 @@ def simulate_joint_step(
         FeedforwardConfig("measured" if gravity_compensation else "off"),
     )
     actuators = joint_actuators(model, chain.joint_ids)
-    target = start.copy()
-    target[k] += size
+    target = np.tile(start, (B, 1))
+    target[np.arange(B), ks] += np.asarray(sizes, dtype=np.float64)
     steps = round(duration / model.opt.timestep)
-    t, y = np.empty(steps + 1), np.empty(steps + 1)
+    t, y = np.empty(steps + 1), np.empty((B, steps + 1))
+    q, qd = np.empty((B, chain.n)), np.empty((B, chain.n))
     zeros = np.zeros(chain.n)
-    saturated = 0
+    saturated = np.zeros(B, dtype=np.int64)
     for i in range(steps + 1):
-        q, qd = data.qpos[chain.qpos_adr], data.qvel[chain.dof_adr]
-        t[i], y[i] = data.time, q[k] - start[k]
+        for b, data in enumerate(datas):
+            q[b], qd[b] = data.qpos[chain.qpos_adr], data.qvel[chain.dof_adr]
+        t[i], y[:, i] = datas[0].time, q[np.arange(B), ks] - start[ks]
         if i == steps:
             break
-        tau_ff = ff.compute(q, qd, q, qd, zeros)[0] if gravity_compensation else None
-        data.ctrl[actuators] = servo.update(target, q, qd, tau_ff=tau_ff)[0]
-        saturated += bool(servo.out.saturated.any())
-        mujoco.mj_step(model, data)
-    return replace(measure_step(joint, t, y, size), saturation_fraction=saturated / steps)
+        tau_ff = (
+            np.stack([ff.compute(q[b], qd[b], q[b], qd[b], zeros)[0] for b in range(B)])
+            if gravity_compensation
+            else None
+        )
+        tau = servo.update(target, q, qd, tau_ff=tau_ff)
+        saturated += servo.out.saturated.any(axis=1)
+        for b, data in enumerate(datas):
+            data.ctrl[actuators] = tau[b]
+            mujoco.mj_step(model, data)
+    return [
+        replace(
+            measure_step(joints[b], t, y[b], sizes[b]), saturation_fraction=saturated[b] / steps
+        )
+        for b in range(B)
+    ]
 
 
 def measure_step(joint: str, t: Array, y: Array, size: float) -> StepResponse:
@@ -186,30 +226,59 @@ def manual_tuning(
     error| < 1 % of the step. Each gain doubles from a start scaled to the joint's inertia until
     its goal is met (or ``max_trials``).
     """
-    k = chain.joint_names.index(joint) if joint in chain.joint_names else -1
-    if k < 0:
-        raise UnknownNameError("joint", joint, list(chain.joint_names))
+    return manual_tuning_joints(model, chain, hold, [joint], size, duration, q0, max_trials)[joint]
+
+
+def manual_tuning_joints(
+    model: mujoco.MjModel,
+    chain: Chain,
+    hold: PIDGains,
+    joints: Sequence[str],
+    size: float = 0.1,
+    duration: float = 1.5,
+    q0: npt.ArrayLike | None = None,
+    max_trials: int = 14,
+) -> dict[str, list[TuningTrial]]:
+    """:func:`manual_tuning` on each of ``joints``, each on its own, run in lockstep.
+
+    Every joint's procedure is the one :func:`manual_tuning` runs alone; their trials are
+    simulated together (:func:`simulate_joint_steps`), one round of steps at a time.
+    """
+    for joint in joints:
+        if joint not in chain.joint_names:
+            raise UnknownNameError("joint", joint, list(chain.joint_names))
     start = model.qpos0[chain.qpos_adr] if q0 is None else np.asarray(q0, dtype=np.float64)
-    inertia = joint_plants(model, chain, start, float(model.opt.timestep))[k].inertia
-    gains = [0.0, 0.0, 0.0]  # kp, ki, kd
-    trials: list[TuningTrial] = []
-
-    def run(stage: str, index: int, first: float, goal: Callable[[StepResponse], bool]) -> None:
-        value = first
-        for _ in range(max_trials):
-            gains[index] = value
+    plants = joint_plants(model, chain, start, float(model.opt.timestep))
+    stages: list[tuple[str, int, float, Callable[[StepResponse], bool]]] = [
+        ("kp", 0, 10.0, lambda r: r.peak >= 0.9),
+        ("kd", 2, 0.5, lambda r: r.overshoot < 10.0 and _still(r)),
+        ("ki", 1, 10.0, lambda r: abs(r.steady_state_error) < 0.01 * abs(size)),
+    ]
+    inertia = {j: plants[chain.joint_names.index(j)].inertia for j in joints}
+    gains = {j: [0.0, 0.0, 0.0] for j in joints}  # kp, ki, kd
+    stage = dict.fromkeys(joints, 0)
+    tries = dict.fromkeys(joints, 0)
+    value = {j: stages[0][2] * inertia[j] for j in joints}
+    trials: dict[str, list[TuningTrial]] = {j: [] for j in joints}
+    while active := [j for j in joints if stage[j] < len(stages)]:
+        sets = []
+        for j in active:
+            k = chain.joint_names.index(j)
+            gains[j][stages[stage[j]][1]] = value[j]
             kp, ki, kd = (hold.kp.copy(), hold.ki.copy(), hold.kd.copy())
-            kp[k], ki[k], kd[k] = gains
-            r = simulate_joint_step(
-                model, chain, PIDGains(kp, ki, kd), joint, size, duration, start, False
-            )
+            kp[k], ki[k], kd[k] = gains[j]
+            sets.append(PIDGains(kp, ki, kd))
+        sizes = [size] * len(active)
+        responses = simulate_joint_steps(model, chain, sets, active, sizes, duration, start, False)
+        for j, r in zip(active, responses, strict=True):
+            name, _, _, goal = stages[stage[j]]
             ok = bool(goal(r))
-            trials.append(TuningTrial(stage, gains[0], gains[1], gains[2], r, ok))
-            if ok:
-                return
-            value *= 2.0
-
-    run("kp", 0, 10.0 * inertia, lambda r: r.peak >= 0.9)
-    run("kd", 2, 0.5 * inertia, lambda r: r.overshoot < 10.0 and _still(r))
-    run("ki", 1, 10.0 * inertia, lambda r: abs(r.steady_state_error) < 0.01 * abs(size))
+            trials[j].append(TuningTrial(name, gains[j][0], gains[j][1], gains[j][2], r, ok))
+            tries[j] += 1
+            if ok or tries[j] == max_trials:
+                stage[j], tries[j] = stage[j] + 1, 0
+                if stage[j] < len(stages):
+                    value[j] = stages[stage[j]][2] * inertia[j]
+            else:
+                value[j] *= 2.0
     return trials

@@ -2,12 +2,15 @@
 
 The front door is :func:`tune` (``ikservo tune``). Modules: :mod:`~ikservo.sim.tuning.space` (the
 search space and its TOML file), :mod:`~ikservo.sim.tuning.objective` (weighted metrics),
-:mod:`~ikservo.sim.tuning.evaluate` (batched simulation), :mod:`~ikservo.sim.tuning.storage`
+:mod:`~ikservo.sim.tuning.evaluate` (batched simulation over the noise seeds),
+:mod:`~ikservo.sim.tuning.margins` (the loops' margins: the constraints),
+:mod:`~ikservo.sim.tuning.storage`
 (journal file or database, heartbeat), :mod:`~ikservo.sim.tuning.study` (setup and the worker loop),
 :mod:`~ikservo.sim.tuning.journal_check` (a damaged journal), :mod:`~ikservo.sim.tuning.processes`
 (Ctrl-C and worker processes), :mod:`~ikservo.sim.tuning.baselines`,
 :mod:`~ikservo.sim.tuning.summary`, :mod:`~ikservo.sim.tuning.folder` (the tuning folder's
-rules, the run folders'), :mod:`~ikservo.sim.tuning.outputs`, :mod:`~ikservo.sim.tuning.plots` and
+rules, the run folders'), :mod:`~ikservo.sim.tuning.outputs`, :mod:`~ikservo.sim.tuning.recordings`,
+:mod:`~ikservo.sim.tuning.plots` and
 :mod:`~ikservo.sim.tuning.kept_warnings` (third-party warnings into ``warnings.log``);
 :mod:`~ikservo.sim.tuning.settings` declares the options (and imports neither Optuna nor numpy:
 ``ikservo --help`` reads it). :func:`tune` is imported on first use, and with it Optuna.

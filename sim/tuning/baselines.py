@@ -24,7 +24,7 @@ import numpy as np
 
 from ikservo.controllers.gains import PIDGains
 from ikservo.controllers.placement import JointPlant, place_all
-from ikservo.controllers.step_test import TuningTrial, manual_tuning
+from ikservo.controllers.step_test import TuningTrial, manual_tuning_joints
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.scenario.scenario import DesignSpec
 from ikservo.sim.tuning.space import Candidate
@@ -76,15 +76,16 @@ def _candidate_dict(c: Candidate) -> dict[str, Any]:
 
 
 def compute_baselines(plan: Plan, plants: list[JointPlant]) -> Baselines:
-    """Design both baselines for the plan's arm (about 3 s for the PUMA: the manual steps)."""
+    """Design both baselines for the plan's arm (about 1.5 s for the PUMA: the manual steps)."""
     design = DesignSpec()
     placed = place_all(plants, design.bandwidth, design.damping)
     tau, mode = plan.servo.filter_tau, plan.servo.anti_windup.value
     chain, model = plan.chain, plan.nominal
     gains = np.stack([placed.kp, placed.ki, placed.kd])
     trials: dict[str, list[dict[str, Any]]] = {}
+    every = manual_tuning_joints(model, chain, placed, list(chain.joint_names), q0=plan.q0)
     for j, joint in enumerate(chain.joint_names):
-        tried = manual_tuning(model, chain, placed, joint, q0=plan.q0)
+        tried = every[joint]  # each joint's procedure on its own, simulated in lockstep
         trials[joint] = [_trial_dict(t) for t in tried]
         accepted = [t for t in tried if t.accepted]
         kp, ki, kd = (accepted[-1].kp, accepted[-1].ki, accepted[-1].kd) if accepted else (0, 0, 0)

@@ -132,7 +132,7 @@ def _save(fig: Any, path: Path) -> Path:
 def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    from ikservo.controllers.step_test import simulate_joint_step
+    from ikservo.controllers.step_test import simulate_joint_steps
     from ikservo.sim.gains import draw_step
 
     cand = ctx.space.candidate(best.params)
@@ -143,10 +143,11 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Pa
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False)
     dt = float(model.opt.timestep)  # the step test's servo runs at the physics step
+    sizes = [value_from_typed(default_step(bool(h)), bool(h)) for h in chain.revolute[:n]]
+    joints = [p.joint for p in ctx.plants]
+    sims = simulate_joint_steps(model, chain, [g] * n, joints, sizes, STEP_SECONDS, plan.q0)
     for j, (ax, plant) in enumerate(zip(axes.ravel(), ctx.plants, strict=False)):
-        hinge = bool(chain.revolute[j])
-        size = value_from_typed(default_step(hinge), hinge)
-        sim = simulate_joint_step(model, chain, g, plant.joint, size, STEP_SECONDS, plan.q0)
+        hinge, size, sim = bool(chain.revolute[j]), sizes[j], sims[j]
         at_dt = dataclasses.replace(plant, dt=dt)
         draw_step(ax, at_dt, g, j, sim.t, sim.y, size, hinge)
         title = f"{plant.joint}: kp {g.kp[j]:.4g}, ki {g.ki[j]:.4g}, kd {g.kd[j]:.4g}"
