@@ -139,9 +139,7 @@ def test_noise_seed_pins_every_row_of_a_sweep() -> None:
     pinned = sim.run_scenario("disturbance_pulse", noisy, gains=same, noise_seed=7, record=False)
     assert [m["seed"] for m in pinned.runs] == [7, 7]
     assert np.array_equal(pinned.data.q[0], pinned.data.q[1])
-    rows = sim.run_scenario(
-        "disturbance_pulse", noisy, gains=same, noise_seed=[1, 7], record=False
-    )
+    rows = sim.run_scenario("disturbance_pulse", noisy, gains=same, noise_seed=[1, 7], record=False)
     assert np.array_equal(rows.data.q[0], free.data.q[1])  # seed 1 is seed 1, in any row
     assert np.array_equal(rows.data.q[1], pinned.data.q[0])
 
