@@ -1,8 +1,9 @@
 """Tuning against two baselines measured in the same run: bare stepping, and a bare-Optuna script.
 
 1. **Throughput** (physics steps per second). The baseline steps the model bare in a
-   ``mujoco.batch.Batch`` of the tuning batch's size × the noise seeds, 100 steps per call, on
-   every core (its best rate: no servo, no setpoints, no metrics). The tuning run is
+   ``mujoco.batch.Batch`` of the tuning batch's size (a noisy scenario runs it times the noise
+   seeds, a larger batch), 100 steps per call, on every core (its best rate: no servo, no
+   setpoints, no metrics). The tuning run is
    :func:`sim.tune` as ``ikservo tune`` runs it (the default space, objective, noise seeds and
    TPE sampler, the journal file in a fresh folder, B trials per batch) on the scenarios below;
    its rate counts the trials' physics steps per wall second of the worker loop — sampler,
@@ -133,7 +134,7 @@ def throughput() -> None:
     """Print part 1."""
     from ikservo.sim.tuning.settings import Settings
 
-    nsim = BATCH * Settings.noise_seeds
+    nsim = BATCH  # the batch of a scenario without noise (circle, payload_step); a noisy one: x3
     scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-bench-"))
     bare, tuned, per_trial = [], [], []
     for r in range(REPEATS):
