@@ -18,6 +18,9 @@
    also searches. The tool's time includes what the script does not do: the baselines, the
    margins, the choice on the held-out scenario and the outputs. Target: tool <= 1.2x.
 
+0. **A bad number** (``--trials -1``) answers before Optuna and MuJoCo are imported: the wall time
+   of the whole command, median of 5.
+
 Both comparisons alternate their two sides (the machine is shared) and report medians and the
 spread of the per-round ratios.
 
@@ -187,10 +190,28 @@ def end_to_end(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
     )
 
 
+def bad_number(rounds: int = 5) -> None:
+    """Print part 0: how fast ``ikservo tune circle --trials -1`` answers (exit 2, one line)."""
+    ikservo = str(Path(sys.executable).parent / "ikservo")
+    seconds = []
+    for _ in range(rounds):
+        start = time.perf_counter()
+        done = subprocess.run([ikservo, "tune", "circle", "--trials", "-1"], capture_output=True)
+        seconds.append(time.perf_counter() - start)
+        assert done.returncode == 2, done.stderr
+    print(
+        f"0. ikservo tune circle --trials -1 (exit 2): {statistics.median(seconds):.2f} s "
+        f"(median of {rounds}, {min(seconds):.2f}-{max(seconds):.2f}; target well under 1 s)"
+    )
+
+
 def main() -> None:
-    """Print both tables (or, with ``--bare SEED``, run the bare script alone)."""
+    """Print the three parts (``--bare SEED``: the bare script alone; ``--bad-number``: part 0)."""
     if sys.argv[1:2] == ["--bare"]:
         print(bare_optuna(int(sys.argv[2])))
+        return
+    bad_number()
+    if sys.argv[1:2] == ["--bad-number"]:
         return
     end_to_end()
     throughput()
