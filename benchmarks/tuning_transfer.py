@@ -12,7 +12,7 @@ the mean saturated fraction [%] on the unseen scenario (the objective's terms, m
 noise seeds).
 
 Run: ``.venv/bin/python benchmarks/tuning_transfer.py`` (``--seeds 0 1 2 3``: other study seeds;
-about a minute per seed on 2 cores).
+under a minute for the three seeds on 2 cores).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ STUDY = {"scenarios": ["disturbance_pulse"], "trials": 48, "batch": 16, "holdout
 UNSEEN = "figure_eight_payload"
 OTHERS = ["figure_eight", "circle", "wrist_singularity"]  # shipped, of the arm, not tuned on
 NAMES = {"tuned": "tuned", "pole_placement": "pole placement", "manual": "manual"}
-EE, SAT = "whole_run.ee_position_rms_m", "saturation_fraction"
+EE, SAT, EFFORT = "whole_run.ee_position_rms_m", "saturation_fraction", "feedback_torque_rate_rms"
 
 
 def one_seed(seed: int, folder: Path) -> dict[str, dict[str, float]]:
@@ -68,6 +68,7 @@ def one_seed(seed: int, folder: Path) -> dict[str, dict[str, float]]:
             "unseen": o.values[0] if o.values else float("nan"),
             "ee_mm": o.terms.get(EE, float("nan")) * 1e3,
             "sat_pct": o.terms.get(SAT, float("nan")) * 100,
+            "effort": o.terms.get(EFFORT, float("nan")),
         } | {
             other: (outs[i].values or [float("nan")])[0]
             for other, outs in zip(OTHERS, others, strict=True)
@@ -94,6 +95,7 @@ def main() -> None:
         (f"not tuned on: {UNSEEN} (objective)", "unseen"),
         (f"… {UNSEEN}: EE position RMS [mm]", "ee_mm"),
         (f"… {UNSEEN}: saturated ticks, mean over joints [%]", "sat_pct"),
+        (f"… {UNSEEN}: feedback torque rate RMS [1/s]", "effort"),
         *((f"not tuned on: {o} (objective)", o) for o in OTHERS),
     ]
     print(f"study seeds {', '.join(map(str, seeds))}: mean ± std over them")
