@@ -89,6 +89,10 @@ def tune(
     seed: int | None = None,
     heartbeat: int = Settings.heartbeat,
     total_trials: int | None = None,
+    noise_seeds: int = Settings.noise_seeds,
+    min_gain_margin_db: float = Settings.min_gain_margin_db,
+    min_phase_margin_deg: float = Settings.min_phase_margin_deg,
+    max_compliance_db: float = Settings.max_compliance_db,
     say: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Run (or continue) a tuning study, then compare its best servo with the baselines.
@@ -115,6 +119,11 @@ def tune(
         total_trials: the study's total: no worker asks once the study has this many COMPLETE
             and RUNNING trials, and each waits for the others' before it ends (``trials`` still
             caps this call).
+        noise_seeds: noise seeds every trial is scored over (the same for every trial).
+        min_gain_margin_db: the constraint on every joint loop's gain margin [dB].
+        min_phase_margin_deg: the constraint on every joint loop's phase margin [deg].
+        max_compliance_db: the constraint on every joint's compliance against the default
+            design's [dB] (:mod:`ikservo.sim.tuning.margins`).
         say: where progress lines go (default: stdout).
 
     Raises:
@@ -141,7 +150,11 @@ def tune(
         holdout,
         seed,
         heartbeat,
-        total_trials,
+        total_trials=total_trials,
+        noise_seeds=noise_seeds,
+        min_gain_margin_db=min_gain_margin_db,
+        min_phase_margin_deg=min_phase_margin_deg,
+        max_compliance_db=max_compliance_db,
     )
     tell = say or _print
     kept = KeptWarnings()

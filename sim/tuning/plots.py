@@ -1,7 +1,8 @@
 """The PNGs of a tuning run: Optuna's plots and the best servo's predicted and simulated steps.
 
 - ``history.png``: ``optuna.visualization.matplotlib.plot_optimization_history`` (the first
-  objective when there are several);
+  objective when there are several), with the baselines' values on the tuning scenarios as
+  horizontal lines (pole placement, the manual procedure);
 - ``importances.png``: ``plot_param_importances`` (fANOVA), once two trials are complete;
 - ``pareto_front.png``: ``plot_pareto_front``, for a multi-objective study;
 - ``step_response.png``: a step of each joint (the default of ``ikservo gains step``,
@@ -35,8 +36,21 @@ from ikservo.sim.tuning.study import Context
 STEP_SECONDS = 0.5
 
 
-def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> dict[str, Path]:
-    """Write the PNGs that can be drawn into ``folder``; return them by name."""
+def write(
+    ctx: Context,
+    best: optuna.trial.FrozenTrial | None,
+    folder: Path,
+    baselines: dict[str, float] | None = None,
+) -> dict[str, Path]:
+    """Write the PNGs that can be drawn into ``folder``; return them by name.
+
+    Args:
+        ctx: the study's context.
+        best: the chosen trial (its step responses), or None.
+        folder: where to write.
+        baselines: by name, each baseline's (first) objective on the tuning scenarios: the
+            history's horizontal lines.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,7 +64,7 @@ def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> 
     label = "objective 0" if multi else "Objective Value"
 
     def history() -> Any:
-        return ovm.plot_optimization_history(study, target=target, target_name=label)
+        return history_axes(study, baselines or {})
 
     def importances() -> Any:
         return ovm.plot_param_importances(study, target=target, target_name=label)
@@ -80,6 +94,34 @@ def write(ctx: Context, best: optuna.trial.FrozenTrial | None, folder: Path) -> 
     return out
 
 
+def history_axes(study: optuna.Study, baselines: dict[str, float]) -> Any:
+    """Optuna's optimization history (objective 0) with each baseline as a horizontal line.
+
+    Args:
+        study: the study.
+        baselines: by label, the value of each line (the baselines' objective 0).
+
+    Returns:
+        the matplotlib Axes.
+    """
+    from optuna.visualization import matplotlib as ovm
+
+    multi = len(study.directions) > 1
+    target = (lambda t: t.values[0]) if multi else None
+    label = "objective 0" if multi else "Objective Value"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        ax = ovm.plot_optimization_history(study, target=target, target_name=label)
+    for (name, value), style in zip(baselines.items(), ("--", ":", "-."), strict=False):
+        ax.axhline(value, color="k", linestyle=style, linewidth=1.2, label=name)
+    if baselines:
+        ax.legend(fontsize=8)
+        values = [t.values[0] for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))]
+        if min([*values, *baselines.values()]) > 0:
+            ax.set_yscale("log")  # the baselines can lie decades above the trials
+    return ax
+
+
 def _save(fig: Any, path: Path) -> Path:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -90,7 +132,7 @@ def _save(fig: Any, path: Path) -> Path:
 def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    from ikservo.controllers.step_test import simulate_joint_step
+    from ikservo.controllers.step_test import simulate_joint_steps
     from ikservo.sim.gains import draw_step
 
     cand = ctx.space.candidate(best.params)
@@ -101,10 +143,11 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Pa
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False)
     dt = float(model.opt.timestep)  # the step test's servo runs at the physics step
+    sizes = [value_from_typed(default_step(bool(h)), bool(h)) for h in chain.revolute[:n]]
+    joints = [p.joint for p in ctx.plants]
+    sims = simulate_joint_steps(model, chain, [g] * n, joints, sizes, STEP_SECONDS, plan.q0)
     for j, (ax, plant) in enumerate(zip(axes.ravel(), ctx.plants, strict=False)):
-        hinge = bool(chain.revolute[j])
-        size = value_from_typed(default_step(hinge), hinge)
-        sim = simulate_joint_step(model, chain, g, plant.joint, size, STEP_SECONDS, plan.q0)
+        hinge, size, sim = bool(chain.revolute[j]), sizes[j], sims[j]
         at_dt = dataclasses.replace(plant, dt=dt)
         draw_step(ax, at_dt, g, j, sim.t, sim.y, size, hinge)
         title = f"{plant.joint}: kp {g.kp[j]:.4g}, ki {g.ki[j]:.4g}, kd {g.kd[j]:.4g}"

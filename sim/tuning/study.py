@@ -5,8 +5,9 @@ space on the first scenario's plants and checks the objectives against its joint
 :func:`find_study` looks the study up and checks it, reading only; :func:`open_context` then
 creates the study (when new) once every input has been checked. A study stores what
 makes its trials comparable as user attributes (``ikservo.space``, ``ikservo.objectives``,
-``ikservo.scenarios``) plus the baselines; a worker that continues it with anything else is
-refused (exit 2). Workers started together create it in turns (:func:`~.storage.creating`).
+``ikservo.scenarios``, ``ikservo.robust``: noise seeds, margins) plus the baselines; a worker
+that continues it with anything else is refused (exit 2). Workers started together create it in
+turns (:func:`~.storage.creating`); :mod:`~.worker` runs the trials.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from ikservo.models.errors import ConfigError
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.baselines import Baselines, compute_baselines
 from ikservo.sim.tuning.evaluate import Evaluator
+from ikservo.sim.tuning.margins import MarginLimits
 from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
 from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import SearchSpace
@@ -147,6 +149,7 @@ def resolve(s: Settings, plans: list[Plan]) -> Setup:
         "space": space.as_dict(),
         "objectives": [o.text for o in objectives],
         "scenarios": {"names": [p.scenario.name for p in plans], "set": list(s.overrides)},
+        "robust": s.robust,
     }
     return Setup(plans, plants, space, objectives, json.loads(json.dumps(stored)))
 
@@ -180,6 +183,7 @@ def check_same(s: Settings, study: optuna.Study, setup: Setup) -> None:
         if s.objectives
         else f"--objective (not given: the default of --sampler {s.sampler})",
         "scenarios": "the scenarios and --set",
+        "robust": "--noise-seeds, --min-gain-margin, --min-phase-margin, --max-compliance",
     }
     stored = study.user_attrs
     n, made = len(setup.objectives), len(study.directions)
@@ -226,7 +230,7 @@ def open_context(
         storage_name,
         study,
         baselines,
-        Evaluator(setup.plans, setup.objectives, setup.plants),
+        Evaluator(setup.plans, setup.objectives, setup.plants, s.noise_seeds),
         folder,
     )
 
@@ -249,7 +253,7 @@ def _create(
     say("computing the baselines (pole placement, the manual procedure)")
     baselines = compute_baselines(setup.plans[0], setup.plants)
     study.set_user_attr(ATTR + "baselines", baselines.as_dict())
-    for key in ("objectives", "scenarios", "space"):
+    for key in ("objectives", "scenarios", "robust", "space"):
         study.set_user_attr(ATTR + key, setup.stored[key])
     return study, baselines
 
@@ -270,7 +274,7 @@ def worker_context(s: Settings, folder: Path) -> Context:
 
 
 def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.samplers.BaseSampler:
-    """The sampler of one worker (seed + worker when seeded).
+    """The sampler of one worker (seed + worker); TPE, NSGA-II and GP with the margins' constraints.
 
     Raises:
         ConfigError: ``gp`` without PyTorch, ``cmaes`` without the cmaes package.
@@ -279,10 +283,13 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
 
     seed = None if s.seed is None else s.seed + worker
     samplers = optuna.samplers
+    constraints = MarginLimits.of(s).constraints_func()  # the loops' margins (margins.py)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if s.sampler == "tpe":  # constant liar: a batch's running trials repel each other
-            return samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
+            return samplers.TPESampler(
+                seed=seed, multivariate=True, constant_liar=True, constraints_func=constraints
+            )
         if s.sampler == "cmaes":
             if importlib.util.find_spec("cmaes") is None:
                 raise ConfigError(
@@ -294,7 +301,7 @@ def make_sampler(s: Settings, space: SearchSpace, worker: int) -> optuna.sampler
                 raise ConfigError(
                     "--sampler gp needs PyTorch (make rl installs it, from requirements-rl.lock)"
                 )
-            return samplers.GPSampler(seed=seed)
+            return samplers.GPSampler(seed=seed, constraints_func=constraints)
         if s.sampler == "nsga2":
-            return samplers.NSGAIISampler(seed=seed)
+            return samplers.NSGAIISampler(seed=seed, constraints_func=constraints)
         return samplers.GridSampler(space.grid(), seed=seed)

@@ -217,7 +217,8 @@ def _tell(study: optuna.Study, t: optuna.trial.Trial, outcome: Outcome) -> None:
     """
     with suppress(optuna.exceptions.UpdateFinishedTrialError):
         t.set_user_attr("worker", WORKER)
-        t.set_user_attr("scenarios", outcome.per_scenario)
+        for key, value in outcome.user_attrs().items():  # per scenario, terms, margins
+            t.set_user_attr(key, value)
         if outcome.failure:
             t.set_user_attr(FAIL_REASON, outcome.failure)
             study.tell(t, state=TrialState.FAIL, skip_if_finished=True)
