@@ -17,7 +17,8 @@ change of results is a new version, gymnasium's rule):
 Modules: ``config`` (the keyword arguments), ``arms`` (the arms the env runs on), ``core`` (N
 simulations on one closed loop), ``observation`` (what the agent sees), ``goals`` (reachable
 goals), ``pose`` (orientation goals), ``options`` (reset's goal and start), ``task`` (reward,
-success and info), ``inputs`` (what callers pass, checked), ``reach`` (the env), ``vector`` (the
+success and info), ``inputs`` (what callers pass, checked), ``naming`` (the id in front of
+refusals), ``reach`` (the env), ``vector`` (the
 native vector env), ``rendering``, ``episode`` (Rerun recordings of episodes), ``summary`` (the
 README's tables of ids and arms).
 """
@@ -39,7 +40,11 @@ REGISTERED: dict[str, dict[str, Any]] = {  # id → the keyword arguments it reg
 
 
 def register() -> None:
-    """Register every id of :data:`REGISTERED` (single and vector entry points) once."""
+    """Register every id of :data:`REGISTERED` (single and vector entry points) once.
+
+    Each registration also passes ``env_id``, its own id, so that the env's refusals name the id
+    it is made as already while it is being built (afterwards it reads ``spec.id``).
+    """
     import gymnasium
 
     for env_id, kwargs in REGISTERED.items():
@@ -50,7 +55,7 @@ def register() -> None:
             entry_point="ikservo.sim.env.reach:PumaReachEnv",
             vector_entry_point="ikservo.sim.env.vector:PumaReachVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
-            kwargs=dict(kwargs),
+            kwargs={"env_id": env_id, **kwargs},
         )
 
 

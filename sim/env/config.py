@@ -5,9 +5,9 @@ declared once with its default, unit and bounds, and checked generically; those 
 scenario (the IK mode, the servo's design, the divergence speed) default to the scenario's
 declarations. :func:`read_config` turns the keyword arguments of ``gymnasium.make`` into one,
 refusing unknown names with a did-you-mean.
-Every mistake is a ``ValueError`` (:class:`ikservo.models.errors.ConfigError`) naming the argument
-and what it allows, e.g. ``ikservo/PumaReach-v0: action_mode: 'jnt' is not allowed; allowed:
-ee_delta, ...``.
+Every mistake is a ``ValueError`` (:class:`ikservo.sim.env.inputs.InputError`) naming the argument
+and what it allows; the env puts the id it is made as in front, e.g. ``ikservo/PumaReach-v1:
+action_mode: 'jnt' is not allowed; allowed: ee_delta, ...``.
 """
 
 from __future__ import annotations
@@ -16,9 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ikservo.models.errors import ConfigError
-from ikservo.sim.env import ENV_ID
 from ikservo.sim.env.arms import ARMS, TASKS, refusal
+from ikservo.sim.env.naming import InputError
 from ikservo.sim.scenario.scenario import IK_MODES as IK_MODES  # the env's are a scenario's
 from ikservo.sim.scenario.scenario import Scenario
 from ikservo.sim.scenario.schema import FieldError, Record, default_of, key, read_record
@@ -166,23 +165,21 @@ def read_config(kwargs: Mapping[str, Any]) -> ReachConfig:
     """Check the env's keyword arguments and build its configuration.
 
     Raises:
-        ConfigError: (a ValueError) naming the argument and what it allows.
+        InputError: (a ValueError) naming the argument and what it allows.
     """
     try:
         return read_record(ReachConfig, dict(kwargs))
     except FieldError as exc:
-        message = str(exc).replace("unknown key", "unknown keyword argument")
-        raise ConfigError(f"{ENV_ID}: {message}") from None
+        raise InputError(str(exc).replace("unknown key", "unknown keyword argument")) from None
 
 
 def check_render_mode(render_mode: str | None) -> None:
     """Refuse a render mode the env does not have.
 
     Raises:
-        ConfigError: naming ``render_mode`` and the modes allowed.
+        InputError: naming ``render_mode`` and the modes allowed.
     """
     if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ConfigError(
-            f"{ENV_ID}: render_mode: {render_mode!r} is not allowed; "
-            f"allowed: None, {', '.join(RENDER_MODES)}"
+        raise InputError(
+            f"render_mode: {render_mode!r} is not allowed; allowed: None, {', '.join(RENDER_MODES)}"
         )

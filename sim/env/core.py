@@ -41,11 +41,10 @@ from ikservo.ik.chain import Chain
 from ikservo.ik.kinematics_many import fk_many
 from ikservo.ik.lie import exp_so3
 from ikservo.ik.tracking.online import OnlineIK
-from ikservo.models.errors import ConfigError
 from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG, keyframe_qpos, load
-from ikservo.sim.env import ENV_ID
 from ikservo.sim.env.config import ReachConfig
 from ikservo.sim.env.goals import GoalSampler
+from ikservo.sim.env.naming import InputError
 from ikservo.sim.env.pose import quaternions
 from ikservo.sim.loop._tick import Setpoints
 from ikservo.sim.loop.closed_loop import ClosedLoop
@@ -83,13 +82,13 @@ def servo_ticks(control_dt: float, servo_dt: float) -> int:
     """Servo ticks per env step (the rates' divisibility rule, as scenario runs check it).
 
     Raises:
-        ConfigError: control_dt is not a whole number of servo ticks.
+        InputError: control_dt is not a whole number of servo ticks.
     """
     try:
         return nest_rates(servo_dt, servo_dt, control_dt).servo_per_ik
     except FieldError:
-        raise ConfigError(
-            f"{ENV_ID}: control_dt: {control_dt:g} s is not a whole number of servo ticks of "
+        raise InputError(
+            f"control_dt: {control_dt:g} s is not a whole number of servo ticks of "
             f"{servo_dt:g} s; allowed: k * {servo_dt:g} s, k >= 1"
         ) from None
 
@@ -173,7 +172,7 @@ class ReachCore:
                 ``reset_noise_scale``).
 
         Raises:
-            ConfigError: no goal is reachable from a start (nothing is changed, the generators
+            InputError: no goal is reachable from a start (nothing is changed, the generators
                 have drawn).
         """
         c, ch = self.config, self.chain

@@ -21,7 +21,7 @@ from ikservo.ik.closed_form.puma import PumaIK
 from ikservo.ik.closed_form.stanford import StanfordIK
 from ikservo.ik.kinematics import fk
 from ikservo.ik.lie import exp_so3
-from ikservo.models.errors import ConfigError
+from ikservo.sim.env.naming import InputError
 from ikservo.sim.env.pose import quaternions, rotations
 
 Array = npt.NDArray[np.float64]
@@ -43,7 +43,7 @@ class GoalSampler:
             [rad]; None: position goals.
 
     Raises:
-        ConfigError: the chain has no closed form the sampler knows, or the box holds (almost)
+        InputError: the chain has no closed form the sampler knows, or the box holds (almost)
             no reachable point.
     """
 
@@ -54,14 +54,14 @@ class GoalSampler:
         """Check that the region is mostly reachable from home (a fixed sample of it)."""
         family = closed_form_family(chain)
         if not isinstance(family, PumaIK | StanfordIK | Arm4DofIK):
-            raise ConfigError("goal_region: goals need an arm with a closed-form IK in 3-D")
+            raise InputError("goal_region: goals need an arm with a closed-form IK in 3-D")
         self.ik, self.chain, self.max_rotation = family, chain, max_rotation
         self.size = 3 if max_rotation is None else 7
         self.low, self.high = np.asarray(low, np.float64), np.asarray(high, np.float64)
         probe = np.random.default_rng(0).uniform(self.low, self.high, (256, 3))
         share = self.reachable(probe, q_home).mean()
         if not share >= MIN_REACHABLE:
-            raise ConfigError(
+            raise InputError(
                 f"goal_region: only {share:.0%} of the box {self.low.tolist()} .. "
                 f"{self.high.tolist()} m is reachable by the arm with the start's tool "
                 f"orientation; choose a box inside the workspace (default: in front of the arm)"
@@ -98,7 +98,7 @@ class GoalSampler:
         """Draw one goal (3,) or (7,) [m, quaternion] reachable from q_start (n,) [rad].
 
         Raises:
-            ConfigError: no reachable candidate in CANDIDATES · TRIES draws (a start far off the
+            InputError: no reachable candidate in CANDIDATES · TRIES draws (a start far off the
                 region's branch).
         """
         R_start = fk(self.chain, q_start)[:3, :3]
@@ -114,4 +114,4 @@ class GoalSampler:
                 if self.reachable(goal[None], q_start)[0]:
                     found: Array = goal
                     return found
-        raise ConfigError(f"goal_region: no reachable goal in {CANDIDATES * TRIES} draws")
+        raise InputError(f"goal_region: no reachable goal in {CANDIDATES * TRIES} draws")

@@ -12,6 +12,10 @@ argument, what was received (its type, shape and dtype, or its value) and what i
 
 The rules: arrays are anything numpy turns into a real (bool excluded), finite array of the
 shape given; a seed is None or an integer >= 0; options are a dict of the keys the env reads.
+
+The id in front is the one the env was made as: the checks here raise an
+:class:`ikservo.sim.env.naming.InputError` (the message without an id), and the envs' public
+methods put their id in front (:mod:`ikservo.sim.env.naming`).
 """
 
 from __future__ import annotations
@@ -23,8 +27,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
-from ikservo.models.errors import ConfigError
-from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.naming import InputError
 
 Array = npt.NDArray[np.float64]
 Info = Mapping[str, Any]
@@ -32,9 +35,9 @@ Shape = tuple[int | None, ...]  # None: any length (a batch)
 REAL = "iuf"  # numpy dtype kinds of real numbers (b: bool, c: complex, U/S: text, O: objects)
 
 
-def refuse(name: str, got: str, allowed: str) -> ConfigError:
-    """The one-line error ``ENV_ID: name: got ...; allowed: ...``."""
-    return ConfigError(f"{ENV_ID}: {name}: got {got}; allowed: {allowed}")
+def refuse(name: str, got: str, allowed: str) -> InputError:
+    """The one-line error ``name: got ...; allowed: ...`` (the env's id put in front later)."""
+    return InputError(f"{name}: got {got}; allowed: {allowed}")
 
 
 def _shown(value: Any, limit: int = 60) -> str:

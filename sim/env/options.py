@@ -23,9 +23,9 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ikservo.models.errors import ConfigError
 from ikservo.sim.env import inputs
 from ikservo.sim.env.core import ReachCore
+from ikservo.sim.env.naming import InputError
 from ikservo.sim.env.pose import canonical
 
 Array = npt.NDArray[np.float64]
@@ -64,7 +64,7 @@ def read(core: ReachCore, given: Mapping[str, Any], rows: npt.NDArray[np.int64],
         vector: the vector env's form (a row per sub-env allowed too).
 
     Raises:
-        ConfigError: (a ValueError) naming ``options['q']`` or ``options['goal']``, what it got
+        InputError: (a ValueError) naming ``options['q']`` or ``options['goal']``, what it got
             and what is allowed.
     """
     nsim = core.nsim if vector else None
@@ -119,7 +119,7 @@ def _goals(core: ReachCore, value: Any, rows: npt.NDArray[np.int64], nsim: int |
     return goals
 
 
-def no_goal_from(starts: Array | None) -> ConfigError:
+def no_goal_from(starts: Array | None) -> InputError:
     """The error of a reset whose given start reaches no goal of the region (R starts (R, n))."""
     shown = "the start" if starts is None else f"{starts.round(6).tolist()}"
     return inputs.refuse(

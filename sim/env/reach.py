@@ -34,9 +34,8 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from ikservo.models.errors import ConfigError
 from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG
-from ikservo.sim.env import inputs
+from ikservo.sim.env import ENV_ID, inputs, naming
 from ikservo.sim.env import options as reset_options
 from ikservo.sim.env.config import RENDER_MODES, ReachConfig, check_render_mode, read_config
 from ikservo.sim.env.core import Outcome, ReachCore
@@ -76,19 +75,28 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
 
     Args:
         render_mode: None, ``"rgb_array"``, ``"depth_array"`` or ``"human"``.
+        env_id: the id its refusals name while it is built (each registration passes its own;
+            built directly: :attr:`default_id`). Once ``gymnasium.make`` has set ``spec``,
+            ``spec.id`` is the name (:attr:`env_id`).
         **kwargs: the keyword arguments of :class:`ikservo.sim.env.config.ReachConfig`.
 
     Raises:
         ConfigError: (a ValueError) a bad or unknown keyword argument, naming it and what it
-            allows.
+            allows, after the id.
     """
 
+    default_id = ENV_ID  # the name of an env built directly
     metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's class attribute)
         "render_modes": list(RENDER_MODES), "render_fps": 25,
     }  # fmt: skip
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+    @naming.named
+    def __init__(
+        self, render_mode: str | None = None, env_id: str = ENV_ID, **kwargs: Any
+    ) -> None:  # fmt: skip
         """Check the arguments and build the simulation."""
+        self._built_as = self.default_id  # named by the refusal of a bad env_id
+        self._built_as = naming.env_id(env_id, self.default_id)
         check_render_mode(render_mode)
         check_display(render_mode)
         self.config = read_config(kwargs)
@@ -104,6 +112,12 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
 
             self._log = EpisodeLog(Path(self.config.record_dir), self.core)
 
+    @property
+    def env_id(self) -> str:
+        """The id the env was made as: ``spec.id``, else the ``env_id`` it was built with."""
+        return self.spec.id if self.spec is not None else self._built_as
+
+    @naming.named
     def reset(
         self, *, seed: int | np.integer[Any] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Obs, dict[str, Any]]:
@@ -128,7 +142,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
         super().reset(seed=inputs.seed(seed))
         try:
             self.core.reset(first, [self.np_random], fixed.goals, fixed.starts)
-        except ConfigError:  # only with a start given: no goal reachable from it
+        except naming.InputError:  # only with a start given: no goal reachable from it
             raise no_goal_from(fixed.starts) from None
         obs = self._get_obs()
         info = info_row(info_arrays(self.core, None), 0)
@@ -138,6 +152,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
             self.render()
         return obs, info
 
+    @naming.named
     def step(self, action: npt.ArrayLike) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
         """Run one control step (``control_dt``) of the closed loop.
 
@@ -170,6 +185,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
         )
         return float(reward), info
 
+    @naming.named
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Array:
         """The reward for goals (G,) or batches (B, G) (hindsight relabelling); () or (B,).
 
@@ -184,6 +200,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
         """
         return compute_reward(self.config, achieved_goal, desired_goal, info)
 
+    @naming.named
     def compute_terminated(
         self, achieved_goal: Any, desired_goal: Any, info: Any
     ) -> npt.NDArray[np.bool_]:  # fmt: skip
@@ -196,6 +213,7 @@ class PumaReachEnv(gym.Env[dict[str, Any], Any]):
         """
         return compute_terminated(self.config, achieved_goal, desired_goal, info)
 
+    @naming.named
     def compute_truncated(
         self, achieved_goal: Any, desired_goal: Any, info: Any
     ) -> npt.NDArray[np.bool_]:  # fmt: skip

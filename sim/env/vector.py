@@ -28,8 +28,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ikservo.models.errors import ConfigError
-from ikservo.sim.env import ENV_ID, inputs
+from ikservo.sim.env import ENV_ID, inputs, naming
 from ikservo.sim.env import options as reset_options
 from ikservo.sim.env.config import RENDER_MODES, check_render_mode, read_config
 from ikservo.sim.env.core import ReachCore
@@ -58,23 +57,29 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         max_episode_steps: steps after which an episode is truncated (None: never).
         render_mode: as the single env; ``render()`` returns a tuple of N images.
         autoreset_mode: a ``gymnasium.vector.AutoresetMode`` (or its value).
+        env_id: the id its refusals name while it is built, as the single env's.
         **kwargs: the single env's keyword arguments (:class:`ikservo.sim.env.config.ReachConfig`).
     """
 
+    default_id = ENV_ID  # the name of an env built directly
     metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's class attribute)
         "render_modes": list(RENDER_MODES[1:]), "render_fps": 25,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }  # fmt: skip
 
+    @naming.named
     def __init__(
         self, num_envs: int, max_episode_steps: int | None = None, render_mode: str | None = None,
-        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, env_id: str = ENV_ID,
+        **kwargs: Any,
     ) -> None:  # fmt: skip
         """Check the arguments and build the N simulations."""
+        self._built_as = self.default_id  # named by the refusal of a bad env_id
+        self._built_as = naming.env_id(env_id, self.default_id)
         check_render_mode(render_mode)
         if render_mode == "human":
-            raise ValueError(
-                f"{ENV_ID}: render_mode: a vector env renders 'rgb_array' or 'depth_array' "
+            raise naming.InputError(
+                "render_mode: a vector env renders 'rgb_array' or 'depth_array' "
                 "(one image per sub-env), not 'human'"
             )
         inputs.count("num_envs", num_envs)
@@ -99,6 +104,12 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
                      "desired_goal": np.zeros((num_envs, g))}  # fmt: skip
         self._renderer: SceneRenderer | None = None
 
+    @property
+    def env_id(self) -> str:
+        """The id the env was made as: ``spec.id``, else the ``env_id`` it was built with."""
+        return self.spec.id if self.spec is not None else self._built_as
+
+    @naming.named
     def reset(
         self,
         *,
@@ -128,10 +139,11 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         try:
             self._reset_rows(rows, fixed)
-        except ConfigError:  # only with a start given: no goal reachable from it
+        except naming.InputError:  # only with a start given: no goal reachable from it
             raise no_goal_from(fixed.starts) from None
         return self._copy_obs(), self._infos(info_arrays(self.core, None), rows)
 
+    @naming.named
     def step(
         self, actions: npt.ArrayLike
     ) -> tuple[Obs, Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
@@ -147,8 +159,8 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         a = inputs.action(actions, (self.num_envs, self.core.action_size), "actions")
         mode, done = self.autoreset_mode, self._done
         if mode == AutoresetMode.DISABLED and done.any():
-            raise ConfigError(
-                f"{ENV_ID}: step: sub-envs {np.flatnonzero(done).tolist()} ended (autoreset "
+            raise naming.InputError(
+                f"step: sub-envs {np.flatnonzero(done).tolist()} ended (autoreset "
                 "disabled); allowed: reset(options={'reset_mask': mask}) first"
             )
         a[done] = 0.0  # NEXT_STEP: these are reset below, their actions ignored
@@ -206,7 +218,7 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         for i in rows:
             rng = self._rngs[i]
             if rng is None:
-                raise ConfigError(f"{ENV_ID}: step: called before reset(); allowed: reset() first")
+                raise naming.InputError("step: called before reset(); allowed: reset() first")
             out.append(rng)
         return out
 
@@ -225,6 +237,7 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
             out[key], out[f"_{key}"] = column, present.copy()
         return out
 
+    @naming.named
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Array:
         """As the single env's: goals (3,) or batches (B, 3) with their info or B infos.
 
@@ -233,12 +246,14 @@ class PumaReachVectorEnv(VectorEnv[dict[str, Any], Any, npt.NDArray[Any]]):
         """
         return compute_reward(self.config, achieved_goal, desired_goal, info)
 
+    @naming.named
     def compute_terminated(
         self, achieved_goal: Any, desired_goal: Any, info: Any
     ) -> npt.NDArray[np.bool_]:  # fmt: skip
         """As the single env's: each step's ``diverged``, () or (B,)."""
         return compute_terminated(self.config, achieved_goal, desired_goal, info)
 
+    @naming.named
     def compute_truncated(
         self, achieved_goal: Any, desired_goal: Any, info: Any
     ) -> npt.NDArray[np.bool_]:  # fmt: skip

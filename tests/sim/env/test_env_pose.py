@@ -143,9 +143,9 @@ def test_every_shipped_arm_is_either_supported_or_refused_with_its_reason() -> N
 def test_tasks_an_arm_cannot_do_are_refused_naming_why(
     kwargs: dict[str, Any], message: str
 ) -> None:
-    with pytest.raises(ValueError, match=rf"^ikservo/PumaReach-v0: {message}"):
+    with pytest.raises(ValueError, match=rf"^{FETCH_ID}: {message}"):
         gym.make(FETCH_ID, **kwargs)
-    with pytest.raises(ValueError, match=rf"^ikservo/PumaReach-v0: {message}"):
+    with pytest.raises(ValueError, match=rf"^{FETCH_ID}: {message}"):
         gym.make_vec(FETCH_ID, num_envs=2, **kwargs)
 
 
