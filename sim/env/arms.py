@@ -28,12 +28,14 @@ class Arm:
         tasks: the tasks of :data:`TASKS` its IK supports.
         rotates: ``ee_delta`` actions may rotate the tool (``orientation``; the pose task).
         why_not: why the other tasks are refused, in words.
+        no_velocity_ik: why ``ik_mode="velocity"`` is refused on it, in words ("": allowed).
     """
 
     goal_region: list[list[float]]
     tasks: tuple[str, ...] = TASKS
     rotates: bool = True
     why_not: str = ""
+    no_velocity_ik: str = ""
 
 
 ARMS: dict[str, Arm] = {
@@ -47,6 +49,8 @@ ARMS: dict[str, Arm] = {
         tasks=("position",),
         rotates=False,
         why_not="it has 4 joints and sets only its tool's position and approach angle",
+        no_velocity_ik="its short links (0.17 m) make the integrated IK drift past its 1 mm "
+        "tolerance at max_ee_step",
     ),
 }
 UNSUPPORTED = {

@@ -130,7 +130,13 @@ class ReachConfig(Record):
             raise FieldError("payload_kg", f"must be [low, high] with low <= high, got {low, high}")
         if self.orientation and self.action_mode != "ee_delta":
             raise FieldError("orientation", "only for action_mode 'ee_delta'")
-        if self.orientation and not ARMS[self.model].rotates:
+        arm = ARMS[self.model]
+        if self.ik_mode == "velocity" and self.action_mode == "ee_delta" and arm.no_velocity_ik:
+            others = ", ".join(m for m in IK_MODES if m != "velocity")
+            raise FieldError(
+                "ik_mode", f"'velocity' on {self.model!r}: {arm.no_velocity_ik}; allowed: {others}"
+            )
+        if self.orientation and not arm.rotates:
             raise FieldError(
                 "orientation", f"model {self.model!r} cannot rotate its tool freely; allowed: False"
             )

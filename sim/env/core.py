@@ -13,7 +13,9 @@ at the ramp's midpoint (mj_inverse, q̈ = 0: gravity, Coriolis, joint damping).
 
 - ``ee_delta``: the commanded tool pose moves by the action (clipped to a box around the goal
   region); online IK turns it into q_new. A pose the IK cannot reach holds the previous setpoint
-  (and the commanded pose), and is counted.
+  (and the commanded pose), and is counted. ``ik_mode="velocity"`` never holds: from the pose
+  at q_prev it takes ``VELOCITY_SUBSTEPS`` Euler steps q += h·J†(V + K e) along the move (then
+  clips q to the joint limits); ``ik_failed``: a sub-step began off its pose by > the tolerance.
 - ``joint_delta``: q_new = q_prev + action·max_joint_step, clipped to the joint limits.
 - ``torque``: the servo's gains are zero and τ_ff is the action times the torque limits; the loop
   adds the controller model's bias b(q, q̇) at the measured state (``gravity_compensation``).
@@ -55,6 +57,7 @@ from ikservo.sim.scenario.schema import FieldError, default_of
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
 MODEL = default_of(ReachConfig, "model")
+VELOCITY_SUBSTEPS = 4  # Euler steps of the velocity IK per env step (1 leaves mm of drift)
 COMMAND_MARGIN = 0.05  # [m] the commanded tool point may leave the goal region by this much
 
 
@@ -134,9 +137,9 @@ class ReachCore:
         self.loop.reset(self.q_home)  # episodes then reset their own rows (only=...)
         self.ff = Feedforward(nominal.model, chain.qpos_adr, chain.dof_adr,
                               FeedforwardConfig("desired", inverse_dynamics=True))  # fmt: skip
-        self.ik = (
-            OnlineIK(chain, c.ik_mode, nsim, c.control_dt) if self.mode == "ee_delta" else None
-        )
+        self.velocity = self.mode == "ee_delta" and c.ik_mode == "velocity"
+        ik_dt = c.control_dt / VELOCITY_SUBSTEPS if self.velocity else c.control_dt
+        self.ik = OnlineIK(chain, c.ik_mode, nsim, ik_dt) if self.mode == "ee_delta" else None
         self.region = tuple(np.array(x, dtype=np.float64) for x in c.region)
         low, high = self.region
         rotation = c.goal_rotation if c.pose else None
@@ -266,10 +269,28 @@ class ReachCore:
                 T[i, :3, :3] = exp_so3(w[i]) @ T[i, :3, :3]
             V[:, :3] = w / dt
         assert self.ik is not None
+        if self.velocity:  # the integrator: from the pose now, with the step's twist
+            return (*self._integrate(T, V), clipped)
         tracked = self.ik.solve(T, V)
         ok = tracked.success
         self.T_cmd[ok] = T[ok]
         return tracked.q.copy(), ~ok, clipped
+
+    def _integrate(self, T: Array, V: Array) -> tuple[Array, Mask]:
+        """Velocity IK: Euler steps along the move T_cmd → T (module docstring); (q_new, failed)."""
+        assert self.ik is not None
+        T0, k, failed = self.T_cmd, VELOCITY_SUBSTEPS, ~self.ik.solve(self.T_cmd, V).success
+        w = V[:, :3] * self.config.control_dt  # the move's rotation [rad] (zero: none)
+        for j in range(1, k):
+            Tj = T0.copy()
+            Tj[:, :3, 3] += (j / k) * (T[:, :3, 3] - T0[:, :3, 3])
+            for i in range(self.nsim if self.config.rotates else 0):
+                Tj[i, :3, :3] = exp_so3((j / k) * w[i]) @ T0[i, :3, :3]
+            failed |= ~self.ik.solve(Tj, V).success
+        q = self.ik.state  # integrated to the step's end, never held
+        q[:] = np.minimum(np.maximum(q, self.chain.q_lower), self.chain.q_upper)
+        self.T_cmd[:] = T
+        return q.copy(), failed
 
     def _joint_targets(self, a: Array) -> tuple[Array, Mask]:
         """The moved joint setpoints, inside the joint limits; (q_new, clipped to the limits)."""
