@@ -68,7 +68,8 @@ class ReachConfig(Record):
         max_rotation_step: ``ee_delta`` with ``orientation``: largest rotation per step [rad].
         max_joint_step: ``joint_delta``: the largest setpoint change per step [rad].
         reset_noise_scale: the start is the home pose plus uniform noise of this size [rad].
-        ik_mode: the online IK (``analytic``: the arm's closed form, nearest branch), by
+        ik_mode: the online IK (``analytic``: the arm's closed form, nearest branch;
+            ``velocity``: integrated, not on an arm whose ``no_velocity_ik`` says why), by
             default a scenario's (``ik.mode``).
         gravity_compensation: ``torque``: the loop adds the bias b(q, q̇) of the controller's
             model at the measured state (as torque-controlled arms do); False: raw torques.
