@@ -4,13 +4,23 @@ Rendering reads the simulations' joint positions into a model of its own (the ar
 marker at the goal), so it never touches the physics: a rendered episode gives the same bits as
 an unrendered one. ``rgb_array`` gives (height, width, 3) uint8, ``depth_array`` (height, width)
 float32 distances from the camera [m], both from ``mujoco.Renderer`` (headless with
-``MUJOCO_GL=egl``); ``human`` opens gymnasium's MuJoCo window, where a display exists.
+``MUJOCO_GL=egl``); ``human`` opens gymnasium's MuJoCo window (glfw), where a display exists
+(a desktop, or a virtual one: ``xvfb-run -a python ...``).
+
+The window's GLX context and the offscreen renderers' EGL contexts share the thread: glfw cannot
+make its context current while an EGL context is (X's ``BadAccess`` on ``GLXMakeCurrent``, and
+Xlib ends the process). So a window frame first releases the thread's EGL context, makes its own
+current, draws, and leaves no context current; the offscreen renderers make theirs current at
+every frame (``mujoco.Renderer`` does). The last window of the process to close terminates glfw;
+closing one window leaves the others open (gymnasium's ``WindowViewer.close`` would terminate
+glfw under every window of the process).
 """
 
 from __future__ import annotations
 
 import os
-from typing import Any
+import sys
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -72,7 +82,9 @@ class SceneRenderer:
         self.camera.azimuth = CAMERA["azimuth"]
         self.camera.elevation = CAMERA["elevation"]
         self._offscreen: mujoco.Renderer | None = None
-        self._window: Any = None
+        self._window: Any = None  # gymnasium's WindowViewer
+
+    windows: ClassVar[int] = 0  # windows open in this process
 
     def render(self, mode: str, q: Array, goal: Array) -> npt.NDArray[Any] | None:
         """Draw the arm at q (n,) [rad] with the goal (3,) [m] in ``mode``.
@@ -84,12 +96,7 @@ class SceneRenderer:
         self.data.mocap_pos[self.mocap] = goal
         mujoco.mj_forward(self.model, self.data)
         if mode == "human":
-            if self._window is None:
-                from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-                cam = {k: np.array(v) if k == "lookat" else v for k, v in CAMERA.items()}
-                self._window = MujocoRenderer(self.model, self.data, cam, self.width, self.height)
-            self._window.render("human")
+            self._draw_window()
             return None
         if self._offscreen is None:
             self._offscreen = mujoco.Renderer(self.model, self.height, self.width)
@@ -102,11 +109,46 @@ class SceneRenderer:
         image: npt.NDArray[Any] = r.render()
         return image
 
+    def _draw_window(self) -> None:
+        """One frame in the window (opened at the first), with no GL context left current."""
+        import glfw
+
+        release_egl()
+        if self._window is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import WindowViewer
+
+            self._window = WindowViewer(self.model, self.data, self.width, self.height)
+            SceneRenderer.windows += 1
+            cam = self._window.cam
+            cam.lookat[:] = CAMERA["lookat"]
+            cam.distance, cam.azimuth, cam.elevation = (
+                CAMERA["distance"], CAMERA["azimuth"], CAMERA["elevation"],
+            )  # fmt: skip
+        self._window.make_context_current()
+        self._window.render()
+        glfw.make_context_current(None)  # type: ignore[arg-type]  # None: no context
+
     def close(self) -> None:
-        """Free the GL contexts."""
+        """Free the GL contexts and close the window (glfw terminated after the last one)."""
         if self._offscreen is not None:
             self._offscreen.close()
             self._offscreen = None
         if self._window is not None:
-            self._window.close()
+            import glfw
+
+            self._window.free()
             self._window = None
+            SceneRenderer.windows -= 1
+            if SceneRenderer.windows == 0:
+                glfw.terminate()
+
+
+def release_egl() -> None:
+    """Leave no EGL context current on this thread (MuJoCo's offscreen renderers under egl)."""
+    egl = sys.modules.get("mujoco.egl")  # imported by mujoco.Renderer under MUJOCO_GL=egl only
+    if egl is None or egl.EGL_DISPLAY is None:
+        return
+    api = egl.EGL
+    if api.eglGetCurrentContext():
+        api.eglMakeCurrent(egl.EGL_DISPLAY, api.EGL_NO_SURFACE, api.EGL_NO_SURFACE,
+                           api.EGL_NO_CONTEXT)  # fmt: skip

@@ -1,12 +1,27 @@
-"""Rendering offscreen (MUJOCO_GL=egl): arrays of the declared shape, and no effect on physics."""
+"""Rendering: offscreen (MUJOCO_GL=egl) arrays of the declared shape, and the ``human`` window.
+
+The ``human`` tests open the window for real on a virtual display: an Xvfb server of their own
+(Debian's ``xvfb``; ``.ci/run`` installs it), found on PATH, started with ``-displayfd`` on a free
+display number and stopped at the end. The window is glfw's, beside MuJoCo's EGL contexts of the
+offscreen modes (CI exports MUJOCO_GL=egl): the two coexist in one process. The screen is read
+back with Pillow's X11 grab, so a window that opens but draws nothing fails. Without Xvfb the
+tests are skipped, saying so.
+"""
 
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+import warnings
+from collections.abc import Iterator
 
+import glfw
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
+from PIL import ImageGrab, features
 
 import ikservo  # noqa: F401  (registers ikservo/PumaReach-v0)
 from ikservo.sim.env import ENV_ID
@@ -53,9 +68,75 @@ def test_human_needs_a_display(monkeypatch: pytest.MonkeyPatch) -> None:
         gym.make(ENV_ID, render_mode="human")
 
 
-@pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="needs a display (DISPLAY)")
-def test_human_opens_a_window() -> None:
-    env = gym.make(ENV_ID, render_mode="human", width=W, height=H)
-    env.reset(seed=0)
-    env.step(env.action_space.sample())
+SCREEN = (640, 480)  # the virtual display [px]
+
+
+@pytest.fixture(scope="module")
+def display() -> Iterator[str]:
+    """A virtual X display of this module's own (DISPLAY set to it while the tests run)."""
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip(
+            "human rendering needs a display: Xvfb not found (Debian: apt-get install xvfb)"
+        )
+    read, write = os.pipe()
+    server = subprocess.Popen(
+        [xvfb, "-displayfd", str(write), "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24",
+         "-nolisten", "tcp"],
+        pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    os.close(write)
+    with os.fdopen(read) as f:
+        number = f.readline().strip()  # written once the server accepts clients
+    if not number:
+        server.kill()
+        _, err = server.communicate(timeout=10)
+        pytest.skip(f"Xvfb did not start: {err.decode(errors='replace').strip()[-200:]}")
+    name = f":{number}"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DISPLAY", name)
+        mp.delenv("WAYLAND_DISPLAY", raising=False)  # glfw on X11, the display above
+        yield name
+    server.terminate()
+    server.wait(timeout=10)
+
+
+def _screen(display: str) -> np.ndarray:
+    """The virtual display's pixels, (height, width, 3) uint8."""
+    if not features.check("xcb"):
+        pytest.skip("Pillow without XCB: cannot read the screen back")
+    return np.asarray(ImageGrab.grab(xdisplay=display))
+
+
+def test_human_opens_a_window_draws_the_arm_and_closes(display: str) -> None:
+    w, h = 160, 120
+    assert _screen(display).max() == 0  # an empty screen before
+    env = gym.make(ENV_ID, render_mode="human", width=w, height=h)
+    plain = gym.make(ENV_ID)
+    env.reset(seed=2)
+    plain.reset(seed=2)
+    for _ in range(3):
+        action = np.array([0.4, 0.2, -0.3], np.float32)
+        shown, unseen = env.step(action)[0], plain.step(action)[0]
+        assert all(np.array_equal(shown[k], unseen[k]) for k in shown)  # physics untouched
+    screen = _screen(display)
+    rows, cols = np.nonzero(screen.max(axis=-1))
+    assert np.ptp(rows) + 1 <= h and np.ptp(cols) + 1 <= w  # one window of the size asked for
+    window = screen[rows.min() : rows.max() + 1, cols.min() : cols.max() + 1]
+    assert window.size >= 0.9 * w * h * 3 and window.std() > 10  # a scene, not a blank frame
     env.close()
+    plain.close()
+    assert _screen(display).max() == 0  # the window is gone
+
+
+@pytest.mark.parametrize("mode", ["rgb_array", "human"])
+def test_check_env_with_its_render_check_passes(display: str, mode: str) -> None:
+    """gymnasium's check_env, render check included: it makes the env in every declared mode
+    while this one is open (an EGL context current, or a window, beside the new window)."""
+    env = gym.make(ENV_ID, render_mode=mode, width=W, height=H)
+    assert "human" in env.metadata["render_modes"]
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", category=glfw.GLFWError)  # a window closed twice
+        check_env(env.unwrapped)
+        env.close()
+    assert _screen(display).max() == 0  # every window closed
