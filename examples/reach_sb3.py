@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import gymnasium as gym
 import torch
@@ -23,6 +24,19 @@ from stable_baselines3 import SAC, HerReplayBuffer
 
 ENV_ID = "ikservo:ikservo/PumaReach-v0"
 EVAL_SEED = 10_000
+
+
+def make_model(env: gym.Env[Any, Any], seed: int, verbose: int = 0) -> SAC:
+    """SAC + HER on ``env`` with the RL Baselines3 Zoo's FetchReach hyperparameters.
+
+    The one place they are written: ``benchmarks/learn.py`` trains with this too.
+    """
+    return SAC(
+        "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_rate=1e-3, buffer_size=1_000_000, batch_size=256, gamma=0.95, tau=0.05,
+        learning_starts=1000, policy_kwargs={"net_arch": [64, 64]}, seed=seed, verbose=verbose,
+    )  # fmt: skip
 
 
 def evaluate(model: SAC, episodes: int) -> tuple[float, float]:
@@ -51,14 +65,7 @@ def main() -> None:
     parser.add_argument("--verbose", type=int, default=0, help="1: SB3's progress log")
     args = parser.parse_args()
     torch.set_num_threads(1)  # small networks: threads cost more than they give
-    env = gym.make(ENV_ID)
-    model = SAC(
-        "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        learning_rate=1e-3, buffer_size=1_000_000, batch_size=256, gamma=0.95, tau=0.05,
-        learning_starts=1000, policy_kwargs={"net_arch": [64, 64]}, seed=args.seed,
-        verbose=args.verbose,
-    )  # fmt: skip
+    model = make_model(gym.make(ENV_ID), args.seed, args.verbose)
     start = time.perf_counter()
     model.learn(total_timesteps=args.steps, log_interval=20)
     wall = time.perf_counter() - start
