@@ -1,13 +1,26 @@
-"""The reach env's step rate against bare MuJoCo stepping of the same model, in the same run.
+"""The reach env's speed: physics steps against bare MuJoCo, and transitions against Reacher-v5.
 
 Baselines, measured here: a bare ``mj_step`` loop and a bare ``mujoco.batch`` step of N = 16
 simulations (on as many threads as the env's loop uses) of the env's PUMA 560 model, and
 gymnasium's ``Reacher-v5`` (``gymnasium[mujoco]``, a test extra) against bare ``mj_step`` on its
 own model. Each env runs random actions through ``gymnasium.make`` / ``make_vec`` (with their
-wrappers and autoreset) and is counted in physics steps per second: env steps/s times the
-physics steps per env step (``control_dt / timestep`` = 40 here; Reacher's ``frame_skip`` = 2).
-The ratio to bare stepping of the same model is what the targets are set on: single env ≥ 0.3x,
-vector env (N = 16) ≥ 0.6x. Every figure is the median of ``REPEATS`` interleaved rounds.
+wrappers and autoreset).
+
+Two tables from the same rounds:
+
+- physics steps per second: env steps/s times the physics steps per env step (``control_dt /
+  timestep`` = 40 here; Reacher's ``frame_skip`` = 2), as a ratio to bare stepping of the same
+  model; targets: single env >= 0.3x, vector env (N = 16) >= 0.6x;
+- transitions per second, the unit RL users read (env steps times sub-envs: what a learner
+  gets), of the single env, the native vector env (N = 16), ``Reacher-v5`` and gymnasium's
+  ``SyncVectorEnv`` of 16 ``Reacher-v5``; each vector env's speed-up over its single env is the
+  median and min-max of the rounds' ratios (the two are timed one after the other in each round).
+  Target: the native vector env >= 2x the single env's transitions per second on 2 quiet cores.
+
+Every figure is the median [min-max] of ``REPEATS`` rounds, each timing every env in turn
+(alternated, so a busy spell hits all of them). The machine's load average (``uptime``) before
+and after is printed with them: on shared cores the vector env's threads wait for the CPU, and
+its speed-up shrinks toward 1x.
 
 Run: ``.venv/bin/python benchmarks/env.py``
 """
@@ -102,8 +115,23 @@ def _vector_steps(env: gym.vector.VectorEnv, per_step: int) -> Callable[[], int]
     return run
 
 
+SINGLE, VECTOR = "PumaReach-v0", f"PumaReach-v0 vector N={N}"
+REACHER, REACHER_VECTOR = "Reacher-v5", f"Reacher-v5 SyncVectorEnv N={N}"
+SPEEDUP_TARGET = 2.0  # the native vector env's transitions/s over the single env's
+
+
+def _spread(values: list[float], fmt: str = ",.0f") -> str:
+    """``median [min-max]`` of values."""
+    return f"{statistics.median(values):{fmt}} [{min(values):{fmt}}-{max(values):{fmt}}]"
+
+
+def _load() -> str:
+    """The 1, 5 and 15 minute load averages, as ``uptime`` prints them."""
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> None:
-    """Measure every rate in interleaved rounds and print them with their ratios."""
+    """Measure every rate in alternated rounds and print both tables."""
     model = load("puma560").model
     q0 = keyframe_qpos(model, "home")
     single = gym.make(ENV_ID)
@@ -112,33 +140,39 @@ def main() -> None:
     runs: dict[str, Callable[[], int]] = {
         "bare mj_step (PUMA 560)": _bare_step(model, q0),
         f"bare mujoco.batch N={N} (PUMA 560)": _bare_batch(model, q0, ticks),
-        "PumaReach-v0": _env_steps(single, ticks),
-        f"PumaReach-v0 vector N={N}": _vector_steps(vector, ticks),
+        SINGLE: _env_steps(single, ticks),
+        VECTOR: _vector_steps(vector, ticks),
     }
+    per_transition = {SINGLE: ticks, VECTOR: ticks}  # physics steps per transition
     try:
-        reacher = gym.make("Reacher-v5")
+        reacher = gym.make(REACHER)
         frame_skip = int(reacher.unwrapped.frame_skip)  # type: ignore[attr-defined]
         base = reacher.unwrapped
         runs["bare mj_step (Reacher)"] = _bare_step(base.model, base.init_qpos)  # type: ignore[attr-defined]
-        runs["Reacher-v5"] = _env_steps(reacher, frame_skip)
+        runs[REACHER] = _env_steps(reacher, frame_skip)
+        sync = gym.make_vec(REACHER, num_envs=N, vectorization_mode="sync")
+        runs[REACHER_VECTOR] = _vector_steps(sync, frame_skip)
+        per_transition |= {REACHER: frame_skip, REACHER_VECTOR: frame_skip}
     except Exception as exc:  # gymnasium[mujoco] missing: imageio
         print(f"Reacher-v5 left out ({exc}); it is in the test extra: make test")
+    load_before = _load()
     samples: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(REPEATS):
         for name, run in runs.items():
             samples[name].append(_rate(run))
+    load_after = _load()
     rate = {name: statistics.median(v) for name, v in samples.items()}
     baseline = {
-        "PumaReach-v0": "bare mj_step (PUMA 560)",
-        f"PumaReach-v0 vector N={N}": f"bare mujoco.batch N={N} (PUMA 560)",
-        "Reacher-v5": "bare mj_step (Reacher)",
+        SINGLE: "bare mj_step (PUMA 560)",
+        VECTOR: f"bare mujoco.batch N={N} (PUMA 560)",
+        REACHER: "bare mj_step (Reacher)",
     }
-    per_env = {"PumaReach-v0": ticks, f"PumaReach-v0 vector N={N}": ticks * N}
-    if "Reacher-v5" in rate:
-        per_env["Reacher-v5"] = frame_skip
-    print(f"physics steps per second, median of {REPEATS} interleaved rounds "
+    per_env = {SINGLE: ticks, VECTOR: ticks * N, REACHER: per_transition.get(REACHER, 1)}
+    print(f"physics steps per second, median of {REPEATS} alternated rounds "
           f"({os.cpu_count()} cores, {ticks} physics steps per PumaReach step)")  # fmt: skip
     for name, value in rate.items():
+        if name == REACHER_VECTOR:
+            continue
         line = f"  {name:34s} {value:12,.0f} physics steps/s"
         if name in baseline:
             ratio = value / rate[baseline[name]]
@@ -146,6 +180,18 @@ def main() -> None:
             if name in TARGETS:
                 verdict = "meets" if ratio >= TARGETS[name] else "MISSES"
                 line += f"  ({verdict} the {TARGETS[name]}x target)"
+        print(line)
+    print(f"\ntransitions per second (env steps x sub-envs), median [min-max] of {REPEATS} "
+          f"alternated rounds; load average {load_before} before, {load_after} after")  # fmt: skip
+    ones = {VECTOR: SINGLE, REACHER_VECTOR: REACHER}
+    for name, step in per_transition.items():
+        line = f"  {name:34s} {_spread([v / step for v in samples[name]]):>26s} transitions/s"
+        if name in ones:
+            ratios = [v / o for v, o in zip(samples[name], samples[ones[name]], strict=True)]
+            line += f"  {_spread(ratios, '.2f')}x the single env"
+            if name == VECTOR:
+                verdict = "meets" if statistics.median(ratios) >= SPEEDUP_TARGET else "MISSES"
+                line += f" ({verdict} the {SPEEDUP_TARGET:g}x target)"
         print(line)
 
 

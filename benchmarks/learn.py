@@ -36,13 +36,14 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])  # the repository, not benchmarks/
+if sys.path[0] == str(Path(__file__).resolve().parent):  # run as a script: the repository first
+    sys.path[0] = str(Path(__file__).resolve().parents[1])
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym
 
 import ikservo  # noqa: F401  (registers the env ids)
-from benchmarks._learn_curve import CurvePoint, goal_set, plot, summary, write_csv
+from benchmarks._learn_curve import CurvePoint, goal_set, plot, read_csv, summary, write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data"  # the CSVs
@@ -63,6 +64,7 @@ class Plan:
         threads: torch threads per process.
         csv: the CSV written.
         png: the PNG written.
+        replot: the PNG and summary from the CSV, no training.
     """
 
     env_id: str
@@ -74,6 +76,7 @@ class Plan:
     threads: int
     csv: Path
     png: Path
+    replot: bool = False
 
 
 def parser() -> argparse.ArgumentParser:
@@ -90,6 +93,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="", help="names the outputs (default: from the id)")
     p.add_argument("--out", type=Path, default=DATA, help="the CSV's folder (default docs/data)")
     p.add_argument("--png", type=Path, default=None, help="the PNG (default docs/images/...)")
+    replot = "train nothing: the PNG and summary from the CSV already written"
+    p.add_argument("--replot", action="store_true", help=replot)
     return p
 
 
@@ -113,12 +118,24 @@ def read_plan(argv: Sequence[str] | None = None) -> Plan:
     if not name.replace("-", "").replace("_", "").replace(".", "").isalnum():
         p.error(f"--name: {name!r} is not allowed; allowed: letters, digits, '-', '_', '.'")
     png = a.png if a.png is not None else IMAGES / f"learn_{name}.png"
+    csv = a.out / f"learn_{name}.csv"
+    if a.replot and not csv.is_file():
+        p.error(f"--replot: {csv} does not exist; allowed: after a run wrote it")
     return Plan(a.env_id, a.steps, tuple(a.seeds), a.eval_every, a.eval_goals, a.jobs, a.threads,
-                a.out / f"learn_{name}.csv", png)  # fmt: skip
+                csv, png, a.replot)  # fmt: skip
 
 
-def train(plan: Plan, seed: int) -> list[CurvePoint]:
-    """Train one seed for the budget, evaluating on the goal set as it goes; the curve's points."""
+def train(
+    plan: Plan, seed: int, written: list[CurvePoint] | None = None
+) -> list[CurvePoint]:  # fmt: skip
+    """Train one seed for the budget, evaluating on the goal set as it goes; the curve's points.
+
+    Args:
+        plan: what to train.
+        seed: the training seed.
+        written: in-process runs: the points of the seeds before; with it, the CSV is rewritten
+            after every evaluation (an interrupted run keeps its curve so far).
+    """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -136,6 +153,8 @@ def train(plan: Plan, seed: int) -> list[CurvePoint]:
         rate, dist, angle = evaluate(model, eval_env, goals)
         wall = time.perf_counter() - start
         points.append(CurvePoint(plan.env_id, seed, step, rate, dist, angle, wall))
+        if written is not None:
+            write_csv(plan.csv, written + points)
         print(f"  {plan.env_id} seed {seed} step {step}: success {rate:.0%}, "
               f"final distance {dist * 100:.2f} cm ({wall:.0f} s)", flush=True)  # fmt: skip
 
@@ -156,14 +175,21 @@ def train(plan: Plan, seed: int) -> list[CurvePoint]:
 def main(argv: Sequence[str] | None = None) -> None:
     """Check the arguments, train every seed, write the CSV and PNG, print the summary."""
     plan = read_plan(argv)
-    print(f"{plan.env_id}: {len(plan.seeds)} seeds x {plan.steps} env steps, "
-          f"{plan.jobs} at once, {plan.threads} torch thread(s) each", flush=True)  # fmt: skip
+    if plan.replot:
+        saved = read_csv(plan.csv)
+        seeds = sorted({p.seed for p in saved})
+        plot(saved, plan.png, f"{plan.env_id}: SAC + HER, seeds {seeds}")
+        print(summary(saved, max(p.step for p in saved)))
+        return
+    jobs = min(plan.jobs, len(plan.seeds))
+    print(f"{plan.env_id}: {len(plan.seeds)} seed(s) x {plan.steps} env steps, "
+          f"{jobs} at once, {plan.threads} torch thread(s) each", flush=True)  # fmt: skip
     points: list[CurvePoint] = []
-    if plan.jobs == 1 or len(plan.seeds) == 1:
+    if jobs == 1:
         for seed in plan.seeds:
-            points += train(plan, seed)
+            points += train(plan, seed, points)
     else:
-        with ProcessPoolExecutor(plan.jobs, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
             for curve in pool.map(train, [plan] * len(plan.seeds), plan.seeds):
                 points += curve
     write_csv(plan.csv, points)
