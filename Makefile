@@ -21,7 +21,7 @@ TORCH_PIN   := \# installed apart, by make rl:
 # 2.9 ran with it); PyPI's default Linux build of a newer torch brings several GB of CUDA wheels.
 TORCH_VERSION := 2.13.0
 
-.PHONY: demo test lint typecheck pytest bench pictures lock test-latest rl clean
+.PHONY: demo test lint typecheck pytest bench pictures lock test-latest rl learn clean
 
 # INSTALL=lock (the default): exactly the locked versions, nothing resolved; the venv is made anew
 # when the lock or the build files change, so it holds the locked set and nothing else.
@@ -82,6 +82,14 @@ rl: $(BIN)/.installed
 	$(BIN)/python -m pip install --quiet "$$(sed -n 's/^$(TORCH_PIN)//p' $(RL_LOCK) | cut -d' ' -f1)"
 	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(RL_LOCK)
 	$(BIN)/python -m pip check
+
+# The README's learning curves (SAC + HER, benchmarks/learn.py): docs/data/learn_<id>.csv and
+# docs/images/learn_<id>.png per id, with the seeds and budgets the README states. Hours of CPU on
+# 2 cores (about 70 env steps/s per seed on a quiet core); the rl extra first.
+learn: rl
+	nice $(BIN)/python benchmarks/learn.py ikservo/PumaReach-v1 --steps 20000 --eval-every 2000 --seeds 0 1 2 --jobs 3
+	nice $(BIN)/python benchmarks/learn.py ikservo/PumaReach-v0 --steps 100000 --eval-every 5000 --seeds 0
+	nice $(BIN)/python benchmarks/learn.py ikservo/PumaPoseReach-v0 --steps 30000 --eval-every 3000 --seeds 0
 
 # A dependency bump: `make lock`, then `make test` (re-record the golden files if only the toolchain
 # moved them: .venv/bin/python -m tests.sim.golden.record), and commit the three together.

@@ -119,22 +119,34 @@ def read_plan(argv: Sequence[str] | None = None) -> Plan:
         p.error(f"--name: {name!r} is not allowed; allowed: letters, digits, '-', '_', '.'")
     png = a.png if a.png is not None else IMAGES / f"learn_{name}.png"
     csv = a.out / f"learn_{name}.csv"
-    if a.replot and not csv.is_file():
+    if a.replot and not (csv.is_file() or any(part_of(csv, k).is_file() for k in a.seeds)):
         p.error(f"--replot: {csv} does not exist; allowed: after a run wrote it")
     return Plan(a.env_id, a.steps, tuple(a.seeds), a.eval_every, a.eval_goals, a.jobs, a.threads,
                 csv, png, a.replot)  # fmt: skip
 
 
+def part_of(csv: Path, seed: int) -> Path:
+    """Where a seed trained in its own process writes its points as it goes."""
+    return csv.with_name(f"{csv.stem}.seed{seed}.csv")
+
+
+def train_apart(plan: Plan, seed: int) -> list[CurvePoint]:
+    """:func:`train` in a worker process: its points go to its own part file as it goes."""
+    return train(plan, seed, [], part_of(plan.csv, seed))
+
+
 def train(
-    plan: Plan, seed: int, written: list[CurvePoint] | None = None
+    plan: Plan, seed: int, written: list[CurvePoint] | None = None, path: Path | None = None
 ) -> list[CurvePoint]:  # fmt: skip
     """Train one seed for the budget, evaluating on the goal set as it goes; the curve's points.
 
     Args:
         plan: what to train.
         seed: the training seed.
-        written: in-process runs: the points of the seeds before; with it, the CSV is rewritten
-            after every evaluation (an interrupted run keeps its curve so far).
+        written: the points to write before this seed's (the seeds before, in one process);
+            with it, the CSV is rewritten after every evaluation, so an interrupted run keeps
+            its curve so far.
+        path: where to write them (default: the plan's CSV).
     """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -154,7 +166,7 @@ def train(
         wall = time.perf_counter() - start
         points.append(CurvePoint(plan.env_id, seed, step, rate, dist, angle, wall))
         if written is not None:
-            write_csv(plan.csv, written + points)
+            write_csv(path or plan.csv, written + points)
         print(f"  {plan.env_id} seed {seed} step {step}: success {rate:.0%}, "
               f"final distance {dist * 100:.2f} cm ({wall:.0f} s)", flush=True)  # fmt: skip
 
@@ -176,7 +188,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Check the arguments, train every seed, write the CSV and PNG, print the summary."""
     plan = read_plan(argv)
     if plan.replot:
-        saved = read_csv(plan.csv)
+        parts = [part_of(plan.csv, seed) for seed in plan.seeds]
+        saved = read_csv(plan.csv) if plan.csv.is_file() else []
+        saved += [p for part in parts if part.is_file() for p in read_csv(part)]
         seeds = sorted({p.seed for p in saved})
         plot(saved, plan.png, f"{plan.env_id}: SAC + HER, seeds {seeds}")
         print(summary(saved, max(p.step for p in saved)))
@@ -190,9 +204,11 @@ def main(argv: Sequence[str] | None = None) -> None:
             points += train(plan, seed, points)
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-            for curve in pool.map(train, [plan] * len(plan.seeds), plan.seeds):
+            for curve in pool.map(train_apart, [plan] * len(plan.seeds), plan.seeds):
                 points += curve
     write_csv(plan.csv, points)
+    for seed in plan.seeds:
+        part_of(plan.csv, seed).unlink(missing_ok=True)
     plot(points, plan.png, f"{plan.env_id}: SAC + HER, seeds {list(plan.seeds)}")
     print(summary(points, plan.steps))
     shown = [p.relative_to(ROOT) if p.is_relative_to(ROOT) else p for p in (plan.csv, plan.png)]
