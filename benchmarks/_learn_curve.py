@@ -174,12 +174,20 @@ def summary(points: Sequence[CurvePoint], budget: int, target: float = 0.9) -> s
     return line
 
 
-def plot(points: Sequence[CurvePoint], path: Path, title: str) -> None:
-    """Success rate and final distance against env steps (median and min-max over seeds), PNG."""
+def plot(points: Sequence[CurvePoint], path: Path, title: str, threshold_m: float) -> None:
+    """Success rate and final distance against env steps (median and min-max over seeds), PNG.
+
+    Args:
+        points: the curve's points, every seed's.
+        path: the PNG written.
+        title: its title.
+        threshold_m: the env's ``distance_threshold``, drawn on the distance plot [m].
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
     from PIL import Image
 
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True)
@@ -194,7 +202,13 @@ def plot(points: Sequence[CurvePoint], path: Path, title: str) -> None:
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)
     top.set_ylim(-2, 102)
+    line = bottom.axhline(threshold_m * 100.0, color="k", linestyle="--", linewidth=0.8,
+                          label=f"distance_threshold {threshold_m * 100:g} cm")  # fmt: skip
     bottom.set_yscale("log")
+    bottom.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    bottom.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    bottom.yaxis.set_minor_formatter(NullFormatter())
+    bottom.legend(handles=[line], loc="lower left", fontsize=8)
     bottom.set_xlabel("env steps")
     top.legend(loc="lower right", fontsize=8)
     fig.suptitle(title, fontsize=10)

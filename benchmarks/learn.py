@@ -125,6 +125,14 @@ def read_plan(argv: Sequence[str] | None = None) -> Plan:
                 csv, png, a.replot)  # fmt: skip
 
 
+def threshold(env_id: str) -> float:
+    """The id's ``distance_threshold`` [m], as its env has it."""
+    env = gym.make(env_id)
+    value = float(env.unwrapped.config.distance_threshold)  # type: ignore[attr-defined]
+    env.close()
+    return value
+
+
 def part_of(csv: Path, seed: int) -> Path:
     """Where a seed trained in its own process writes its points as it goes."""
     return csv.with_name(f"{csv.stem}.seed{seed}.csv")
@@ -192,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         saved = read_csv(plan.csv) if plan.csv.is_file() else []
         saved += [p for part in parts if part.is_file() for p in read_csv(part)]
         seeds = sorted({p.seed for p in saved})
-        plot(saved, plan.png, f"{plan.env_id}: SAC + HER, seeds {seeds}")
+        plot(saved, plan.png, f"{plan.env_id}: SAC + HER, seeds {seeds}", threshold(plan.env_id))
         print(summary(saved, max(p.step for p in saved)))
         return
     jobs = min(plan.jobs, len(plan.seeds))
@@ -209,7 +217,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     write_csv(plan.csv, points)
     for seed in plan.seeds:
         part_of(plan.csv, seed).unlink(missing_ok=True)
-    plot(points, plan.png, f"{plan.env_id}: SAC + HER, seeds {list(plan.seeds)}")
+    plot(
+        points,
+        plan.png,
+        f"{plan.env_id}: SAC + HER, seeds {list(plan.seeds)}",
+        threshold(plan.env_id),
+    )
     print(summary(points, plan.steps))
     shown = [p.relative_to(ROOT) if p.is_relative_to(ROOT) else p for p in (plan.csv, plan.png)]
     print(f"wrote {shown[0]}, {shown[1]}")

@@ -132,7 +132,7 @@ def test_band_and_summary_are_median_and_range_over_seeds(tmp_path: Path) -> Non
     assert f"success {last[1]:.0%} median ({last[0]:.0%}-{last[2]:.0%} over seeds)" in text
     assert "seeds 0, 1, 2" in text and "angle" not in text
     png = tmp_path / "curve.png"
-    plot(points, png, "test")
+    plot(points, png, "test", 0.05)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
