@@ -28,10 +28,8 @@ import numpy.typing as npt
 
 from ikservo.ik.chain import Chain
 from ikservo.models.errors import ConfigError
-from ikservo.models.loader import PAYLOAD_PLACEHOLDER_KG, load
+from ikservo.models.loader import load
 from ikservo.sim.env import ENV_ID
-from ikservo.sim.env.config import ReachConfig
-from ikservo.sim.env.core import MODEL
 
 Array = npt.NDArray[np.float64]
 CAMERA = {"lookat": (0.35, -0.15, 0.55), "distance": 2.0, "azimuth": -120.0, "elevation": -15.0}
@@ -61,12 +59,6 @@ class SceneRenderer:
         width: image width [px].
         height: image height [px].
     """
-
-    @classmethod
-    def of(cls, config: ReachConfig) -> SceneRenderer:
-        """The renderer of an env: its image size, the payload sphere where it has one."""
-        payload = PAYLOAD_PLACEHOLDER_KG if config.has_payload else 0.0
-        return cls(MODEL, payload, config.width, config.height)
 
     def __init__(self, model_name: str, payload_kg: float, width: int, height: int) -> None:
         """Load the rendering model (the arm and one target marker)."""
