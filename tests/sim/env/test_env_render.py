@@ -2,7 +2,8 @@
 
 The ``human`` tests open the window for real on a virtual display: an Xvfb server of their own
 (Debian's ``xvfb``; ``.ci/run`` installs it), found on PATH, started with ``-displayfd`` on a free
-display number and stopped at the end. The window is glfw's, beside MuJoCo's EGL contexts of the
+display number (``-noreset``: no server reset, refusing connections, when the last window
+closes) and stopped at the end. The window is glfw's, beside MuJoCo's EGL contexts of the
 offscreen modes (CI exports MUJOCO_GL=egl): the two coexist in one process. The screen is read
 back with Pillow's X11 grab, so a window that opens but draws nothing fails. Without Xvfb the
 tests are skipped, saying so.
@@ -82,7 +83,7 @@ def display() -> Iterator[str]:
     read, write = os.pipe()
     server = subprocess.Popen(
         [xvfb, "-displayfd", str(write), "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24",
-         "-nolisten", "tcp"],
+         "-nolisten", "tcp", "-noreset"],
         pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
     )  # fmt: skip
     os.close(write)
