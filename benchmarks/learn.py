@@ -19,7 +19,8 @@ networks are 64 x 64, and a second thread costs more than it gives (``--threads`
 Needs the ``rl`` extra (not in ``make test``, not in CI)::
 
     make rl
-    nice .venv/bin/python benchmarks/learn.py ikservo/PumaReach-v1 --steps 20000 --seeds 0 1 2
+    nice .venv/bin/python benchmarks/learn.py ikservo/PumaReach-v1 --steps 20000 --eval-every 2000 \
+        --seeds 0 1 2 --jobs 3     # the README's 5 cm curve (make learn: all three)
 
 Arguments are checked before anything trains; a mistake is one line naming it, exit code 2.
 """
