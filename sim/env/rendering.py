@@ -27,9 +27,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.ik.chain import Chain
-from ikservo.models.errors import ConfigError
 from ikservo.models.loader import load
-from ikservo.sim.env import ENV_ID
+from ikservo.sim.env.naming import InputError
 
 Array = npt.NDArray[np.float64]
 CAMERA = {"lookat": (0.35, -0.15, 0.55), "distance": 2.0, "azimuth": -120.0, "elevation": -15.0}
@@ -39,13 +38,13 @@ def check_display(render_mode: str | None) -> None:
     """Refuse ``human`` rendering where there is no display.
 
     Raises:
-        ConfigError: naming render_mode and the headless modes.
+        InputError: naming render_mode and the headless modes (the env adds its id).
     """
     if render_mode == "human" and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     ):
-        raise ConfigError(
-            f"{ENV_ID}: render_mode: 'human' needs a display (DISPLAY is not set); "
+        raise InputError(
+            "render_mode: 'human' needs a display (DISPLAY is not set); "
             "headless, use 'rgb_array' or 'depth_array' (MUJOCO_GL=egl)"
         )
 
