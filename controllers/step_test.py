@@ -2,9 +2,8 @@
 
 :func:`simulate_joint_step` steps one joint's setpoint while the servos hold the others, and
 measures the response with python-control's ``step_info`` (names as there). :func:`manual_tuning`
-automates the textbook procedure: raise kp until the joint roughly reaches the target (oscillation
-expected), then kd until it is stable, then ki until the steady-state error against gravity is gone,
-recording every trial.
+automates the textbook procedure (kp until the joint roughly reaches the target, then kd until it is
+stable, then ki until the steady-state error against gravity is gone), recording every trial.
 """
 
 from __future__ import annotations
@@ -14,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import control
 import mujoco
+import mujoco.batch
 import numpy as np
 import numpy.typing as npt
 
@@ -100,7 +100,7 @@ def simulate_joint_steps(
     q0: npt.ArrayLike | None = None,
     gravity_compensation: bool = True,
 ) -> list[StepResponse]:
-    """:func:`simulate_joint_step` for several steps at once: one MjData each, one servo batch.
+    """:func:`simulate_joint_step` for several steps at once: one ``mujoco.batch``, one servo batch.
 
     Step b steps ``joints[b]`` by ``sizes[b]`` with ``gains[b]``; each response is the one
     :func:`simulate_joint_step` gives alone (the same operations on each simulation's numbers),
@@ -112,10 +112,12 @@ def simulate_joint_steps(
     B = len(joints)
     ks = np.array([chain.joint_names.index(j) for j in joints])
     start = model.qpos0[chain.qpos_adr] if q0 is None else np.asarray(q0, dtype=np.float64)
-    datas = [mujoco.MjData(model) for _ in range(B)]
-    for data in datas:
-        data.qpos[chain.qpos_adr] = start
-        mujoco.mj_forward(model, data)
+    # one mujoco.batch of B simulations: bit-identical to B MjData stepped one by one
+    batch = mujoco.batch.Batch(model, B, nthread=1)
+    batch.reset()
+    qpos, qvel, ctrl, clock = (batch.bind(f) for f in ("qpos", "qvel", "ctrl", "time"))
+    qpos[:, chain.qpos_adr] = start
+    batch.forward()
     servo = servo_for(model, chain, gains[0], B)
     servo.set_gains((np.stack([g.kp for g in gains]), np.stack([g.ki for g in gains]),
                      np.stack([g.kd for g in gains])))  # fmt: skip
@@ -127,16 +129,14 @@ def simulate_joint_steps(
     )
     actuators = joint_actuators(model, chain.joint_ids)
     target = np.tile(start, (B, 1))
-    target[np.arange(B), ks] += np.asarray(sizes, dtype=np.float64)
+    rows = np.arange(B)
+    target[rows, ks] += np.asarray(sizes, dtype=np.float64)
     steps = round(duration / model.opt.timestep)
     t, y = np.empty(steps + 1), np.empty((B, steps + 1))
-    q, qd = np.empty((B, chain.n)), np.empty((B, chain.n))
-    zeros = np.zeros(chain.n)
-    saturated = np.zeros(B, dtype=np.int64)
+    zeros, saturated = np.zeros(chain.n), np.zeros(B, dtype=np.int64)
     for i in range(steps + 1):
-        for b, data in enumerate(datas):
-            q[b], qd[b] = data.qpos[chain.qpos_adr], data.qvel[chain.dof_adr]
-        t[i], y[:, i] = datas[0].time, q[np.arange(B), ks] - start[ks]
+        q, qd = qpos[:, chain.qpos_adr], qvel[:, chain.dof_adr]
+        t[i], y[:, i] = clock[0], q[rows, ks] - start[ks]
         if i == steps:
             break
         tau_ff = (
@@ -146,9 +146,8 @@ def simulate_joint_steps(
         )
         tau = servo.update(target, q, qd, tau_ff=tau_ff)
         saturated += servo.out.saturated.any(axis=1)
-        for b, data in enumerate(datas):
-            data.ctrl[actuators] = tau[b]
-            mujoco.mj_step(model, data)
+        ctrl[:, actuators] = tau
+        batch.step()
     return [
         replace(
             measure_step(joints[b], t, y[b], sizes[b]), saturation_fraction=saturated[b] / steps
@@ -242,7 +241,9 @@ def manual_tuning_joints(
     """:func:`manual_tuning` on each of ``joints``, each on its own, run in lockstep.
 
     Every joint's procedure is the one :func:`manual_tuning` runs alone; their trials are
-    simulated together (:func:`simulate_joint_steps`), one round of steps at a time.
+    simulated together (:func:`simulate_joint_steps`), a round at a time: a joint's next 1, 2,
+    4 … values (each the last doubled) while its stage goes on; those after the trial that ends
+    the stage are dropped unrecorded: the trials of one at a time, in about log2 as many rounds.
     """
     for joint in joints:
         if joint not in chain.joint_names:
@@ -259,26 +260,41 @@ def manual_tuning_joints(
     stage = dict.fromkeys(joints, 0)
     tries = dict.fromkeys(joints, 0)
     value = {j: stages[0][2] * inertia[j] for j in joints}
+    ahead = dict.fromkeys(joints, 1)  # the next values a joint tries in this round (doubling)
     trials: dict[str, list[TuningTrial]] = {j: [] for j in joints}
     while active := [j for j in joints if stage[j] < len(stages)]:
-        sets = []
+        sets, owners, values = [], [], []  # a PIDGains, its joint and the value tried, per step
         for j in active:
-            k = chain.joint_names.index(j)
-            gains[j][stages[stage[j]][1]] = value[j]
-            kp, ki, kd = (hold.kp.copy(), hold.ki.copy(), hold.kd.copy())
-            kp[k], ki[k], kd[k] = gains[j]
-            sets.append(PIDGains(kp, ki, kd))
-        sizes = [size] * len(active)
-        responses = simulate_joint_steps(model, chain, sets, active, sizes, duration, start, False)
-        for j, r in zip(active, responses, strict=True):
-            name, _, _, goal = stages[stage[j]]
+            k, slot = chain.joint_names.index(j), stages[stage[j]][1]
+            v = value[j]
+            for _ in range(min(ahead[j], max_trials - tries[j])):
+                tried = list(gains[j])
+                tried[slot] = v
+                kp, ki, kd = (hold.kp.copy(), hold.ki.copy(), hold.kd.copy())
+                kp[k], ki[k], kd[k] = tried
+                sets.append(PIDGains(kp, ki, kd))
+                owners.append(j)
+                values.append(v)
+                v *= 2.0
+        sizes = [size] * len(sets)
+        responses = simulate_joint_steps(model, chain, sets, owners, sizes, duration, start, False)
+        done: set[str] = set()
+        for j, v, r in zip(owners, values, responses, strict=True):
+            if j in done:  # its stage ended on an earlier value of this round: not tried
+                continue
+            name, slot, _, goal = stages[stage[j]]
+            gains[j][slot] = v
             ok = bool(goal(r))
             trials[j].append(TuningTrial(name, gains[j][0], gains[j][1], gains[j][2], r, ok))
             tries[j] += 1
             if ok or tries[j] == max_trials:
-                stage[j], tries[j] = stage[j] + 1, 0
+                stage[j], tries[j], ahead[j] = stage[j] + 1, 0, 1
                 if stage[j] < len(stages):
                     value[j] = stages[stage[j]][2] * inertia[j]
+                done.add(j)
             else:
-                value[j] *= 2.0
+                value[j] = v * 2.0
+        for j in active:
+            if j not in done:
+                ahead[j] *= 2
     return trials
