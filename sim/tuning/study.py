@@ -27,7 +27,8 @@ from optuna.storages import BaseStorage
 from ikservo.controllers.placement import JointPlant, joint_plants
 from ikservo.models.errors import ConfigError
 from ikservo.sim.planning.plan import Plan
-from ikservo.sim.tuning.baselines import Baselines, compute_baselines
+from ikservo.sim.tuning.baseline_cache import cached_baselines
+from ikservo.sim.tuning.baselines import Baselines
 from ikservo.sim.tuning.evaluate import Evaluator
 from ikservo.sim.tuning.margins import MarginLimits
 from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
@@ -250,8 +251,9 @@ def _create(
     check_same(s, study, setup)  # again: another process may have completed it since
     if ATTR + "space" in (stored := study.user_attrs):  # "space", set last, marks it complete
         return study, Baselines.from_dict(stored[ATTR + "baselines"])
-    say("computing the baselines (pole placement, the manual procedure)")
-    baselines = compute_baselines(setup.plans[0], setup.plants)
+    baselines, cached = cached_baselines(setup.plans[0], setup.plants)  # baseline_cache.py
+    how = "from the cache" if cached else "computed"
+    say(f"the baselines (pole placement, the manual procedure): {how}")
     study.set_user_attr(ATTR + "baselines", baselines.as_dict())
     for key in ("objectives", "scenarios", "robust", "space"):
         study.set_user_attr(ATTR + key, setup.stored[key])

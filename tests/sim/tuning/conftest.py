@@ -19,3 +19,11 @@ def postgres() -> Iterator[str]:
         pytest.skip("PostgreSQL is not installed (apt-get install postgresql)")
     with throwaway_server() as url:
         yield url
+
+
+@pytest.fixture(scope="session", autouse=True)
+def baselines_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Every tuning test (and its worker processes) caches baselines in one session folder."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
+        yield
