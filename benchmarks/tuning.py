@@ -24,8 +24,13 @@
 Both comparisons alternate their two sides (the machine is shared) and report medians and the
 spread of the per-round ratios.
 
+Part 2 runs the tool twice per seed: with an empty baselines cache (``XDG_CACHE_HOME``, a first
+study of this arm: the baselines are computed) and again with the cache it filled (a later study:
+they are read), each against the bare script of the same round.
+
 Run: ``.venv/bin/python benchmarks/tuning.py`` (``--bare SEED``: the script alone, printing its
-best value).
+best value; ``--end-to-end``: parts 0 and 2 only; ``--phases CACHE_DIR``: part 3 alone, where
+one run spends its time, with that baselines cache: an empty folder computes them).
 """
 
 from __future__ import annotations
@@ -126,10 +131,10 @@ def _tuning_rate(folder: Path) -> tuple[float, float]:
     return p.steps_per_second, p.physics_steps / p.steps_per_second / p.told
 
 
-def _seconds(argv: list[str]) -> tuple[float, str]:
+def _seconds(argv: list[str], env: dict[str, str] | None = None) -> tuple[float, str]:
     """Wall seconds of a command, and its standard output."""
     start = time.perf_counter()
-    done = subprocess.run(argv, check=True, capture_output=True, text=True)
+    done = subprocess.run(argv, check=True, capture_output=True, text=True, env=env)
     return time.perf_counter() - start, done.stdout
 
 
@@ -165,29 +170,40 @@ def throughput() -> None:
 
 
 def end_to_end(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
-    """Print part 2: the tool and the bare script, alternating, one round per seed."""
+    """Print part 2: the tool (cold and warm cache) and the bare script, alternating, per seed."""
     ikservo = str(Path(sys.executable).parent / "ikservo")
     scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-e2e-"))
-    tool_s, bare_s, rows = [], [], []
+    times: dict[str, list[float]] = {"cold": [], "warm": [], "bare": []}
+    rows = []
     for seed in seeds:
-        out = scratch / f"s{seed}"
-        t, stdout = _seconds([ikservo, "tune", *STUDY, "--seed", str(seed), "--out", str(out)])
-        b, best = _seconds([sys.executable, __file__, "--bare", str(seed)])
+        cache = scratch / f"cache{seed}"  # empty: the baselines are computed (a first study)
+        env = {**os.environ, "XDG_CACHE_HOME": str(cache)}
+        run = [ikservo, "tune", *STUDY, "--seed", str(seed), "--out"]
+        cold, stdout = _seconds([*run, str(scratch / f"cold{seed}")], env)
+        bare, best = _seconds([sys.executable, __file__, "--bare", str(seed)])
+        warm, _ = _seconds([*run, str(scratch / f"warm{seed}")], env)  # the cache filled
         line = next(x for x in stdout.splitlines() if x.startswith("top trials:"))
         tool_best = line.split("(")[1].split(")")[0]
-        tool_s.append(t)
-        bare_s.append(b)
-        rows.append(f"   seed {seed}: tool {t:.1f} s (best {tool_best}), bare {b:.1f} s "
-                    f"(best {float(best):.5g}), ratio {t / b:.2f}")  # fmt: skip
+        for key, value in (("cold", cold), ("warm", warm), ("bare", bare)):
+            times[key].append(value)
+        rows.append(f"   seed {seed}: tool {cold:.1f} s cold, {warm:.1f} s warm "
+                    f"(best {tool_best}), bare {bare:.1f} s (best {float(best):.5g}); "
+                    f"ratios {cold / bare:.2f}, {warm / bare:.2f}")  # fmt: skip
     shutil.rmtree(scratch)
-    ratios = [t / b for t, b in zip(tool_s, bare_s, strict=True)]
     print(f"2. end to end: ikservo tune {' '.join(STUDY)} --seed S against the bare-Optuna script")
-    print("\n".join(rows))
     print(
-        f"   median: tool {statistics.median(tool_s):.1f} s, bare {statistics.median(bare_s):.1f}"
-        f" s; ratio {statistics.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f};"
-        f" target <= {TARGET_END_TO_END})"
+        "   (cold: a fresh baselines cache, XDG_CACHE_HOME; warm: the same study again, new --out)"
     )
+    print("\n".join(rows))
+    bare_median = statistics.median(times["bare"])
+    print(f"   median: bare {bare_median:.1f} s")
+    for key in ("cold", "warm"):
+        ratios = [t / b for t, b in zip(times[key], times["bare"], strict=True)]
+        print(
+            f"   tool {key}: {statistics.median(times[key]):.1f} s; ratio "
+            f"{statistics.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f}; "
+            f"target <= {TARGET_END_TO_END})"
+        )
 
 
 def bad_number(rounds: int = 5) -> None:
@@ -205,16 +221,74 @@ def bad_number(rounds: int = 5) -> None:
     )
 
 
+def phases(cache: str) -> None:
+    """Print part 3: where one run of the README's study spends its wall time (one process).
+
+    Args:
+        cache: the baselines cache folder (``XDG_CACHE_HOME``); empty: they are computed.
+    """
+    start = time.perf_counter()
+    os.environ["XDG_CACHE_HOME"] = cache
+    import ikservo
+    from ikservo.controllers import step_test
+    from ikservo.sim.tuning import api, outputs, plots, study
+
+    spent: dict[str, float] = {}
+
+    def timed(module: object, name: str, label: str) -> None:
+        inner = getattr(module, name)
+        spent[label] = 0.0  # printed in this order
+
+        def wrapper(*args: object, **kwargs: object) -> object:
+            t = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[label] += time.perf_counter() - t
+
+        setattr(module, name, wrapper)
+
+    timed(api, "_check", "checks and planning")
+    timed(study, "cached_baselines", "baselines (pole placement, manual procedure)")
+    timed(step_test, "simulate_joint_steps", "step simulations (the manual procedure, step plot)")
+    timed(api, "work", "the search (48 trials)")
+    timed(outputs, "compare", "outputs: held-out choice and the three servos again")
+    timed(plots, "_save", "outputs: PNGs written (savefig)")
+    timed(plots, "_step_plot", "outputs: step_response.png (its 6 steps, drawing)")
+    timed(outputs, "write_all", "outputs in all (summary, CSV, TOML, PNGs)")
+    imported = time.perf_counter() - start
+    out = Path(tempfile.mkdtemp(prefix="ikservo-tune-phases-"))
+    study_args = dict(batch=BATCH, holdout="payload_step", seed=0, out=out / "s")
+    ikservo.tune(["disturbance_pulse"], TRIALS, say=lambda s: None, **study_args)  # type: ignore[arg-type]
+    total = time.perf_counter() - start
+    shutil.rmtree(out)
+    print(f"3. phases of ikservo tune {' '.join(STUDY)} --seed 0, one process, cache {cache}:")
+    print(
+        f"   {'imports (ikservo.tune, optuna, mujoco, numba, control ...)':<58} {imported:6.2f} s"
+    )
+    for label, seconds in spent.items():
+        print(f"   {label:<58} {seconds:6.2f} s")
+    print(f"   {'whole process until tune() returned':<58} {total:6.2f} s")
+
+
 def main() -> None:
     """Print the three parts (``--bare SEED``: the bare script alone; ``--bad-number``: part 0)."""
     if sys.argv[1:2] == ["--bare"]:
         print(bare_optuna(int(sys.argv[2])))
         return
+    if sys.argv[1:2] == ["--phases"]:
+        phases(sys.argv[2])
+        return
     bad_number()
     if sys.argv[1:2] == ["--bad-number"]:
         return
     end_to_end()
+    if sys.argv[1:2] == ["--end-to-end"]:
+        return
     throughput()
+    with tempfile.TemporaryDirectory(prefix="ikservo-tune-cache-") as cache:
+        for _ in range(2):  # cold, then warm: each a fresh process
+            subprocess.run([sys.executable, __file__, "--phases", cache], check=True)
 
 
 if __name__ == "__main__":

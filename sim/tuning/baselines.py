@@ -12,7 +12,7 @@
 
 Both keep the first scenario's own anti-windup mode and derivative filter. Computed once, when
 the study is created, and stored with it (``ikservo tune … --trials 0`` computes and writes them
-without tuning).
+without tuning); kept between studies of the same arm by :mod:`~.baseline_cache`.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def _candidate_dict(c: Candidate) -> dict[str, Any]:
 
 
 def compute_baselines(plan: Plan, plants: list[JointPlant]) -> Baselines:
-    """Design both baselines for the plan's arm (about 1.5 s for the PUMA: the manual steps)."""
+    """Design both baselines for the plan's arm (about 1.8 s for the PUMA: the manual steps)."""
     design = DesignSpec()
     placed = place_all(plants, design.bandwidth, design.damping)
     tau, mode = plan.servo.filter_tau, plan.servo.anti_windup.value
