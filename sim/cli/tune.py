@@ -61,37 +61,15 @@ def _settings(args: argparse.Namespace) -> Settings:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    _settings(args)  # a bad number answers now, not after seconds of imports
+    settings = _settings(args)  # a bad number answers now, not after seconds of imports
     import logging
 
     from ikservo.sim.cli.args import collect_from_now
-    from ikservo.sim.tuning import tune
+    from ikservo.sim.tuning.api import tune_settings
 
     collect_from_now()  # a study runs for long: its own garbage is collected as it comes
     logging.getLogger("optuna").setLevel(logging.WARNING)
-    result = tune(
-        args.scenario,
-        args.trials,
-        study=args.study,
-        storage=args.storage,
-        sampler=args.sampler,
-        space=args.space,
-        objective=args.objective,
-        batch=args.batch,
-        workers=args.workers,
-        timeout=args.timeout,
-        out=args.out,
-        record=args.record,
-        overrides=args.set or [],
-        holdout=args.holdout,
-        seed=args.seed,
-        heartbeat=args.heartbeat,
-        total_trials=args.total_trials,
-        noise_seeds=args.noise_seeds,
-        min_gain_margin_db=args.min_gain_margin,
-        min_phase_margin_deg=args.min_phase_margin,
-        max_compliance_db=args.max_compliance,
-    )
+    result = tune_settings(settings)
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
 
 

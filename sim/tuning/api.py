@@ -129,9 +129,6 @@ def tune(
     Raises:
         IkservoError: bad input, or a study made with another space, objective or scenarios.
     """
-    from ikservo.sim.tuning import outputs
-    from ikservo.sim.tuning.kept_warnings import KeptWarnings
-
     texts = (objective,) if isinstance(objective, str) else tuple(objective or ())
     settings = Settings(
         tuple(scenarios),
@@ -156,6 +153,19 @@ def tune(
         min_phase_margin_deg=min_phase_margin_deg,
         max_compliance_db=max_compliance_db,
     )
+    return tune_settings(settings, say)
+
+
+def tune_settings(settings: Settings, say: Callable[[str], None] | None = None) -> TuneResult:
+    """:func:`tune` with its options as one checked :class:`Settings` (what ``ikservo tune`` does).
+
+    Raises:
+        IkservoError: as :func:`tune`.
+    """
+    from ikservo.sim.tuning import outputs
+    from ikservo.sim.tuning.kept_warnings import KeptWarnings
+
+    trials, workers, record = settings.trials, settings.workers, settings.record
     tell = say or _print
     kept = KeptWarnings()
     with kept.keeping():
