@@ -36,6 +36,8 @@ from typing import TYPE_CHECKING
 import rerun as rr
 import rerun.blueprint as rrb
 
+from ikservo.sim.runs.files import cache_folder
+
 if TYPE_CHECKING:
     from ikservo.ik.chain import Chain
 
@@ -196,7 +198,7 @@ def blueprint_file(joints: Joints) -> Path:
     digest = hashlib.sha256(Path(__file__).read_bytes())
     digest.update(f"{rr.__version__}\n{joints!r}".encode())
     name = f"layout-{digest.hexdigest()[:20]}.rbl"
-    cached = _cache_folder() / name
+    cached = cache_folder() / name
     if cached.is_file():
         return cached
     try:
@@ -205,12 +207,6 @@ def blueprint_file(joints: Joints) -> Path:
         folder = Path(tempfile.mkdtemp(prefix="ikservo-blueprint-"))
         atexit.register(shutil.rmtree, folder, ignore_errors=True)
         return _save(joints, folder / name)
-
-
-def _cache_folder() -> Path:
-    """``$XDG_CACHE_HOME/ikservo``, by default ``~/.cache/ikservo``."""
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(root) / "ikservo"
 
 
 def _save(joints: Joints, path: Path) -> Path:

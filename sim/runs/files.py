@@ -2,7 +2,8 @@
 
 :func:`output_file` and :func:`output_folder` check a destination the user named (by its option,
 e.g. ``--out``) before anything is computed, so that a bad path costs nothing;
-:func:`write_text_atomic` writes a file whole or not at all. Run folders, which replace earlier
+:func:`write_text_atomic` writes a file whole or not at all; :func:`cache_folder` is where caches
+that outlive a run go. Run folders, which replace earlier
 runs, have their own rules (:mod:`ikservo.sim.runs.output`).
 """
 
@@ -68,3 +69,9 @@ def write_text_atomic(path: Path, text: str) -> None:
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise ConfigError(f"{shown_path(path)}: cannot write ({exc.strerror or exc})") from None
+
+
+def cache_folder() -> Path:
+    """``$XDG_CACHE_HOME/ikservo``, by default ``~/.cache/ikservo``: caches that outlive a run."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(root) / "ikservo"

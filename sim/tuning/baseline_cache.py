@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import mujoco
@@ -28,7 +27,9 @@ import numpy as np
 
 from ikservo.controllers import gains, pid, placement, step_test
 from ikservo.controllers.placement import JointPlant
+from ikservo.models.errors import ConfigError
 from ikservo.sim.planning.plan import Plan
+from ikservo.sim.runs import files
 from ikservo.sim.scenario.scenario import DesignSpec
 from ikservo.sim.tuning import baselines as baselines_module
 from ikservo.sim.tuning.baselines import Baselines, compute_baselines
@@ -39,8 +40,7 @@ _CODE = (step_test, placement, pid, gains, baselines_module)  # and the servo ke
 
 def cache_folder() -> Path:
     """``$XDG_CACHE_HOME/ikservo/baselines``, by default ``~/.cache/ikservo/baselines``."""
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(root) / "ikservo" / FOLDER
+    return files.cache_folder() / FOLDER
 
 
 def baselines_key(plan: Plan, plants: list[JointPlant]) -> str:
@@ -92,13 +92,9 @@ def cached_baselines(plan: Plan, plants: list[JointPlant]) -> tuple[Baselines, b
         pass  # none yet, or unreadable: computed again below
     baselines = compute_baselines(plan, plants)
     body = json.dumps({"key": key, "baselines": baselines.as_dict()})
-    partial = path.with_name(f".{path.name}.{os.getpid()}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        partial.write_text(body)
-        os.replace(partial, path)  # whole or not at all: two studies may write it at once
-    except OSError:
+        files.write_text_atomic(path, body)  # whole or not at all: two studies may write it
+    except (OSError, ConfigError):
         pass  # a cache that cannot be written: the study still stores its own
-    finally:
-        partial.unlink(missing_ok=True)
     return baselines, False
