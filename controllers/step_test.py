@@ -8,10 +8,10 @@ stable, then ki until the steady-state error against gravity is gone), recording
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import control
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -29,18 +29,18 @@ Array = npt.NDArray[np.float64]
 
 @dataclass(frozen=True)
 class StepResponse:
-    """One simulated step of one joint.
+    """One simulated step of one joint; its metrics are read from the trace when first asked.
+
+    As in python-control's ``step_info`` (which computes them: its import costs about 2 s, so
+    a caller that only draws the trace never pays it), rise time, settling time and overshoot
+    are relative to the response's own final value (here the mean of its last 10 %); NaN when
+    the response never crosses 90 % of a final value on the step's side.
 
     Attributes:
         joint: the stepped joint.
         t: sample times [s], shape (k,).
         y: the joint's displacement from its start [rad], shape (k,).
         size: the step [rad].
-        rise_time: 10-90 % rise time [s] (nan if never reached).
-        settling_time: 2 % settling time [s].
-        overshoot: overshoot over the final value [%].
-        peak: the largest displacement over the step, as a fraction of it.
-        steady_state_error: size − the final value (mean y over the last 10 %) [rad].
         saturation_fraction: fraction of steps in which some joint's torque saturated.
     """
 
@@ -48,12 +48,49 @@ class StepResponse:
     t: Array
     y: Array
     size: float
-    rise_time: float
-    settling_time: float
-    overshoot: float
-    peak: float
-    steady_state_error: float
     saturation_fraction: float = 0.0
+
+    @functools.cached_property
+    def final(self) -> float:
+        """The final value: the mean displacement over the last 10 % [rad] (NaN if not finite)."""
+        if not np.all(np.isfinite(self.y)):
+            return float("nan")
+        return float(self.y[int(0.9 * len(self.y)) :].mean())
+
+    @functools.cached_property
+    def _info(self) -> dict[str, float]:
+        final, y = self.final, self.y
+        usable = np.isfinite(final) and final / self.size > 0.05 and float(np.max(y / final)) > 0.9
+        if not usable:
+            return {}
+        import control
+
+        return dict(control.step_info(y, timepts=self.t, final_output=final))
+
+    @property
+    def rise_time(self) -> float:
+        """10-90 % rise time [s] (NaN if never reached)."""
+        return float(self._info.get("RiseTime", float("nan")))
+
+    @property
+    def settling_time(self) -> float:
+        """2 % settling time [s]."""
+        return float(self._info.get("SettlingTime", float("nan")))
+
+    @property
+    def overshoot(self) -> float:
+        """Overshoot over the final value [%]."""
+        return float(self._info.get("Overshoot", float("nan")))
+
+    @property
+    def peak(self) -> float:
+        """The largest displacement over the step, as a fraction of it."""
+        return float(np.max(self.y) / self.size) if np.isfinite(self.final) else float("nan")
+
+    @property
+    def steady_state_error(self) -> float:
+        """The step size − the final value [rad]."""
+        return self.size - self.final
 
 
 def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains, batch: int = 1) -> PIDServo:
@@ -148,38 +185,7 @@ def simulate_joint_steps(
         saturated += servo.out.saturated.any(axis=1)
         ctrl[:, actuators] = tau
         batch.step()
-    return [
-        replace(
-            measure_step(joints[b], t, y[b], sizes[b]), saturation_fraction=saturated[b] / steps
-        )
-        for b in range(B)
-    ]
-
-
-def measure_step(joint: str, t: Array, y: Array, size: float) -> StepResponse:
-    """Return the step metrics of a response y(t) to a step of ``size``.
-
-    As in python-control's ``step_info``, rise time, settling time and overshoot are relative to
-    the response's own final value (here the mean of its last 10 %); the steady-state error is
-    size − that value.
-    """
-    nan = float("nan")
-    finite = bool(np.all(np.isfinite(y)))
-    final = float(y[int(0.9 * len(y)) :].mean()) if finite else nan
-    # step_info needs the response to cross 90 % of a final value on the step's side
-    usable = finite and final / size > 0.05 and float(np.max(y / final)) > 0.9
-    info = control.step_info(y, timepts=t, final_output=final) if usable else {}
-    return StepResponse(
-        joint,
-        t,
-        y,
-        size,
-        float(info.get("RiseTime", nan)),
-        float(info.get("SettlingTime", nan)),
-        float(info.get("Overshoot", nan)),
-        float(np.max(y) / size) if finite else nan,
-        size - final,
-    )
+    return [StepResponse(joints[b], t, y[b], sizes[b], saturated[b] / steps) for b in range(B)]
 
 
 @dataclass(frozen=True)

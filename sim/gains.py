@@ -116,14 +116,12 @@ def draw_step(
     The linear prediction at the plant's period, the simulated response y (t) [rad or m] and
     the step ``size`` [rad or m].
     """
-    import control
+    from ikservo.controllers.design import loop_model, step_response
 
-    from ikservo.controllers.design import loops
-
-    _, T, _ = loops(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
-    response = control.step_response(T, timepts=t)
+    m = loop_model(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
+    predicted = step_response(m.A, m.B_r, m.C, len(t))  # t: from 0 at the plant's period
     shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
-    ax.plot(t, shown(np.squeeze(response.outputs) * size), label="predicted (python-control)")
+    ax.plot(t, shown(predicted * size), label="predicted (linear model)")
     ax.plot(t, shown(y), "--", label="simulated (MuJoCo)")
     ax.axhline(float(shown(size)), color="grey", lw=0.8)
     ax.set_xlabel("time [s]")

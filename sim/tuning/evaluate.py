@@ -13,9 +13,9 @@ mean over the seeds and scenarios) and its loops' stability margins
 (:mod:`ikservo.sim.tuning.margins`).
 
 A candidate fails, with its reason, when the linear prediction of a joint's loop (the discrete
-model of :func:`ikservo.controllers.design.loops` at the first scenario's initial configuration) is
-unstable — it is then not simulated — or when a simulation diverges, or when an objective is
-undefined.
+model of :func:`ikservo.controllers.design.loop_model` at the first scenario's initial
+configuration) is unstable — it is then not simulated — or when a simulation diverges, or when an
+objective is undefined.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ikservo.controllers.design import loop_model, sample_plant
 from ikservo.controllers.observer import ObserverConfig
 from ikservo.controllers.placement import JointPlant
 from ikservo.sim.loop.closed_loop import ClosedLoop
@@ -119,7 +120,7 @@ class Evaluator:
         """Keep the plans; loops are built on first use."""
         self.plans, self.objectives, self.plants = list(plans), list(objectives), list(plants)
         self.noise_seeds = noise_seeds
-        self._plant_models = [_sampled(p) for p in plants]
+        self._zoh = [sample_plant(p) for p in plants]
         self._loops: dict[tuple[int, int, bool], ClosedLoop] = {}
         self._noisy: dict[int, bool] = {}
 
@@ -128,9 +129,8 @@ class Evaluator:
         from ikservo.sim.metrics import compute as metrics
 
         failures = [self.unstable(c) for c in candidates]
-        zoh = [(Ad, Bd) for _, Ad, Bd, _ in self._plant_models]
         margins = [
-            {} if f else loop_margins(self.plants, c, zoh)
+            {} if f else loop_margins(self.plants, c, self._zoh)
             for f, c in zip(failures, candidates, strict=True)
         ]
         values: list[dict[str, list[float]]] = [{} for _ in candidates]
@@ -191,21 +191,19 @@ class Evaluator:
 
     def unstable(self, c: Candidate) -> str:
         """Why the linear prediction says the candidate's loop is unstable ("" if it is not)."""
-        from ikservo.controllers.design import loops
-
-        for j, (name, Ad, Bd, dt) in enumerate(self._plant_models):
-            ki = c.gains.ki[j]
-            A = _closed_loop(Ad, Bd, dt, c.gains.kp[j], ki, c.gains.kd[j], c.filter_tau)
-            if c.observer_hz:  # the loop with the observer (design.loops' T: one more state)
-                g = c.gains
-                _, T, _ = loops(self.plants[j], g.kp[j], ki, g.kd[j], c.filter_tau, c.observer_hz)
-                A = np.asarray(T.A)
+        g = c.gains
+        for j, (plant, zoh) in enumerate(zip(self.plants, self._zoh, strict=True)):
+            ki = float(g.ki[j])
+            loop = loop_model(
+                plant, float(g.kp[j]), ki, float(g.kd[j]), c.filter_tau, c.observer_hz or 0.0, zoh
+            )
+            A = loop.A
             if ki == 0:  # the integral is then a constant: a mode at z = 1 that nothing excites
                 A = np.delete(np.delete(A, 2, axis=0), 2, axis=1)
             radius = float(np.abs(np.linalg.eigvals(A)).max())
             if not radius < 1.0:
                 return (
-                    f"predicted unstable: joint {name} has a closed-loop pole at |z| = "
+                    f"predicted unstable: joint {plant.joint} has a closed-loop pole at |z| = "
                     f"{radius:.4f} (linear model at the initial configuration)"
                 )
         return ""
@@ -240,31 +238,6 @@ class Evaluator:
             anti_windup=[c.anti_windup for c in group],
             seeds=seeds, loop=loop, observer_bandwidth=bandwidth,
         )  # fmt: skip
-
-
-def _sampled(plant: JointPlant) -> tuple[str, Array, Array, float]:
-    """The plant's zero-order-hold model (Ad, Bd) at its period, as controllers.design builds it."""
-    from ikservo.controllers.design import loops
-
-    L, _, _ = loops(plant, 0.0, 0.0, 0.0)
-    A_L, B_L = np.asarray(L.A), np.asarray(L.B)
-    return plant.joint, A_L[:2, :2].copy(), B_L[:2].copy(), plant.dt
-
-
-def _closed_loop(
-    Ad: Array, Bd: Array, dt: float, kp: float, ki: float, kd: float, filter_tau: float
-) -> Array:
-    """The closed loop's state matrix (plant y, ẏ; servo I, D), as :func:`controllers.design.loops`.
-
-    A test checks it against that function's setpoint loop T.
-    """
-    alpha = dt / (filter_tau + dt)
-    k_e = kp + ki * dt
-    K_x = np.array([[-k_e, -alpha * kd]])
-    K_s = np.array([[1.0, 1.0 - alpha]])
-    A_s = np.array([[1.0, 0.0], [0.0, 1.0 - alpha]])
-    B_s = np.array([[-ki * dt, 0.0], [0.0, -alpha * kd]])
-    return np.block([[Ad + Bd @ K_x, Bd @ K_s], [B_s, A_s]])
 
 
 def _rows(data: RunData, rows: list[int]) -> RunData:

@@ -1,8 +1,8 @@
 """Robustness of a candidate's per-joint loops: the study's constraints.
 
-Each joint's loop is the linear model :func:`ikservo.controllers.design.loops` builds (the plant
-sampled at the servo period, the filtered PID, the observer when the candidate has one), at the
-first tuning scenario's initial configuration. Three figures per joint, from its frequency
+Each joint's loop is the linear model :func:`ikservo.controllers.design.loop_model` builds (the
+plant sampled at the servo period, the filtered PID, the observer when the candidate has one), at
+the first tuning scenario's initial configuration. Three figures per joint, from its frequency
 response up to Nyquist:
 
 - the gain margin [dB] and the phase margin [deg] of the loop broken at the plant input, as
@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ikservo.controllers.design import loop_model, sample_plant
 from ikservo.controllers.placement import JointPlant
 from ikservo.sim.tuning.settings import Settings
 from ikservo.sim.tuning.space import Candidate
@@ -104,7 +105,7 @@ def loop_margins(
     (these loops are conditionally stable: a gain drop, as a heavier payload gives, can
     destabilise them as a rise can); the phase margin the least over the gain crossovers.
     Both come from the loop's frequency response on a grid up to Nyquist, the loop as
-    :func:`ikservo.controllers.design.loops` builds it. A test checks them against the closed
+    :func:`ikservo.controllers.design.loop_model` builds it. A test checks them against the closed
     loop's eigenvalues and python-control's ``stability_margins`` (which, on these loops with a
     double pole at z = 1, sometimes takes a phase crossover that is not one). The compliance is
     the peak of |P/(1 + L)| over the grid against the default design's (see the module docstring).
@@ -112,7 +113,7 @@ def loop_margins(
     Args:
         plants: the joints' plants, in chain order.
         c: the candidate (gains of shape (n,), filter, observer).
-        zoh: each plant's (Ad (2, 2), Bd (2, 1)) sampled at its period (default: computed).
+        zoh: each plant's :func:`~ikservo.controllers.design.sample_plant` (default: computed).
 
     Returns:
         by joint name, [GM, PM, compliance]; a margin without a crossover is :data:`CAP`.
@@ -122,13 +123,11 @@ def loop_margins(
     for j, p in enumerate(plants):
         kp, ki, kd = float(g.kp[j]), float(g.ki[j]), float(g.kd[j])
         z = _unit_circle(p.dt)
+        Ad, Bd = zoh[j] if zoh is not None else sample_plant(p)
         if c.observer_hz:
-            from ikservo.controllers.design import loops
-
-            L, _, T_d = loops(p, kp, ki, kd, c.filter_tau, c.observer_hz)
-            response, compliance = _response(L, z), _response(T_d, z)
+            m = loop_model(p, kp, ki, kd, c.filter_tau, c.observer_hz, (Ad, Bd))
+            response, compliance = _response(m.A_L, m.B_L, m.C_L, z), _response(m.A, m.B_d, m.C, z)
         else:
-            Ad, Bd = zoh[j] if zoh is not None else zoh_plant(p)
             response, plant = _pid_loop(z, Ad, Bd, p.dt, kp, ki, kd, c.filter_tau)
             compliance = plant / (1 + response)
         peak = float(np.abs(compliance).max())
@@ -137,9 +136,10 @@ def loop_margins(
     return out
 
 
-def _response(system: Any, z: npt.NDArray[np.complex128]) -> npt.NDArray[np.complex128]:
-    """C (zI − A)⁻¹ B of a python-control state-space system at the points z, shape (w,)."""
-    A, B, C = (np.asarray(m) for m in (system.A, system.B, system.C))
+def _response(
+    A: Array, B: Array, C: Array, z: npt.NDArray[np.complex128]
+) -> npt.NDArray[np.complex128]:
+    """C (zI − A)⁻¹ B of a discrete state-space system at the points z, shape (w,)."""
     eye = np.eye(A.shape[0])
     x = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (z.size, *B.shape)))
     out: npt.NDArray[np.complex128] = (C @ x)[:, 0, 0]
@@ -156,16 +156,8 @@ def _default_peak(plant: JointPlant) -> float:
     kp, ki, kd = place_gains(
         plant, default_of(DesignSpec, "bandwidth"), default_of(DesignSpec, "damping")
     )
-    L, plant_y = _pid_loop(_unit_circle(plant.dt), *zoh_plant(plant), plant.dt, kp, ki, kd, 0.0)
+    L, plant_y = _pid_loop(_unit_circle(plant.dt), *sample_plant(plant), plant.dt, kp, ki, kd, 0.0)
     return float(np.abs(plant_y / (1 + L)).max())
-
-
-def zoh_plant(plant: JointPlant) -> tuple[Array, Array]:
-    """The plant sampled with a zero-order hold at its period: (Ad (2, 2), Bd (2, 1))."""
-    from ikservo.controllers.design import loops
-
-    L, _, _ = loops(plant, 0.0, 0.0, 0.0)
-    return np.asarray(L.A)[:2, :2].copy(), np.asarray(L.B)[:2].copy()
 
 
 @functools.lru_cache(maxsize=8)
@@ -190,7 +182,7 @@ def _pid_loop(
 ) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128]]:
     """(L(z), P(z)): the PID's loop broken at the plant input, and the plant's y/u; (w,) each.
 
-    The servo of :func:`ikservo.controllers.design.loops`: u = −K(z) [y, ẏ] with K(z) =
+    The servo of :func:`ikservo.controllers.design.loop_model`: u = −K(z) [y, ẏ] with K(z) =
     [kp + ki dt + ki dt/(z − 1), α kd + (1 − α) α kd/(z − 1 + α)], α = dt/(τ + dt); the plant
     [y, ẏ] = (zI − Ad)⁻¹ Bd u. L = K(z) (zI − Ad)⁻¹ Bd.
     """

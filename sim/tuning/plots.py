@@ -7,8 +7,8 @@
 - ``pareto_front.png``: ``plot_pareto_front``, for a multi-objective study;
 - ``step_response.png``: a step of each joint (the default of ``ikservo gains step``,
   :mod:`ikservo.controllers.step_size`) with the best gains, the others held and gravity
-  compensated: predicted by the linear model (:func:`ikservo.controllers.design.loops`, the step
-  test's servo: at the physics step, no derivative filter) against simulated in MuJoCo
+  compensated: predicted by the linear model (:func:`ikservo.controllers.design.loop_model`, the
+  step test's servo: at the physics step, no derivative filter) against simulated in MuJoCo
   (:func:`ikservo.controllers.step_test.simulate_joint_step`), as ``ikservo gains step`` shows one
   joint.
 

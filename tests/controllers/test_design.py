@@ -7,7 +7,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from ikservo.controllers.design import design, predict
+from ikservo.controllers.design import (
+    design,
+    loop_model,
+    loops,
+    predict,
+    sample_plant,
+    step_response,
+)
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig
 from ikservo.controllers.placement import JointPlant, joint_plants, place_gains
 from ikservo.controllers.step_test import manual_tuning, simulate_joint_step
@@ -38,6 +45,29 @@ def test_prediction_is_python_controls_step_info_of_the_discrete_loop() -> None:
     kp, ki, kd = place_gains(plant, 5.0, 0.9)
     T_c = control.feedback((kp + ki / s) / (s * s + 0.1 * s), 1 + kd * s / (kp + ki / s))
     assert control.step_info(T_c)["Overshoot"] == pytest.approx(p.overshoot, abs=2.0)
+
+
+@pytest.mark.parametrize("damping", [0.0, 1e-6, 0.03, 2.0, 400.0])
+def test_the_sampled_plant_is_python_controls_zero_order_hold(damping: float) -> None:
+    plant = JointPlant("j", 0.2, damping, 1e-3)
+    continuous = control.ss(
+        [[0, 1], [0, -damping / 0.2]], [[0], [1 / 0.2]], np.eye(2), np.zeros((2, 1))
+    )
+    want = control.sample_system(continuous, plant.dt, method="zoh")
+    Ad, Bd = sample_plant(plant)
+    np.testing.assert_allclose(Ad, want.A, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(Bd, want.B, rtol=1e-13, atol=1e-20)
+
+
+@pytest.mark.parametrize("observer_hz", [0.0, 15.0])
+def test_the_step_response_is_python_controls(observer_hz: float) -> None:
+    plant = JointPlant("j", 0.5, 0.3, 1e-3)
+    gains = place_gains(plant, 6.0, 0.8)
+    m = loop_model(plant, *gains, filter_tau=0.002, observer_hz=observer_hz)
+    _, T, _ = loops(plant, *gains, filter_tau=0.002, observer_hz=observer_hz)
+    t = np.arange(400) * plant.dt
+    want = np.squeeze(control.step_response(T, timepts=t).outputs)
+    np.testing.assert_allclose(step_response(m.A, m.B_r, m.C, t.size), want, atol=1e-12)
 
 
 def test_too_high_a_bandwidth_is_refused() -> None:

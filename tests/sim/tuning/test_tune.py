@@ -14,7 +14,6 @@ import pytest
 from optuna.storages.journal import JournalFileBackend
 
 from ikservo import sim
-from ikservo.controllers.design import loops
 from ikservo.controllers.placement import joint_plants, place_gains
 from ikservo.models.errors import ConfigError, IkservoError, UnknownNameError
 from ikservo.sim.cli.main import main
@@ -22,7 +21,7 @@ from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.planned import loop_spec
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.scenario import load_scenario
-from ikservo.sim.tuning.evaluate import Evaluator, _closed_loop, _sampled
+from ikservo.sim.tuning.evaluate import Evaluator
 from ikservo.sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
 from ikservo.sim.tuning.space_file import load_space
 
@@ -123,17 +122,6 @@ def test_the_effort_is_the_feedback_torque_rate() -> None:
     tau = np.stack([np.stack([t, 2 * t], axis=1)])  # (1, 11, 2)
     rate = feedback_torque_rate_rms(tau + 5.0, np.full_like(tau, 5.0), np.array([1.0, 2.0]), 0.1)
     np.testing.assert_allclose(rate, [1.0])  # both joints change at 1 limit per second
-
-
-def test_the_stability_check_is_the_design_loop(plants: Any) -> None:
-    rng = np.random.default_rng(0)
-    for plant in plants[:3]:
-        _, Ad, Bd, dt = _sampled(plant)
-        for _ in range(5):
-            kp, ki, kd = place_gains(plant, rng.uniform(1, 40), rng.uniform(0.3, 2))
-            tau = rng.uniform(0, 0.01)
-            T = np.asarray(loops(plant, kp, ki, kd, tau)[1].A)
-            np.testing.assert_allclose(_closed_loop(Ad, Bd, dt, kp, ki, kd, tau), T, atol=1e-12)
 
 
 def test_a_batch_with_several_anti_windup_modes_equals_one_loop_per_mode(circle_plan: Any) -> None:
