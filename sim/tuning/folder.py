@@ -22,6 +22,7 @@ listing every output with its size and SHA-256. The rules are those of ``ikservo
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import shutil
 from collections.abc import Callable
@@ -47,7 +48,8 @@ class TuningFolder:
         path: the folder.
         label: how messages name it (``--out DIR``, or ``--study``'s default folder).
         storage_files: entries the storage keeps here, ikservo's without a listing (the
-            journal and the lock file beside it; a database file given under DIR).
+            journal and the lock file beside it; a database file given under DIR), or shell
+            patterns of them.
         new: the folder is absent or empty: :func:`create` makes it and its manifest.
     """
 
@@ -58,7 +60,9 @@ class TuningFolder:
 
     def ignored(self, rel: str) -> bool:
         """An entry that is ikservo's without being listed: the storage's, a temporary."""
-        return rel in self.storage_files or TEMPORARY.match(rel.rsplit("/", 1)[-1]) is not None
+        if any(fnmatch.fnmatchcase(rel, own) for own in self.storage_files):
+            return True
+        return TEMPORARY.match(rel.rsplit("/", 1)[-1]) is not None
 
 
 def check(path: Path, label: str, storage_files: tuple[str, ...]) -> TuningFolder:

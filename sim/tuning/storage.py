@@ -36,6 +36,10 @@ from ikservo.sim.tuning.heartbeat import HeartbeatJournalStorage, HeartbeatRDBSt
 
 JOURNAL = "study.journal"  # the default storage's file name in the output folder
 JOURNAL_LOCK = JOURNAL + ".lock"  # Optuna's lock beside it (a symbolic link, while held)
+# Optuna releases the lock by renaming it to lock + uuid4 + ".rename", then unlinking that: a
+# worker killed between the two leaves one behind (harmless to Optuna; not removed here, as a
+# live worker may be between its own two steps)
+JOURNAL_LOCK_RELEASED = JOURNAL_LOCK + "*.rename"
 MAX_RETRY = 3  # a trial whose workers keep dying is queued again at most this often
 RDB_SCHEMES = ("sqlite:///", "postgresql+psycopg://", "postgresql://")
 LOCK_KEY = 0x696B7376  # "iksv": the high half of ikservo's PostgreSQL advisory-lock keys
@@ -147,10 +151,11 @@ def creating(url: str | None, what: str) -> Iterator[None]:
 def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
     """The entries a storage keeps in the tuning folder (relative paths), ikservo's unlisted.
 
-    The journal and its lock (also under a database: an earlier run's); for ``sqlite:///FILE``
-    with FILE in ``folder``, the database and SQLite's files beside it.
+    The journal, its lock and a released lock a killed worker left (also under a database: an
+    earlier run's); for ``sqlite:///FILE`` with FILE in ``folder``, the database and SQLite's
+    files beside it. An entry may be a shell pattern (:func:`fnmatch.fnmatchcase`).
     """
-    journal = (JOURNAL, JOURNAL_LOCK)
+    journal = (JOURNAL, JOURNAL_LOCK, JOURNAL_LOCK_RELEASED)
     if url is None or not url.startswith("sqlite:///"):
         return journal
     db, root = Path(url.removeprefix("sqlite:///")).absolute(), folder.absolute()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import shutil
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -265,3 +266,20 @@ def test_recordings_are_written_per_trial_and_read_back(tmp_path: Path, record: 
         assert numbers == {result.study.best_trial.number}
     entities = {str(c.entity_path) for c in RrdReader(files[0]).stream().to_chunks()}
     assert {"/ee/position_error", "/meta/metrics"} <= entities
+
+
+def test_a_lock_a_killed_worker_released_halfway_is_the_folders_own(
+    study_dir: Path, tmp_path: Path
+) -> None:
+    """Optuna releases the journal lock by a rename then an unlink; a kill between leaves one."""
+    from ikservo.sim.tuning import folder
+    from ikservo.sim.tuning.storage import JOURNAL_LOCK, storage_files
+
+    copy = tmp_path / "copy"
+    shutil.copytree(study_dir, copy, symlinks=True)
+    leftover = copy / f"{JOURNAL_LOCK}01d7ad54-09a1-4e12-9a82-01ebea6d2c35.rename"
+    leftover.symlink_to(copy / "study.journal")
+    assert not folder.check(copy, "--out DIR", storage_files(None, copy)).new
+    (copy / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match=r"not the tuning folder's \(notes.txt\)"):
+        folder.check(copy, "--out DIR", storage_files(None, copy))
