@@ -32,7 +32,7 @@ from ikservo.sim.tuning.folder import create as create_folder
 from ikservo.sim.tuning.journal_check import journal_damage, repair_journal
 from ikservo.sim.tuning.processes import StopFlag, Workers
 from ikservo.sim.tuning.settings import Settings
-from ikservo.sim.tuning.storage import JOURNAL, open_storage, storage_files
+from ikservo.sim.tuning.storage import JOURNAL, JOURNAL_FILES, open_storage, storage_files
 from ikservo.sim.tuning.study import (
     Context,
     Setup,
@@ -234,7 +234,7 @@ def _check(s: Settings) -> _Checked:
     place = check_folder(path, label, own)
     storage = study = None
     journal = path / JOURNAL
-    later = s.storage is not None and len(own) > 2 and place.new  # a database in a new --out
+    later = s.storage is not None and own != JOURNAL_FILES and place.new  # a database in new DIR
     if (s.storage is not None and not later) or os.path.lexists(journal):
         if s.storage is None:
             journal_damage(journal)  # a broken line refuses; a cut last line is repaired later

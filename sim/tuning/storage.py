@@ -40,6 +40,7 @@ JOURNAL_LOCK = JOURNAL + ".lock"  # Optuna's lock beside it (a symbolic link, wh
 # worker killed between the two leaves one behind (harmless to Optuna; not removed here, as a
 # live worker may be between its own two steps)
 JOURNAL_LOCK_RELEASED = JOURNAL_LOCK + "*.rename"
+JOURNAL_FILES = (JOURNAL, JOURNAL_LOCK, JOURNAL_LOCK_RELEASED)  # the journal's entries in DIR
 MAX_RETRY = 3  # a trial whose workers keep dying is queued again at most this often
 RDB_SCHEMES = ("sqlite:///", "postgresql+psycopg://", "postgresql://")
 LOCK_KEY = 0x696B7376  # "iksv": the high half of ikservo's PostgreSQL advisory-lock keys
@@ -155,14 +156,13 @@ def storage_files(url: str | None, folder: Path) -> tuple[str, ...]:
     earlier run's); for ``sqlite:///FILE`` with FILE in ``folder``, the database and SQLite's
     files beside it. An entry may be a shell pattern (:func:`fnmatch.fnmatchcase`).
     """
-    journal = (JOURNAL, JOURNAL_LOCK, JOURNAL_LOCK_RELEASED)
     if url is None or not url.startswith("sqlite:///"):
-        return journal
+        return JOURNAL_FILES
     db, root = Path(url.removeprefix("sqlite:///")).absolute(), folder.absolute()
     if not db.is_relative_to(root):
-        return journal
+        return JOURNAL_FILES
     rel = db.relative_to(root).as_posix()
-    return journal + tuple(rel + end for end in ("", "-journal", "-wal", "-shm"))
+    return JOURNAL_FILES + tuple(rel + end for end in ("", "-journal", "-wal", "-shm"))
 
 
 def dashboard_command(name: str) -> str:
