@@ -1,7 +1,7 @@
 """Joint step responses simulated in MuJoCo, and the classic manual tuning as an experiment.
 
 :func:`simulate_joint_step` steps one joint's setpoint while the servos hold the others, and
-measures the response with python-control's ``step_info`` (names as there). :func:`manual_tuning`
+measures the response as python-control's ``step_info`` does (names as there). :func:`manual_tuning`
 automates the textbook procedure (kp until the joint roughly reaches the target, then kd until it is
 stable, then ki until the steady-state error against gravity is gone), recording every trial.
 """
@@ -31,10 +31,9 @@ Array = npt.NDArray[np.float64]
 class StepResponse:
     """One simulated step of one joint; its metrics are read from the trace when first asked.
 
-    As in python-control's ``step_info`` (which computes them: its import costs about 2 s, so
-    a caller that only draws the trace never pays it), rise time, settling time and overshoot
-    are relative to the response's own final value (here the mean of its last 10 %); NaN when
-    the response never crosses 90 % of a final value on the step's side.
+    As in python-control's ``step_info`` (:func:`step_info`), rise time, settling time and
+    overshoot are relative to the response's own final value (here the mean of its last 10 %);
+    NaN when the response never crosses 90 % of a final value on the step's side.
 
     Attributes:
         joint: the stepped joint.
@@ -61,11 +60,7 @@ class StepResponse:
     def _info(self) -> dict[str, float]:
         final, y = self.final, self.y
         usable = np.isfinite(final) and final / self.size > 0.05 and float(np.max(y / final)) > 0.9
-        if not usable:
-            return {}
-        import control
-
-        return dict(control.step_info(y, timepts=self.t, final_output=final))
+        return step_info(self.t, y, final) if usable else {}
 
     @property
     def rise_time(self) -> float:
@@ -91,6 +86,34 @@ class StepResponse:
     def steady_state_error(self) -> float:
         """The step size − the final value [rad]."""
         return self.size - self.final
+
+
+def step_info(t: Array, y: Array, final: float) -> dict[str, float]:
+    """python-control's ``step_info(y, timepts=t, final_output=final)``: the figures used here.
+
+    The same operations on the same numbers (a test checks them bit for bit against
+    python-control), without its import (about 2 s, most of it scipy.signal's): rise time
+    from 10 % to 90 % of ``final``, settling time into ±2 % of it, overshoot over it [%].
+
+    Args:
+        t: sample times (k,) [s].
+        y: the response (k,), crossing 90 % of ``final`` on its side.
+        final: its final value (finite, not 0).
+
+    Returns:
+        ``{"RiseTime": s, "SettlingTime": s (NaN: never), "Overshoot": %}``.
+    """
+    sign = np.sign(final)
+    lower = np.nonzero(sign * (y - 0.1 * final) >= 0)[0][0]
+    upper = np.nonzero(sign * (y - 0.9 * final) >= 0)[0][0]
+    outside = np.nonzero(np.abs(y / final - 1) >= 0.02)[0]
+    settled = 0 if outside.size == 0 else outside[-1] + 1
+    excess = np.abs((sign * y).max()) - np.abs(final)
+    return {
+        "RiseTime": float(t[upper] - t[lower]),
+        "SettlingTime": float(t[settled]) if settled < len(t) else float("nan"),
+        "Overshoot": float(np.abs(100.0 * excess / final)) if excess > 0 else 0.0,
+    }
 
 
 def servo_for(model: mujoco.MjModel, chain: Chain, gains: PIDGains, batch: int = 1) -> PIDServo:

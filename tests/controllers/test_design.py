@@ -165,3 +165,27 @@ def test_the_observer_shrinks_the_disturbance_peak_and_leaves_the_setpoint_respo
         np.sort_complex(np.linalg.eigvals(np.asarray(T.A))),
         atol=1e-9,
     )
+
+
+def test_the_step_figures_are_python_controls_step_info_bit_for_bit() -> None:
+    from ikservo.controllers.step_test import step_info
+
+    rng = np.random.default_rng(7)
+    t = np.arange(600) * 1e-3
+    compared = 0
+    for _ in range(300):
+        size = rng.choice([-1.0, 1.0]) * rng.uniform(1e-3, 0.5)
+        zeta, wn = rng.uniform(0.1, 2.0), rng.uniform(5.0, 80.0)
+        wd = wn * np.sqrt(abs(1 - zeta**2)) + 1e-9
+        decay = np.exp(-zeta * wn * t)
+        y = size * (1 - decay * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+        y += rng.normal(0, rng.choice([0.0, 1e-3, 2e-2]) * abs(size), t.size)
+        final = float(y[540:].mean())
+        if not (final / size > 0.05 and np.max(y / final) > 0.9):
+            continue
+        want = control.step_info(y, timepts=t, final_output=final)
+        got = step_info(t, y, final)
+        for key in ("RiseTime", "SettlingTime", "Overshoot"):
+            assert got[key] == want[key] or (np.isnan(got[key]) and np.isnan(want[key])), key
+        compared += 1
+    assert compared > 250
