@@ -66,8 +66,9 @@ pytest: $(BIN)/.installed
 # Every benchmark (figures as ratios against baselines measured in the same run); the README's
 # performance section is rewritten from them by `$(BIN)/python benchmarks/readme.py`. The bench
 # extra (EAIK, the peer that benchmarks/ik_peers.py measures the closed form against) is in the lock.
+# Not here: learn.py (`make learn`, hours) and versions.py (it needs another checkout: --baseline).
 bench: $(BIN)/.installed
-	for b in benchmarks/[!_]*.py; do case $$b in */readme.py|*/pictures.py) continue;; esac; \
+	for b in benchmarks/[!_]*.py; do case $$b in */readme.py|*/pictures.py|*/learn.py|*/versions.py) continue;; esac; \
 	  $(BIN)/python $$b || exit 1; done
 
 # The README's pictures (docs/images/), from fresh runs of the shipped scenarios: the recordings in

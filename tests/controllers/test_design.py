@@ -171,7 +171,7 @@ def test_the_step_figures_are_python_controls_step_info_bit_for_bit() -> None:
     from ikservo.controllers.step_test import step_info
 
     rng = np.random.default_rng(7)
-    t = np.arange(600) * 1e-3
+    t = np.arange(600, dtype=np.float64) * 1e-3
     compared = 0
     for _ in range(300):
         size = rng.choice([-1.0, 1.0]) * rng.uniform(1e-3, 0.5)
