@@ -26,7 +26,8 @@ spread of the per-round ratios.
 
 Part 2 runs the tool twice per seed: with an empty baselines cache (``XDG_CACHE_HOME``, a first
 study of this arm: the baselines are computed) and again with the cache it filled (a later study:
-they are read), each against the bare script of the same round.
+they are read), each against the bare script of the same round; and a third time warm with its
+PNG writer replaced by a no-op (``--no-pngs SEED DIR``: what everything but the pictures costs).
 
 Run: ``.venv/bin/python benchmarks/tuning.py`` (``--bare SEED``: the script alone, printing its
 best value; ``--end-to-end``: parts 0 and 2 only; ``--phases CACHE_DIR``: part 3 alone, where
@@ -173,7 +174,7 @@ def end_to_end(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
     """Print part 2: the tool (cold and warm cache) and the bare script, alternating, per seed."""
     ikservo = str(Path(sys.executable).parent / "ikservo")
     scratch = Path(tempfile.mkdtemp(prefix="ikservo-tune-e2e-"))
-    times: dict[str, list[float]] = {"cold": [], "warm": [], "bare": []}
+    times: dict[str, list[float]] = {"cold": [], "warm": [], "warm, no PNGs": [], "bare": []}
     rows = []
     for seed in seeds:
         cache = scratch / f"cache{seed}"  # empty: the baselines are computed (a first study)
@@ -182,22 +183,27 @@ def end_to_end(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
         cold, stdout = _seconds([*run, str(scratch / f"cold{seed}")], env)
         bare, best = _seconds([sys.executable, __file__, "--bare", str(seed)])
         warm, _ = _seconds([*run, str(scratch / f"warm{seed}")], env)  # the cache filled
+        plain = [sys.executable, __file__, "--no-pngs", str(seed), str(scratch / f"plain{seed}")]
+        no_pngs, _ = _seconds(plain, env)  # warm, its PNG writer a no-op
         line = next(x for x in stdout.splitlines() if x.startswith("top trials:"))
         tool_best = line.split("(")[1].split(")")[0]
-        for key, value in (("cold", cold), ("warm", warm), ("bare", bare)):
+        for key, value in (("cold", cold), ("warm", warm), ("warm, no PNGs", no_pngs),
+                           ("bare", bare)):  # fmt: skip
             times[key].append(value)
         rows.append(f"   seed {seed}: tool {cold:.1f} s cold, {warm:.1f} s warm "
-                    f"(best {tool_best}), bare {bare:.1f} s (best {float(best):.5g}); "
-                    f"ratios {cold / bare:.2f}, {warm / bare:.2f}")  # fmt: skip
+                    f"(best {tool_best}), {no_pngs:.1f} s warm without PNGs, bare {bare:.1f} s "
+                    f"(best {float(best):.5g}); ratios {cold / bare:.2f}, {warm / bare:.2f}, "
+                    f"{no_pngs / bare:.2f}")  # fmt: skip
     shutil.rmtree(scratch)
     print(f"2. end to end: ikservo tune {' '.join(STUDY)} --seed S against the bare-Optuna script")
     print(
-        "   (cold: a fresh baselines cache, XDG_CACHE_HOME; warm: the same study again, new --out)"
+        "   (cold: a fresh baselines cache, XDG_CACHE_HOME; warm: the same study again, new --out;"
+        "\n   without PNGs: warm, the PNG writer a no-op: what the rest of the tool costs)"
     )
     print("\n".join(rows))
     bare_median = statistics.median(times["bare"])
     print(f"   median: bare {bare_median:.1f} s")
-    for key in ("cold", "warm"):
+    for key in ("cold", "warm", "warm, no PNGs"):
         ratios = [t / b for t, b in zip(times[key], times["bare"], strict=True)]
         print(
             f"   tool {key}: {statistics.median(times[key]):.1f} s; ratio "
@@ -263,9 +269,7 @@ def phases(cache: str) -> None:
     total = time.perf_counter() - start
     shutil.rmtree(out)
     print(f"3. phases of ikservo tune {' '.join(STUDY)} --seed 0, one process, cache {cache}:")
-    print(
-        f"   {'imports (ikservo.tune, optuna, mujoco, numba, control ...)':<58} {imported:6.2f} s"
-    )
+    print(f"   {'imports (ikservo.tune, optuna, mujoco, numba ...)':<58} {imported:6.2f} s")
     for label, seconds in spent.items():
         print(f"   {label:<58} {seconds:6.2f} s")
     print(f"   {'whole process until tune() returned':<58} {total:6.2f} s")
@@ -276,6 +280,12 @@ def main() -> None:
     if sys.argv[1:2] == ["--bare"]:
         print(bare_optuna(int(sys.argv[2])))
         return
+    if sys.argv[1:2] == ["--no-pngs"]:  # ikservo tune as the command runs it, no PNGs drawn
+        from ikservo.sim.cli.main import main as cli
+        from ikservo.sim.tuning import plots
+
+        plots.write = lambda *args, **kwargs: {}
+        sys.exit(cli(["tune", *STUDY, "--seed", sys.argv[2], "--out", sys.argv[3]]))
     if sys.argv[1:2] == ["--phases"]:
         phases(sys.argv[2])
         return
