@@ -280,12 +280,15 @@ def main() -> None:
     if sys.argv[1:2] == ["--bare"]:
         print(bare_optuna(int(sys.argv[2])))
         return
-    if sys.argv[1:2] == ["--no-pngs"]:  # ikservo tune as the command runs it, no PNGs drawn
-        from ikservo.sim.cli.main import main as cli
+    if sys.argv[1:2] == ["--no-pngs"]:  # the README's study through the library, no PNGs drawn
+        import ikservo
         from ikservo.sim.tuning import plots
 
         plots.write = lambda *args, **kwargs: {}
-        sys.exit(cli(["tune", *STUDY, "--seed", sys.argv[2], "--out", sys.argv[3]]))
+        seed, out = int(sys.argv[2]), sys.argv[3]
+        ikservo.tune(["disturbance_pulse"], TRIALS, batch=BATCH, holdout="payload_step", seed=seed,
+                     out=out, say=lambda s: None)  # fmt: skip
+        return
     if sys.argv[1:2] == ["--phases"]:
         phases(sys.argv[2])
         return
