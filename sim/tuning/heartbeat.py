@@ -32,8 +32,6 @@ from typing import Any
 import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
 from optuna.storages._heartbeat import BaseHeartbeat
-from optuna.storages._rdb import models
-from optuna.storages._rdb.storage import _create_scoped_session
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
@@ -156,6 +154,9 @@ class HeartbeatRDBStorage(BeatFromTheAsk, RDBStorage):
 
     def _get_stale_trial_ids(self, study_id: int) -> list[int]:
         """Optuna's stale trials, and those seen RUNNING with no beat for the grace period."""
+        from optuna.storages._rdb import models  # SQLAlchemy: 0.3 s a journal study never needs
+        from optuna.storages._rdb.storage import _create_scoped_session
+
         stale = super()._get_stale_trial_ids(study_id)
         with _create_scoped_session(self.scoped_session, True) as session:
             rows = (

@@ -13,7 +13,9 @@
   joint.
 
 Each is written whole (a temporary file, then renamed); a plot Optuna cannot draw yet (too few
-trials) is left out.
+trials) is left out. The margins are fixed, in inches, for the figures' fixed sizes and fonts
+(:func:`_margins`), not fitted by ``tight_layout``: fitting laid out every label twice and was
+0.8-1.1 s of a 5 s study.
 """
 
 from __future__ import annotations
@@ -69,14 +71,16 @@ def write(
     def importances() -> Any:
         return ovm.plot_param_importances(study, target=target, target_name=label)
 
-    drawings: list[tuple[str, Callable[[], Any], int]] = [("history.png", history, 1)]
-    if ctx.space.distributions():
-        drawings.append(("importances.png", importances, 2))
+    names = ctx.space.distributions()
+    left = 0.35 + 0.075 * max(map(len, names), default=0)  # the importances' name labels [in]
+    drawings: list[tuple[str, Callable[[], Any], int, float]] = [("history.png", history, 1, 0.8)]
+    if names:
+        drawings.append(("importances.png", importances, 2, left))
     if multi:
-        drawings.append(("pareto_front.png", lambda: ovm.plot_pareto_front(study), 1))
+        drawings.append(("pareto_front.png", lambda: ovm.plot_pareto_front(study), 1, 0.8))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for name, draw, needed in drawings:
+        for name, draw, needed, left_in in drawings:
             if len(complete) < needed:
                 continue
             try:
@@ -86,7 +90,7 @@ def write(
                 continue
             fig = np.ravel(np.asarray(ax, dtype=object))[0].figure
             fig.set_size_inches(8, 5)
-            fig.tight_layout()
+            _margins(fig, left=left_in, right=0.25, bottom=0.55, top=0.45)
             out[name] = _save(fig, folder / name)
             plt.close(fig)
     if best is not None:
@@ -120,6 +124,32 @@ def history_axes(study: optuna.Study, baselines: dict[str, float]) -> Any:
         if min([*values, *baselines.values()]) > 0:
             ax.set_yscale("log")  # the baselines can lie decades above the trials
     return ax
+
+
+def _margins(
+    fig: Any,
+    left: float,
+    right: float,
+    bottom: float,
+    top: float,
+    wspace: float = 0.0,
+    hspace: float = 0.0,
+) -> None:
+    """Place the axes of ``fig`` with fixed margins and gaps between them [in]."""
+    fig.set_layout_engine("none")  # Optuna's history asks for tight_layout at every draw
+    width, height = fig.get_size_inches()
+    grid = fig.axes[0].get_subplotspec().get_gridspec() if fig.axes else None
+    rows, cols = grid.get_geometry() if grid is not None else (1, 1)
+    cell_w = (width - left - right - (cols - 1) * wspace) / cols
+    cell_h = (height - bottom - top - (rows - 1) * hspace) / rows
+    fig.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=wspace / cell_w,
+        hspace=hspace / cell_h,
+    )
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -164,7 +194,7 @@ def _step_plot(ctx: Context, best: optuna.trial.FrozenTrial, folder: Path) -> Pa
         "(both without the derivative filter: the step test's servo has none)",
         fontsize=9,
     )
-    fig.tight_layout()
+    _margins(fig, left=0.75, right=0.2, bottom=0.55, top=0.75, wspace=0.85, hspace=1.05)
     path = _save(fig, folder / "step_response.png")
     plt.close(fig)
     return path
