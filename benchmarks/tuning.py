@@ -259,8 +259,8 @@ def phases(cache: str) -> None:
     timed(step_test, "simulate_joint_steps", "step simulations (the manual procedure, step plot)")
     timed(api, "work", "the search (48 trials)")
     timed(outputs, "compare", "outputs: held-out choice and the three servos again")
-    timed(plots, "_save", "outputs: PNGs written (savefig)")
-    timed(plots, "_step_plot", "outputs: step_response.png (its 6 steps, drawing)")
+    timed(plots, "send_step_plot", "outputs: step_response.png's 6 steps and curves")
+    timed(plots.Drawer, "finish", "outputs: waiting for the drawing child's PNGs")
     timed(outputs, "write_all", "outputs in all (summary, CSV, TOML, PNGs)")
     imported = time.perf_counter() - start
     out = Path(tempfile.mkdtemp(prefix="ikservo-tune-phases-"))
@@ -284,7 +284,14 @@ def main() -> None:
         import ikservo
         from ikservo.sim.tuning import plots
 
-        plots.write = lambda *args, **kwargs: {}
+        class NoPictures(plots.Drawer):
+            def __init__(self) -> None:
+                super().__init__(children=0)
+
+            def draw(self, picture: object, folder: object) -> None:
+                pass
+
+        plots.Drawer = NoPictures  # type: ignore[misc,assignment]
         seed, out = int(sys.argv[2]), sys.argv[3]
         ikservo.tune(["disturbance_pulse"], TRIALS, batch=BATCH, holdout="payload_step", seed=seed,
                      out=out, say=lambda s: None)  # fmt: skip

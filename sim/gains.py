@@ -2,9 +2,11 @@
 
 :func:`read_gains` reads a gains file for a model; :func:`check_step` steps one joint in MuJoCo
 (the others held, gravity compensated) and predicts the same step from the linear model;
-:func:`draw_step` draws the two on a matplotlib axis (the tuning run's ``step_response.png`` draws
-one per joint) and :func:`plot_step` writes one joint's PNG. Positions are in rad for a hinge and
-in m for a slide; the command line (:mod:`ikservo.sim.cli.gains_commands`) converts what is typed.
+:func:`step_curve` gives the two as drawn (the tuning run's ``step_response.png`` draws one per
+joint, with :mod:`ikservo.sim.tuning.drawing`, which keeps the drawing free of the simulation's
+imports), :func:`draw_step` draws them on a matplotlib axis and :func:`plot_step` writes one
+joint's PNG. Positions are in rad for a hinge and in m for a slide; the command line
+(:mod:`ikservo.sim.cli.gains_commands`) converts what is typed.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ikservo.models.errors import UnknownNameError, shown_path
 from ikservo.models.loader import keyframe_qpos
 from ikservo.sim.scenario.gains_file import read_gains_file
 from ikservo.sim.scenario.schema import prefix
+from ikservo.sim.tuning.drawing import StepCurve, draw_step_curve
 
 if TYPE_CHECKING:
     import mujoco
@@ -108,10 +111,10 @@ def check_step(
     return StepCheck(plant, predicted, simulated)
 
 
-def draw_step(
-    ax: Any, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
-) -> None:
-    """Draw joint k's step response on ``ax``, in deg (hinge) or mm (slide).
+def step_curve(
+    plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
+) -> StepCurve:
+    """Joint k's step as drawn, in deg (hinge) or mm (slide).
 
     The linear prediction at the plant's period, the simulated response y (t) [rad or m] and
     the step ``size`` [rad or m].
@@ -120,12 +123,18 @@ def draw_step(
 
     m = loop_model(plant, float(gains.kp[k]), float(gains.ki[k]), float(gains.kd[k]))
     predicted = step_response(m.A, m.B_r, m.C, len(t))  # t: from 0 at the plant's period
-    shown, unit = (np.degrees, "deg") if hinge else (lambda x: 1e3 * np.asarray(x), "mm")
-    ax.plot(t, shown(predicted * size), label="predicted (linear model)")
-    ax.plot(t, shown(y), "--", label="simulated (MuJoCo)")
-    ax.axhline(float(shown(size)), color="grey", lw=0.8)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{plant.joint} displacement [{unit}]")
+    scale, unit = (np.degrees(1.0), "deg") if hinge else (1e3, "mm")
+    return StepCurve(
+        np.asarray(t, dtype=np.float64), scale * predicted * size, scale * np.asarray(y),
+        float(scale * size), f"{plant.joint} displacement [{unit}]",
+    )  # fmt: skip
+
+
+def draw_step(
+    ax: Any, plant: Any, gains: PIDGains, k: int, t: Array, y: Array, size: float, hinge: bool
+) -> None:
+    """Draw joint k's step (:func:`step_curve`) on the matplotlib axis ``ax``."""
+    draw_step_curve(ax, step_curve(plant, gains, k, t, y, size, hinge))
 
 
 def plot_step(png: Path, check: StepCheck, gains: PIDGains, k: int, hinge: bool) -> None:

@@ -162,7 +162,7 @@ def tune_settings(settings: Settings, say: Callable[[str], None] | None = None) 
     Raises:
         IkservoError: as :func:`tune`.
     """
-    from ikservo.sim.tuning import outputs
+    from ikservo.sim.tuning import outputs, plots
     from ikservo.sim.tuning.kept_warnings import KeptWarnings
 
     trials, workers, record = settings.trials, settings.workers, settings.record
@@ -173,13 +173,14 @@ def tune_settings(settings: Settings, say: Callable[[str], None] | None = None) 
         ctx = _begin(settings, checked, tell)
         shares = [trials // workers + (i < trials % workers) for i in range(workers)]
         stop = StopFlag(shared=any(shares[1:]))
-        with stop.handling(), Workers(settings, ctx.folder, shares[1:], stop) as pool:
-            recorder = outputs.TrialRecorder(ctx) if record == "all" else None
-            progress = work(ctx, shares[0], 0, stop.gate(None), tell, recorder)
-            pool.join(tell)
-        interrupted = stop.is_set()
-        del stop, pool  # a shared flag's semaphores go now: the console script's exit skips that
-        summary, paths = outputs.write_all(ctx, checked.holdout, progress, tell, kept)
+        with plots.Drawer() as drawer:  # its child imports matplotlib while the search runs
+            with stop.handling(), Workers(settings, ctx.folder, shares[1:], stop) as pool:
+                recorder = outputs.TrialRecorder(ctx) if record == "all" else None
+                progress = work(ctx, shares[0], 0, stop.gate(None), tell, recorder)
+                pool.join(tell)
+            interrupted = stop.is_set()
+            del stop, pool  # a shared flag's semaphores go now: the console script's exit skips it
+            summary, paths = outputs.write_all(ctx, checked.holdout, progress, tell, kept, drawer)
     return TuneResult(
         ctx.study,
         summary,

@@ -67,6 +67,24 @@ class Outcome:
         """What a trial keeps of it: ``scenarios``, ``terms`` and ``margins`` (JSON-ready)."""
         return {"scenarios": self.per_scenario, "terms": self.terms, MARGINS: self.margins}
 
+    def as_dict(self) -> dict[str, Any]:
+        """All of it, JSON-ready (:meth:`from_dict` rebuilds it)."""
+        return {"values": list(self.values), "failure": self.failure, **self.user_attrs()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Outcome:
+        """Rebuild what :meth:`as_dict` gave."""
+        return cls(
+            tuple(data["values"]), data["scenarios"], data["failure"], data["terms"],
+            data[MARGINS],
+        )  # fmt: skip
+
+    @classmethod
+    def of_trial(cls, trial: Any) -> Outcome:
+        """A complete trial's outcome, as the worker told it (its values and user attributes)."""
+        a = trial.user_attrs
+        return cls(tuple(trial.values), a["scenarios"], "", a["terms"], a[MARGINS])
+
 
 class KeptRun(NamedTuple):
     """One scenario's batched simulation of a group of candidates, kept for recording.

@@ -55,11 +55,19 @@ def dashboard(ctx: Context) -> str:
 
 
 def write_all(
-    ctx: Context, holdout: Plan | None, progress: Progress, say: Say, kept: KeptWarnings
+    ctx: Context,
+    holdout: Plan | None,
+    progress: Progress,
+    say: Say,
+    kept: KeptWarnings,
+    drawer: plots.Drawer,
 ) -> tuple[dict[str, Any], dict[str, Path]]:
-    """Compare, write every output, print the summary; return the summary and the files."""
+    """Compare, write every output, print the summary; return the summary and the files.
+
+    The PNGs are drawn by ``drawer`` (started before the search) while the rest is computed.
+    """
     with Outputs(ctx.folder) as staged:
-        summary, complete, paths = _write(ctx, holdout, progress, staged)
+        summary, complete, paths = _write(ctx, holdout, progress, staged, drawer)
         if kept.counts:
             paths[LOG] = staged.write_text(LOG, "\n".join(kept.lines()) + "\n")
     _print_summary(ctx, summary, complete, say)
@@ -67,10 +75,21 @@ def write_all(
 
 
 def _write(
-    ctx: Context, holdout: Plan | None, progress: Progress, staged: Outputs
+    ctx: Context, holdout: Plan | None, progress: Progress, staged: Outputs, drawer: plots.Drawer
 ) -> tuple[dict[str, Any], list[FrozenTrial], dict[str, Path]]:
     study, folder = ctx.study, ctx.folder
+    plots.send_study_plots(ctx, drawer, staged.folder)  # drawn while the servos are compared
+    stored = ctx.baseline_outcomes
+    if stored is not None:
+        lines = _lines({name: o.values for name, o in stored.items()})
+        plots.send_history(ctx, drawer, staged.folder, lines)
     summary, best = compare(ctx, holdout)
+    rows = summary["candidates"]
+    if stored is None:  # a study made before the baselines' outcomes were stored
+        lines = _lines({name: r["objective"] for name, r in rows.items() if name != "tuned"})
+        plots.send_history(ctx, drawer, staged.folder, lines)
+    if best is not None:
+        plots.send_step_plot(ctx, best, drawer, staged.folder)
     summary["trials"] = stored_trials(study)
     summary["this_run"] = {
         "trials": progress.told,
@@ -85,7 +104,6 @@ def _write(
     def text(name: str, body: str) -> None:
         paths[name] = staged.write_text(name, body)
 
-    rows = summary["candidates"]
     for name, row in rows.items():
         file = "best_gains.toml" if name == "tuned" else f"{name}_gains.toml"
         cand = Candidate(
@@ -102,21 +120,21 @@ def _write(
     text("failed_trials.csv", _failed_csv(failed))
     text("manual_tuning.csv", _manual_csv(ctx.baselines.manual_trials))
     text("summary.json", json.dumps(strict_json(summary), indent=2) + "\n")
-    lines = {
-        n.replace("_", " "): r["objective"][0]
-        for n, r in rows.items()
-        if n != "tuned" and r["objective"]
-    }
-    for name, path in plots.write(ctx, best, staged.folder, lines).items():
-        staged.names.append(name)
-        paths[name] = folder / path.name
     if ctx.settings.record == "best" and best is not None:
         cand = ctx.space.candidate(best.params)
         plans = ctx.plans + ([holdout] if holdout is not None else [])
         for rel in record(staged.folder, plans, ctx, [best.number], [cand]):
             staged.names.append(rel)
             paths[rel] = folder / rel
+    for name, path in drawer.finish().items():
+        staged.names.append(name)
+        paths[name] = folder / path.name
     return summary, complete, paths
+
+
+def _lines(objectives: dict[str, Any]) -> dict[str, float]:
+    """The history's lines: each baseline's first objective, by its name in words."""
+    return {name.replace("_", " "): v[0] for name, v in objectives.items() if v}
 
 
 def gains_toml(ctx: Context, c: Candidate, label: str, path: Path) -> str:

@@ -29,7 +29,7 @@ from ikservo.models.errors import ConfigError
 from ikservo.sim.planning.plan import Plan
 from ikservo.sim.tuning.baseline_cache import cached_baselines
 from ikservo.sim.tuning.baselines import Baselines
-from ikservo.sim.tuning.evaluate import Evaluator
+from ikservo.sim.tuning.evaluate import Evaluator, Outcome
 from ikservo.sim.tuning.margins import MarginLimits
 from ikservo.sim.tuning.objective import DEFAULT, DEFAULT_PAIR, Objective, parse_objective
 from ikservo.sim.tuning.settings import Settings
@@ -71,7 +71,11 @@ class Setup:
 
 @dataclass
 class Context:
-    """A worker's open study and what it evaluates with."""
+    """A worker's open study and what it evaluates with.
+
+    ``baseline_outcomes``: the baselines' outcomes on the tuning scenarios, evaluated once when the
+    study was created and stored with it (None for a study made before they were stored).
+    """
 
     settings: Settings
     plans: list[Plan]
@@ -84,6 +88,7 @@ class Context:
     baselines: Baselines
     evaluator: Evaluator
     folder: Path
+    baseline_outcomes: dict[str, Outcome] | None = None  # on the tuning scenarios; None: not stored
 
 
 def plan_scenarios(
@@ -219,8 +224,10 @@ def open_context(
         ConfigError: another process created the study with another setup meanwhile.
     """
     store, storage_name = storage
+    evaluator = Evaluator(setup.plans, setup.objectives, setup.plants, s.noise_seeds)
     with creating(s.storage, s.study_name):  # workers started together: one creates, one waits
-        study, baselines = _create(s, say, setup, store, study)
+        study, baselines = _create(s, say, setup, store, study, evaluator)
+    outcomes = study.user_attrs.get(ATTR + "baseline_outcomes")
     return Context(
         s,
         setup.plans,
@@ -231,15 +238,21 @@ def open_context(
         storage_name,
         study,
         baselines,
-        Evaluator(setup.plans, setup.objectives, setup.plants, s.noise_seeds),
+        evaluator,
         folder,
+        None if outcomes is None else {k: Outcome.from_dict(v) for k, v in outcomes.items()},
     )
 
 
 def _create(
-    s: Settings, say: Say, setup: Setup, store: BaseStorage, study: optuna.Study | None
+    s: Settings,
+    say: Say,
+    setup: Setup,
+    store: BaseStorage,
+    study: optuna.Study | None,
+    evaluator: Evaluator,
 ) -> tuple[optuna.Study, Baselines]:
-    """The study (created when None) with its setup and baselines stored once."""
+    """The study (created when None) with its setup, baselines and their outcomes stored once."""
     if study is None:
         directions = [optuna.study.StudyDirection.MINIMIZE] * len(setup.objectives)
         try:
@@ -255,6 +268,9 @@ def _create(
     how = "from the cache" if cached else "computed"
     say(f"the baselines (pole placement, the manual procedure): {how}")
     study.set_user_attr(ATTR + "baselines", baselines.as_dict())
+    outcomes = evaluator.evaluate(list(baselines.candidates.values())).outcomes
+    named = dict(zip(baselines.candidates, (o.as_dict() for o in outcomes), strict=True))
+    study.set_user_attr(ATTR + "baseline_outcomes", named)
     for key in ("objectives", "scenarios", "robust", "space"):
         study.set_user_attr(ATTR + key, setup.stored[key])
     return study, baselines

@@ -127,6 +127,10 @@ def _plan(name: str, overrides: tuple[str, ...], role: str) -> Plan:
 def compare(ctx: Context, holdout: Plan | None) -> tuple[dict[str, Any], FrozenTrial | None]:
     """Choose the best trial, then the three candidates on the tuning and held-out scenarios.
 
+    Only the held-out scenario is simulated here: on the tuning scenarios the tuned servo's
+    outcome is its trial's, the baselines' the one stored with the study (an older study without
+    them: simulated again).
+
     Returns:
         the summary (JSON-ready) and the chosen trial (None when no trial completed).
     """
@@ -154,10 +158,16 @@ def compare(ctx: Context, holdout: Plan | None) -> tuple[dict[str, Any], FrozenT
     if best is not None:
         candidates["tuned"] = ctx.space.candidate(best.params)
     candidates.update(baselines)
-    tuned = ctx.evaluator.evaluate(list(candidates.values())).outcomes
+    outcomes = dict(ctx.baseline_outcomes or {})  # stored with the study
+    if best is not None:
+        outcomes["tuned"] = Outcome.of_trial(best)  # as its worker told it
+    missing = [name for name in candidates if name not in outcomes]  # an older study's baselines
+    if missing:
+        again = ctx.evaluator.evaluate([candidates[name] for name in missing]).outcomes
+        outcomes.update(zip(missing, again, strict=True))
     rows = {}
-    for i, name in enumerate(candidates):
-        c, outcome, h = candidates[name], tuned[i], held.get(name)
+    for name, c in candidates.items():
+        outcome, h = outcomes[name], held.get(name)
         rows[name] = {
             "objective": list(outcome.values) or None,
             "scenarios": outcome.per_scenario,

@@ -23,10 +23,10 @@ from ikservo.controllers.placement import JointPlant, joint_plants, place_gains
 from ikservo.sim.cli.main import main
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.scenario import load_scenario
+from ikservo.sim.tuning.drawing import history_axes
 from ikservo.sim.tuning.evaluate import Evaluator
 from ikservo.sim.tuning.margins import CAP, MarginLimits, loop_margins
 from ikservo.sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
-from ikservo.sim.tuning.plots import history_axes
 from ikservo.sim.tuning.space import Candidate
 
 NOISY = ["duration=1.7"]  # disturbance_pulse: sensor noise, the push at 1.5 s included
@@ -200,6 +200,24 @@ def test_the_history_draws_the_baselines(robust_study: Path) -> None:
     lines = {line.get_label(): line.get_ydata()[0] for line in ax.lines}
     assert lines["pole placement"] == 0.7 and lines["manual"] == 6.8
     assert (robust_study / "history.png").stat().st_size > 0
+
+
+def test_the_summary_outcomes_are_what_a_fresh_evaluation_gives(robust_study: Path) -> None:
+    """The tuned servo's outcome comes from its trial, the baselines' from the study's store."""
+    summary = json.loads((robust_study / "summary.json").read_text())
+    study = _study(robust_study)
+    assert set(study.user_attrs["ikservo.baseline_outcomes"]) == {"pole_placement", "manual"}
+    plan = make_plan(load_scenario("disturbance_pulse", NOISY))
+    plants = joint_plants(plan.nominal, plan.chain, plan.q0, plan.timeline.rates.servo_dt)
+    rows = summary["candidates"]
+    cands = [Candidate(PIDGains(**r["gains"]), r["filter_tau_s"], r["anti_windup"])
+             for r in rows.values()]  # fmt: skip
+    fresh = Evaluator([plan], [parse_objective(DEFAULT)], plants, summary["noise_seeds"])
+    for row, outcome in zip(rows.values(), fresh.evaluate(cands).outcomes, strict=True):
+        assert row["objective"] == list(outcome.values)  # bit for bit
+        assert row["scenarios"] == outcome.per_scenario
+        assert row["terms"] == outcome.terms
+        assert row["margins"] == outcome.margins
 
 
 def test_no_trial_meeting_the_margins_is_said(tmp_path: Path) -> None:
