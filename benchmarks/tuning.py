@@ -258,9 +258,9 @@ def phases(cache: str) -> None:
     timed(study, "cached_baselines", "baselines (pole placement, manual procedure)")
     timed(step_test, "simulate_joint_steps", "step simulations (the manual procedure, step plot)")
     timed(api, "work", "the search (48 trials)")
-    timed(outputs, "compare", "outputs: held-out choice and the three servos again")
+    timed(outputs, "compare", "outputs: the held-out choice (its simulations)")
     timed(plots, "send_step_plot", "outputs: step_response.png's 6 steps and curves")
-    timed(plots.Drawer, "finish", "outputs: waiting for the drawing child's PNGs")
+    timed(plots.Drawer, "finish", "outputs: waiting for the drawing workers' PNGs")
     timed(outputs, "write_all", "outputs in all (summary, CSV, TOML, PNGs)")
     imported = time.perf_counter() - start
     out = Path(tempfile.mkdtemp(prefix="ikservo-tune-phases-"))
