@@ -173,7 +173,7 @@ def tune_settings(settings: Settings, say: Callable[[str], None] | None = None) 
         ctx = _begin(settings, checked, tell)
         shares = [trials // workers + (i < trials % workers) for i in range(workers)]
         stop = StopFlag(shared=any(shares[1:]))
-        with plots.Drawer() as drawer:  # its child imports matplotlib while the search runs
+        with plots.Drawer() as drawer:  # its workers import matplotlib while the search runs
             with stop.handling(), Workers(settings, ctx.folder, shares[1:], stop) as pool:
                 recorder = outputs.TrialRecorder(ctx) if record == "all" else None
                 progress = work(ctx, shares[0], 0, stop.gate(None), tell, recorder)

@@ -80,9 +80,14 @@ class Outcome:
         )  # fmt: skip
 
     @classmethod
-    def of_trial(cls, trial: Any) -> Outcome:
-        """A complete trial's outcome, as the worker told it (its values and user attributes)."""
+    def of_trial(cls, trial: Any) -> Outcome | None:
+        """A complete trial's outcome as its worker told it (values, user attributes).
+
+        None when the trial does not keep it all (one of a study made before its terms were kept).
+        """
         a = trial.user_attrs
+        if not {"scenarios", "terms", MARGINS} <= a.keys():
+            return None
         return cls(tuple(trial.values), a["scenarios"], "", a["terms"], a[MARGINS])
 
 

@@ -128,8 +128,8 @@ def compare(ctx: Context, holdout: Plan | None) -> tuple[dict[str, Any], FrozenT
     """Choose the best trial, then the three candidates on the tuning and held-out scenarios.
 
     Only the held-out scenario is simulated here: on the tuning scenarios the tuned servo's
-    outcome is its trial's, the baselines' the one stored with the study (an older study without
-    them: simulated again).
+    outcome is its trial's, the baselines' the one stored with the study (what an older study does
+    not keep is simulated again).
 
     Returns:
         the summary (JSON-ready) and the chosen trial (None when no trial completed).
@@ -159,9 +159,10 @@ def compare(ctx: Context, holdout: Plan | None) -> tuple[dict[str, Any], FrozenT
         candidates["tuned"] = ctx.space.candidate(best.params)
     candidates.update(baselines)
     outcomes = dict(ctx.baseline_outcomes or {})  # stored with the study
-    if best is not None:
-        outcomes["tuned"] = Outcome.of_trial(best)  # as its worker told it
-    missing = [name for name in candidates if name not in outcomes]  # an older study's baselines
+    told = None if best is None else Outcome.of_trial(best)  # as its worker told it
+    if told is not None:
+        outcomes["tuned"] = told
+    missing = [name for name in candidates if name not in outcomes]  # an older study's
     if missing:
         again = ctx.evaluator.evaluate([candidates[name] for name in missing]).outcomes
         outcomes.update(zip(missing, again, strict=True))

@@ -24,7 +24,7 @@ from ikservo.sim.cli.main import main
 from ikservo.sim.planning.plan import make_plan
 from ikservo.sim.scenario.scenario import load_scenario
 from ikservo.sim.tuning.drawing import history_axes
-from ikservo.sim.tuning.evaluate import Evaluator
+from ikservo.sim.tuning.evaluate import Evaluator, Outcome
 from ikservo.sim.tuning.margins import CAP, MarginLimits, loop_margins
 from ikservo.sim.tuning.objective import DEFAULT, feedback_torque_rate_rms, parse_objective
 from ikservo.sim.tuning.space import Candidate
@@ -218,6 +218,29 @@ def test_the_summary_outcomes_are_what_a_fresh_evaluation_gives(robust_study: Pa
         assert row["scenarios"] == outcome.per_scenario
         assert row["terms"] == outcome.terms
         assert row["margins"] == outcome.margins
+
+
+def test_a_study_that_keeps_no_outcomes_gets_them_simulated_again(
+    robust_study: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """As a study made before the outcomes were kept: the same summary, simulated afterwards."""
+    from ikservo.sim.tuning import outputs
+    from ikservo.sim.tuning import summary as summary_module
+
+    compare = summary_module.compare
+
+    def without(ctx: Any, holdout: Any) -> Any:
+        ctx.baseline_outcomes = None
+        return compare(ctx, holdout)
+
+    monkeypatch.setattr(outputs, "compare", without)
+    monkeypatch.setattr(Outcome, "of_trial", classmethod(lambda cls, t: None))
+    sim.tune(["disturbance_pulse"], 8, batch=4, out=tmp_path / "old", overrides=NOISY, seed=0,
+             holdout="payload_step", say=lambda s: None)  # fmt: skip
+    again = json.loads((tmp_path / "old" / "summary.json").read_text())["candidates"]
+    kept = json.loads((robust_study / "summary.json").read_text())["candidates"]
+    assert again == kept
+    assert (tmp_path / "old" / "history.png").stat().st_size > 0
 
 
 def test_no_trial_meeting_the_margins_is_said(tmp_path: Path) -> None:
