@@ -1,25 +1,29 @@
 """The tuning run's PNGs, drawn from plain records, in a worker process or in this one.
 
 matplotlib's import and its drawing were a third of a 5 s study, all after the search. So
-:class:`ikservo.sim.tuning.plots.Drawer` starts a process pool as the search starts; its workers
-import matplotlib and Optuna's plots (:func:`prepare`) on the CPU the search leaves idle between
-its batches, then draw each picture (:class:`StudyPicture`, :class:`StepPicture`: plain records,
-pickled) while the parent chooses on the held-out scenario and writes its files. :func:`draw`
-gives the PNG's name, or None for a plot Optuna cannot draw yet (too few trials, no variance).
-Ctrl-C is left to the parent, which stops its search and still writes every output.
+:class:`ikservo.sim.tuning.plots.Drawer` starts ``python -m ikservo.sim.tuning.drawing`` twice as
+the search starts: each child imports matplotlib and Optuna's plots (:func:`prepare`) on the CPU
+the search leaves idle between its batches, then reads pictures (:class:`StudyPicture`,
+:class:`StepPicture`: plain records, pickled) on its stdin and draws each while the parent
+chooses on the held-out scenario and writes its files, answering a line on stdout per picture:
+the PNG's name, or an empty line for a plot Optuna cannot draw yet (:func:`draw` gives None). End
+of its stdin (the parent is done, or died): it exits. Ctrl-C is left to the parent, which stops
+its search and still writes every output.
 
 Each PNG is written whole (a temporary file, then renamed). The margins are fixed, in inches, for
 the figures' fixed sizes and fonts (:func:`margins`), not fitted by ``tight_layout``: fitting laid
 out every label twice (0.8-1.1 s of a study).
 
 This module imports numpy and, when drawing, matplotlib and Optuna, nothing of ikservo's
-simulation, so that a worker starts in about half a second.
+simulation, so that a child starts in about half a second.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 import signal
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +34,7 @@ import numpy.typing as npt
 
 Array = npt.NDArray[np.float64]
 
-NICE = 19  # the child's niceness: it must not slow the search it overlaps
+NICE = 19  # the children's niceness: they must not slow the search they overlap
 STUDY_PLOTS = ("history.png", "importances.png", "pareto_front.png")
 
 
@@ -225,7 +229,7 @@ def _step_figure(picture: StepPicture) -> Any:
 
 
 def prepare() -> None:
-    """A drawing worker's start: the lowest priority, then matplotlib's and Optuna's imports."""
+    """A drawing child's start: the lowest priority, then matplotlib's and Optuna's imports."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the search
     os.nice(NICE)  # the search's idle CPU only
     import matplotlib
@@ -233,3 +237,22 @@ def prepare() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot  # imported now, while the parent searches
     import optuna.visualization.matplotlib  # noqa: F401
+
+
+def main() -> None:
+    """The child: prepare, then draw each picture of stdin into its folder, answering its name."""
+    prepare()
+    pictures, answers = sys.stdin.buffer, sys.stdout
+    while True:
+        try:
+            picture, folder = pickle.load(pictures)
+        except EOFError:
+            return
+        answers.write((draw(picture, Path(folder)) or "") + "\n")
+        answers.flush()
+
+
+if __name__ == "__main__":  # run as ``-m``: draw with the module's classes, which the pickles name
+    from ikservo.sim.tuning import drawing
+
+    drawing.main()

@@ -13,7 +13,7 @@
   joint.
 
 This module prepares them as records (:mod:`ikservo.sim.tuning.drawing`) and hands them to a
-:class:`Drawer`, whose worker processes draw them while this one goes on; a plot Optuna cannot draw
+:class:`Drawer`, whose child processes draw them while this one goes on; a plot Optuna cannot draw
 yet (too few trials) is left out.
 """
 
@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import multiprocessing
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+import pickle
+import queue
+import subprocess
+import sys
+import threading
 from pathlib import Path
 from types import TracebackType
 
@@ -32,44 +34,94 @@ import optuna
 from ikservo.controllers.step_size import STEP_DEG, STEP_M, default_step
 from ikservo.sim.scenario.typed_q import value_from_typed
 from ikservo.sim.tuning import drawing
-from ikservo.sim.tuning.drawing import Picture, StepPicture, StudyPicture, prepare
+from ikservo.sim.tuning.drawing import Picture, StepPicture, StudyPicture
 from ikservo.sim.tuning.study import Context
 
 STEP_SECONDS = 0.5
-CHILDREN = 2  # drawing worker processes
+CHILDREN = 2  # drawing processes
+
+
+class _Child:
+    """A drawing process (``python -m ikservo.sim.tuning.drawing``) and the thread that feeds it.
+
+    A step plot's pickle is larger than a pipe holds: written from the caller's thread, it would
+    wait for the child to finish the picture it is drawing.
+    """
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "ikservo.sim.tuning.drawing"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+        )
+        self.handed = 0
+        self._queue: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
+        self._writer = threading.Thread(target=self._write, daemon=True)
+        self._writer.start()
+
+    def hand(self, picture: Picture, folder: Path) -> None:
+        """Queue ``picture`` for the child."""
+        self.handed += 1
+        self._queue.put(pickle.dumps((picture, str(folder)), pickle.HIGHEST_PROTOCOL))
+
+    def answers(self) -> list[str]:
+        """Its answers in order, once it has drawn all it was handed and exited."""
+        assert self.proc.stdout is not None
+        self._queue.put(None)
+        lines = self.proc.stdout.read().decode().split("\n")[: self.handed]
+        self._writer.join()
+        if self.proc.wait() != 0:
+            lines = lines[:-1]  # it failed: the last line may be cut short
+        return lines
+
+    def stop(self) -> None:
+        """End it now (it draws nothing more)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self._queue.put(None)
+        self.proc.wait()
+
+    def _write(self) -> None:
+        stdin = self.proc.stdin
+        assert stdin is not None
+        with contextlib.suppress(OSError):  # the child ended: finish() draws the rest here
+            while (data := self._queue.get()) is not None:
+                stdin.write(data)
+                stdin.flush()
+        with contextlib.suppress(OSError):
+            stdin.close()
 
 
 class Drawer:
     """Draws :mod:`~ikservo.sim.tuning.drawing`'s pictures in child processes, started at once.
 
-    A ``concurrent.futures`` process pool (spawned: this process runs numba's threads) whose
-    workers start as the search starts and import matplotlib meanwhile, at the lowest priority
-    (:func:`~ikservo.sim.tuning.drawing.prepare`). :meth:`draw` hands a picture over and returns
-    at once; :meth:`finish` waits for them all. Two workers, because after the search this process
-    mostly waits for them: the step plot (which waits for the held-out choice and its
-    simulations) is drawn beside the history. A picture a worker could not draw (the pool could
-    not start, or broke) is drawn here instead, so the outputs never depend on the pool.
+    Start it before the search: each child imports matplotlib meanwhile, at the lowest priority
+    (:func:`~ikservo.sim.tuning.drawing.prepare`). :meth:`draw` hands a picture to the child with
+    the fewest so far and returns at once; :meth:`finish` waits for them all. Two children,
+    because after the search this process mostly waits for them: the step plot (which waits for
+    the held-out choice and its simulations) is drawn beside the history. A picture a child did
+    not draw (it could not start, or failed) is drawn here instead, so the outputs never depend on
+    the children. Leaving the ``with`` block stops them.
+
+    The children are plain ``python -m`` processes, not a ``multiprocessing`` pool: its spawned
+    workers run the caller's main script again (a user's script calling ``ikservo.tune`` at its top
+    level would start a study in each), and forking would copy numba's running threads.
 
     Args:
-        children: worker processes; 0: draw everything here, when :meth:`draw` is called.
+        children: how many; 0: draw everything here, when :meth:`draw` is called.
     """
 
     def __init__(self, children: int = CHILDREN) -> None:
-        """Start the pool's workers (none if they cannot start: then this process draws)."""
-        self._sent: list[tuple[Picture, Path, Future[str | None] | None]] = []
-        self._pool: ProcessPoolExecutor | None = None
-        if children > 0:
-            try:
-                self._pool = ProcessPoolExecutor(
-                    children, multiprocessing.get_context("spawn"), initializer=prepare
-                )
-                for _ in range(children):  # a worker starts with a task: start them all now
-                    self._pool.submit(int)
-            except OSError:
-                self._pool = None
+        """Start the children (none if they cannot start: then this process draws)."""
+        self._sent: list[tuple[Picture, Path, _Child | None]] = []
+        self._children: list[_Child] = []
+        with contextlib.suppress(OSError):
+            for _ in range(children):
+                self._children.append(_Child())
 
     def __enter__(self) -> Drawer:
-        """The drawer, its workers started."""
+        """The drawer, its children started."""
         return self
 
     def __exit__(
@@ -78,22 +130,17 @@ class Drawer:
         value: BaseException | None,
         traceback: TracebackType | None,
     ) -> None:
-        """Stop the workers: after their pictures, or at once when leaving on an exception."""
-        pool, self._pool = self._pool, None
-        if pool is None:
-            return
-        if kind is not None:  # an error, Ctrl-C: no waiting (Python 3.14 has kill_workers())
-            for process in list(getattr(pool, "_processes", {}).values()):
-                process.kill()
-        pool.shutdown(wait=kind is None, cancel_futures=True)
+        """Stop the children that still run."""
+        for child in self._children:
+            child.stop()
+        self._children = []
 
     def draw(self, picture: Picture, folder: Path) -> None:
         """Hand ``picture`` over, to be drawn into ``folder``."""
-        future = None
-        if self._pool is not None:
-            with contextlib.suppress(BrokenProcessPool, RuntimeError):  # then finish() draws it
-                future = self._pool.submit(drawing.draw, picture, folder)
-        self._sent.append((picture, folder, future))
+        child = min(self._children, key=lambda c: c.handed, default=None)
+        self._sent.append((picture, folder, child))
+        if child is not None:
+            child.hand(picture, folder)
 
     @staticmethod
     def _draw_here(picture: Picture, folder: Path) -> str | None:
@@ -101,12 +148,11 @@ class Drawer:
 
     def finish(self) -> dict[str, Path]:
         """Wait for every picture handed over; the PNGs written, by name."""
+        answers = {id(c): c.answers() for c in self._children}
         written = {}
-        for picture, folder, future in self._sent:
-            try:
-                name = future.result() if future is not None else self._draw_here(picture, folder)
-            except BrokenProcessPool:  # a worker died: draw it here
-                name = self._draw_here(picture, folder)
+        for picture, folder, child in self._sent:
+            told = answers[id(child)] if child is not None else []
+            name = told.pop(0) if told else self._draw_here(picture, folder)
             if name:
                 written[name] = folder / name
         self._sent = []
