@@ -260,7 +260,7 @@ def phases(cache: str) -> None:
     timed(api, "work", "the search (48 trials)")
     timed(outputs, "compare", "outputs: the held-out choice (its simulations)")
     timed(plots, "send_step_plot", "outputs: step_response.png's 6 steps and curves")
-    timed(plots.Drawer, "finish", "outputs: waiting for the drawing workers' PNGs")
+    timed(plots.Drawer, "finish", "outputs: waiting for the drawing processes' PNGs")
     timed(outputs, "write_all", "outputs in all (summary, CSV, TOML, PNGs)")
     imported = time.perf_counter() - start
     out = Path(tempfile.mkdtemp(prefix="ikservo-tune-phases-"))
