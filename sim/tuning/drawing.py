@@ -1,14 +1,14 @@
-"""The tuning run's PNGs, drawn from plain records, in a worker process or in this one.
+"""The tuning run's PNGs, drawn from plain records, in a child process or in this one.
 
 matplotlib's import and its drawing were a third of a 5 s study, all after the search. So
-:class:`ikservo.sim.tuning.plots.Drawer` starts ``python -m ikservo.sim.tuning.drawing`` twice as
-the search starts: each child imports matplotlib and Optuna's plots (:func:`prepare`) on the CPU
-the search leaves idle between its batches, then reads pictures (:class:`StudyPicture`,
-:class:`StepPicture`: plain records, pickled) on its stdin and draws each while the parent
-chooses on the held-out scenario and writes its files, answering a line on stdout per picture:
-the PNG's name, or an empty line for a plot Optuna cannot draw yet (:func:`draw` gives None). End
-of its stdin (the parent is done, or died): it exits. Ctrl-C is left to the parent, which stops
-its search and still writes every output.
+:class:`ikservo.sim.tuning.plots.Drawer` starts :func:`main` in two child processes
+(:data:`CHILD`) as the search starts: each imports matplotlib and Optuna's plots
+(:func:`prepare`) on the CPU the search leaves idle between its batches, then reads pictures
+(:class:`StudyPicture`, :class:`StepPicture`: plain records, pickled) on its stdin and draws each
+while the parent chooses on the held-out scenario and writes its files, answering a line on
+stdout per picture: the PNG's name, or an empty line for a plot Optuna cannot draw yet
+(:func:`draw` gives None). End of its stdin (the parent is done, or died): it exits. Ctrl-C is
+left to the parent, which stops its search and still writes every output.
 
 Each PNG is written whole (a temporary file, then renamed). The margins are fixed, in inches, for
 the figures' fixed sizes and fonts (:func:`margins`), not fitted by ``tight_layout``: fitting laid
@@ -34,6 +34,9 @@ import numpy.typing as npt
 
 Array = npt.NDArray[np.float64]
 
+# A child's program (python -c): the module imported, so its classes are those the pickles name
+# (under python -m they would be __main__'s)
+CHILD = "from ikservo.sim.tuning.drawing import main; main()"
 NICE = 19  # the children's niceness: they must not slow the search they overlap
 STUDY_PLOTS = ("history.png", "importances.png", "pareto_front.png")
 
@@ -250,9 +253,3 @@ def main() -> None:
             return
         answers.write((draw(picture, Path(folder)) or "") + "\n")
         answers.flush()
-
-
-if __name__ == "__main__":  # run as ``-m``: draw with the module's classes, which the pickles name
-    from ikservo.sim.tuning import drawing
-
-    drawing.main()

@@ -42,7 +42,7 @@ CHILDREN = 2  # drawing processes
 
 
 class _Child:
-    """A drawing process (``python -m ikservo.sim.tuning.drawing``) and the thread that feeds it.
+    """A drawing process (``python -c`` :data:`~ikservo.sim.tuning.drawing.CHILD`) and its feeder.
 
     A step plot's pickle is larger than a pipe holds: written from the caller's thread, it would
     wait for the child to finish the picture it is drawing.
@@ -50,7 +50,7 @@ class _Child:
 
     def __init__(self) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "ikservo.sim.tuning.drawing"],
+            [sys.executable, "-c", drawing.CHILD],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -104,7 +104,7 @@ class Drawer:
     not draw (it could not start, or failed) is drawn here instead, so the outputs never depend on
     the children. Leaving the ``with`` block stops them.
 
-    The children are plain ``python -m`` processes, not a ``multiprocessing`` pool: its spawned
+    The children are plain ``python -c`` processes, not a ``multiprocessing`` pool: its spawned
     workers run the caller's main script again (a user's script calling ``ikservo.tune`` at its top
     level would start a study in each), and forking would copy numba's running threads.
 
