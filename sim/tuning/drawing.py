@@ -51,14 +51,12 @@ class StudyPicture:
         directions: the study's directions (``optuna.study.StudyDirection``).
         trials: its trials (``optuna.trial.FrozenTrial``).
         lines: the history's horizontal lines by label (the baselines' objective 0).
-        left: the left margin [in] (the importances' parameter names).
     """
 
     name: str
     directions: list[Any]
     trials: list[Any]
     lines: dict[str, float]
-    left: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -208,7 +206,10 @@ def _figure(picture: Picture) -> tuple[Any, str]:
         raise KeyError(f"no plot named {picture.name!r}: {', '.join(STUDY_PLOTS)}")
     fig = np.ravel(np.asarray(ax, dtype=object))[0].figure
     fig.set_size_inches(8, 5)
-    margins(fig, left=picture.left, right=0.25, bottom=0.55, top=0.45)
+    left = 0.8  # [in]; the importances' labels are the parameters' names
+    if picture.name == "importances.png":
+        left = 0.35 + 0.075 * max((len(k) for t in picture.trials for k in t.params), default=6)
+    margins(fig, left=left, right=0.25, bottom=0.55, top=0.45)
     return fig, picture.name
 
 

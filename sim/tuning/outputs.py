@@ -78,16 +78,17 @@ def _write(
     ctx: Context, holdout: Plan | None, progress: Progress, staged: Outputs, drawer: plots.Drawer
 ) -> tuple[dict[str, Any], list[FrozenTrial], dict[str, Path]]:
     study, folder = ctx.study, ctx.folder
-    plots.send_study_plots(ctx, drawer, staged.folder)  # drawn while the servos are compared
+    trials = study.get_trials(deepcopy=False)  # the search is over: the pictures' trials
+    plots.send_study_plots(ctx, drawer, staged.folder, trials)  # drawn during the comparison
     stored = ctx.baseline_outcomes
     if stored is not None:
         lines = _lines({name: o.values for name, o in stored.items()})
-        plots.send_history(ctx, drawer, staged.folder, lines)
+        plots.send_history(ctx, drawer, staged.folder, trials, lines)
     summary, best = compare(ctx, holdout)
     rows = summary["candidates"]
     if stored is None:  # a study made before the baselines' outcomes were stored
         lines = _lines({name: r["objective"] for name, r in rows.items() if name != "tuned"})
-        plots.send_history(ctx, drawer, staged.folder, lines)
+        plots.send_history(ctx, drawer, staged.folder, trials, lines)
     if best is not None:
         plots.send_step_plot(ctx, best, drawer, staged.folder)
     summary["trials"] = stored_trials(study)
@@ -116,7 +117,7 @@ def _write(
         text(file, gains_toml(ctx, cand, label, folder / file))
     complete = _ranked(study)
     text("top_trials.csv", _trials_csv(complete, ctx))
-    failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+    failed = [t for t in trials if t.state == TrialState.FAIL]
     text("failed_trials.csv", _failed_csv(failed))
     text("manual_tuning.csv", _manual_csv(ctx.baselines.manual_trials))
     text("summary.json", json.dumps(strict_json(summary), indent=2) + "\n")

@@ -159,42 +159,54 @@ class Drawer:
         return written
 
 
-def send_study_plots(ctx: Context, drawer: Drawer, folder: Path) -> None:
-    """Hand ``drawer`` Optuna's plots that need no baseline: the importances, the Pareto front."""
-    names = ctx.space.distributions()
-    if names:
-        left = 0.35 + 0.075 * max(map(len, names))  # the parameter names' labels [in]
-        _send(ctx, drawer, folder, "importances.png", 2, {}, left)
+def send_study_plots(
+    ctx: Context, drawer: Drawer, folder: Path, trials: list[optuna.trial.FrozenTrial]
+) -> None:
+    """Hand ``drawer`` Optuna's plots that need no baseline: the importances, the Pareto front.
+
+    Args:
+        ctx: the study's context.
+        drawer: where they are drawn.
+        folder: where they are written.
+        trials: the study's trials (read once by the caller).
+    """
+    if ctx.space.distributions():
+        _send(ctx, drawer, folder, trials, "importances.png", 2, {})
     if len(ctx.study.directions) > 1:
-        _send(ctx, drawer, folder, "pareto_front.png", 1, {}, 0.8)
+        _send(ctx, drawer, folder, trials, "pareto_front.png", 1, {})
 
 
-def send_history(ctx: Context, drawer: Drawer, folder: Path, lines: dict[str, float]) -> None:
+def send_history(
+    ctx: Context,
+    drawer: Drawer,
+    folder: Path,
+    trials: list[optuna.trial.FrozenTrial],
+    lines: dict[str, float],
+) -> None:
     """Hand ``drawer`` the optimization history with ``lines``.
 
     Args:
         ctx: the study's context.
         drawer: where it is drawn.
         folder: where it is written.
+        trials: the study's trials (read once by the caller).
         lines: by name, each baseline's (first) objective on the tuning scenarios.
     """
-    _send(ctx, drawer, folder, "history.png", 1, lines, 0.8)
+    _send(ctx, drawer, folder, trials, "history.png", 1, lines)
 
 
 def _send(
     ctx: Context,
     drawer: Drawer,
     folder: Path,
+    trials: list[optuna.trial.FrozenTrial],
     name: str,
     needed: int,
     lines: dict[str, float],
-    left: float,
 ) -> None:
     """Hand over plot ``name`` if the study has the ``needed`` complete trials."""
-    study = ctx.study
-    trials = study.get_trials(deepcopy=False)
     if sum(t.state == optuna.trial.TrialState.COMPLETE for t in trials) >= needed:
-        drawer.draw(StudyPicture(name, list(study.directions), trials, lines, left), folder)
+        drawer.draw(StudyPicture(name, list(ctx.study.directions), trials, lines), folder)
 
 
 def send_step_plot(
