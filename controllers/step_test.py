@@ -193,17 +193,13 @@ def simulate_joint_steps(
     target[rows, ks] += np.asarray(sizes, dtype=np.float64)
     steps = round(duration / model.opt.timestep)
     t, y = np.empty(steps + 1), np.empty((B, steps + 1))
-    zeros, saturated = np.zeros(chain.n), np.zeros(B, dtype=np.int64)
+    zeros, saturated = np.zeros((B, chain.n)), np.zeros(B, dtype=np.int64)
     for i in range(steps + 1):
         q, qd = qpos[:, chain.qpos_adr], qvel[:, chain.dof_adr]
         t[i], y[:, i] = clock[0], q[rows, ks] - start[ks]
         if i == steps:
             break
-        tau_ff = (
-            np.stack([ff.compute(q[b], qd[b], q[b], qd[b], zeros)[0] for b in range(B)])
-            if gravity_compensation
-            else None
-        )
+        tau_ff = ff.compute(q, qd, q, qd, zeros) if gravity_compensation else None  # row by row
         tau = servo.update(target, q, qd, tau_ff=tau_ff)
         saturated += servo.out.saturated.any(axis=1)
         ctrl[:, actuators] = tau

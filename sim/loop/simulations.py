@@ -125,12 +125,21 @@ def draw_noise(
     """Fill ``out`` (N, rows, n each) with the next ticks of every simulation's sensor noise.
 
     Simulation i draws from ``rngs[i]``: per source, the positions [rad], then the velocities
-    [rad/s], ``rows`` ticks each.
+    [rad/s], ``rows`` ticks each. A generator in the state of one drawn before (a sweep's
+    simulations on one noise seed) gets that one's numbers copied and its state after the draw.
     """
     q, qd = out
     q[:], qd[:] = 0.0, 0.0
     rows, n = q.shape[1], q.shape[2]
+    drawn: dict[str, int] = {}  # a generator's state before the draw -> the simulation that drew
     for i, rng in enumerate(rngs):
+        before = repr(rng.bit_generator.state)
+        if before in drawn:  # common random numbers: the same state draws the same numbers
+            first = drawn[before]
+            q[i], qd[i] = q[first], qd[first]
+            rng.bit_generator.state = rngs[first].bit_generator.state
+            continue
+        drawn[before] = i
         for position_std, velocity_std in sources:
             q[i] += rng.normal(0.0, position_std, (rows, n))
             qd[i] += rng.normal(0.0, velocity_std, (rows, n))

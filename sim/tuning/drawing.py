@@ -24,6 +24,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,7 +104,8 @@ def draw(picture: Picture, folder: Path) -> str | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    with warnings.catch_warnings():
+    # titles at a fixed height: placing each above its axes' ticklabels measured them all again
+    with warnings.catch_warnings(), matplotlib.rc_context({"axes.titley": 1.0}):
         warnings.simplefilter("ignore")
         try:
             fig, name = _figure(picture)
@@ -224,6 +226,7 @@ def _step_figure(picture: StepPicture) -> Any:
         draw_step_curve(ax, curve)
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
+        ax.locator_params(nbins=4)  # small panels: four ticks read as well, and draw faster
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     axes[0, 0].legend(fontsize=8)
@@ -232,9 +235,23 @@ def _step_figure(picture: StepPicture) -> Any:
     return fig
 
 
-def prepare() -> None:
-    """A drawing child's start: the lowest priority, then matplotlib's and Optuna's imports."""
+def prepare() -> threading.Thread:
+    """A drawing child's start: Ctrl-C left to the parent, the imports begun at low priority.
+
+    matplotlib's and Optuna's plots are imported by a thread at niceness :data:`NICE` while the
+    parent searches; on Linux niceness is a thread's, so the pictures, drawn after the search by
+    the main thread, run at the parent's priority (elsewhere the whole child stays at ``NICE``).
+
+    Returns:
+        the importing thread (join it before drawing).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the search
+    importer = threading.Thread(target=_import_quietly, daemon=True)
+    importer.start()
+    return importer
+
+
+def _import_quietly() -> None:
     os.nice(NICE)  # the search's idle CPU only
     import matplotlib
 
@@ -245,12 +262,13 @@ def prepare() -> None:
 
 def main() -> None:
     """The child: prepare, then draw each picture of stdin into its folder, answering its name."""
-    prepare()
+    importer = prepare()
     pictures, answers = sys.stdin.buffer, sys.stdout
     while True:
         try:
             picture, folder = pickle.load(pictures)
         except EOFError:
             return
+        importer.join()
         answers.write((draw(picture, Path(folder)) or "") + "\n")
         answers.flush()
