@@ -20,11 +20,29 @@ Discrete form, at servo tick k with period h (:func:`ikservo.sim.loop._tick_obse
 
 τ_{k−1} is the torque applied over the last period (after saturation). The loop is stable for
 K_O h < 1; :func:`observer_gain` refuses a bandwidth past half of that.
+
+**The velocity in p.** Below its bandwidth the observer takes a velocity error for a disturbance
+and compensates it: with a noisy q̇ sensor the arm is driven by M·(d/dt)n_q̇ and follows the
+noise (with the shipped noise, 1e-3 rad/s, the error grew 23 % at 20 Hz). So p uses a
+complementary estimate of q̇: below a crossover ω_x the position's difference, above it the
+measured velocity,
+
+    v̂ = ω_x/(s + ω_x) · s q  +  s/(s + ω_x) · q̇_meas,
+
+whose two weights add to one, so a noise-free signal passes unchanged (no lag: the observer's
+estimate of τ_ext is the same), while each sensor's noise is kept where it is the smaller. White
+noise of standard deviations σ_q and σ_q̇ at the same rate has equal density in s·q and q̇ at
+ω = σ_q̇/σ_q: the default crossover (:func:`velocity_crossover`, from the scenario's declared
+sensor noise; none declared: the measured q̇ alone). Discrete (backward Euler, a = ω_x h; exact
+for a constant velocity):
+
+    v̂_k = (ω_x (q_k − q_{k−1}) + q̇_k − q̇_{k−1} + v̂_{k−1}) / (1 + a),    v̂_0 = q̇_0.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,11 +66,14 @@ class ObserverConfig:
         bandwidth: the observer's first-order pole [Hz], > 0.
         limit: bound on |τ̂| per joint [N·m], shape (n,); None: ``LIMIT_FRACTION`` of each
             joint's torque limit.
+        velocity_crossover: the crossover of the velocity estimate [Hz], >= 0 (0: the measured
+            velocity alone); None: from the sensor noise (:func:`velocity_crossover`).
     """
 
     kind: str = "none"
     bandwidth: float = 20.0
     limit: tuple[float, ...] | None = None
+    velocity_crossover: float | None = None
 
     def __post_init__(self) -> None:
         """Check the kind, the bandwidth and the limit."""
@@ -62,6 +83,9 @@ class ObserverConfig:
             raise ConfigError(f"observer bandwidth must be > 0 Hz, got {self.bandwidth}")
         if self.limit is not None and not all(math.isfinite(x) and x >= 0 for x in self.limit):
             raise ConfigError(f"observer limit must be finite and >= 0 N·m, got {self.limit}")
+        crossover = self.velocity_crossover
+        if crossover is not None and not (math.isfinite(crossover) and crossover >= 0):
+            raise ConfigError(f"observer velocity_crossover must be >= 0 Hz, got {crossover}")
 
     @property
     def on(self) -> bool:
@@ -100,3 +124,35 @@ def observer_limit(config: ObserverConfig, tau_max: Array) -> Array:
     if limit.shape != np.shape(tau_max):
         raise ConfigError(f"observer limit: give {np.size(tau_max)} values, got {limit.size}")
     return limit
+
+
+def velocity_crossover(
+    config: ObserverConfig, noise: Sequence[tuple[float, float]], dt: float
+) -> float:
+    """The crossover of the observer's velocity estimate [Hz]; 0: the measured velocity alone.
+
+    The configured one, or where the sensors' noise densities cross: σ_q̇ / (2π σ_q), over the
+    noise sources' root-sum-square standard deviations (no velocity noise: 0; no position noise:
+    the top). At most the Nyquist frequency of the servo, 1/(2h).
+
+    Args:
+        config: the observer.
+        noise: (position std [rad], velocity std [rad/s]) of each sensor-noise source.
+        dt: servo period h [s].
+
+    Raises:
+        ConfigError: a configured crossover above 1/(2h).
+    """
+    top = 0.5 / dt
+    if config.velocity_crossover is not None:
+        if config.velocity_crossover > top:
+            raise ConfigError(
+                f"observer velocity_crossover {config.velocity_crossover:g} Hz: allowed 0 to "
+                f"{top:g} Hz (the Nyquist frequency of a servo period of {dt:g} s)"
+            )
+        return config.velocity_crossover
+    position = math.sqrt(sum(q * q for q, _ in noise))
+    velocity = math.sqrt(sum(v * v for _, v in noise))
+    if velocity == 0:
+        return 0.0
+    return top if position == 0 else min(velocity / (2 * math.pi * position), top)

@@ -208,7 +208,7 @@ def run_one(c: Call, b: int, k0: int) -> None:
         if sim.observed:
             nominal = Nominal(
                 c.fn.mul_m, c.plant.nominal_model[b], c.plant.nominal_data[b],
-                sim.nominal_qvel, sim.bias, sim.passive,
+                sim.nominal_qpos, sim.nominal_qvel, sim.bias, sim.passive,
             )  # fmt: skip
             observe(c.observer, c.observer_params, b, nominal)
         run_servo(c, sim, b, k, k0, row, x)

@@ -59,8 +59,8 @@ LAYOUT: dict[type[tuple[Any, ...]], tuple[Any, ...]] = {
     tick.Noise: _all("f3", tick.Noise),
     tick.Trace: _all("f3", tick.Trace),
     ServoTerms: _all("f3", ServoTerms),
-    tick.ObserverParams: ("f1", "f2", "real"),
-    tick.ObserverState: (*("f2",) * 7, "i1"),
+    tick.ObserverParams: ("f1", "f2", "real", "f1", "i1"),
+    tick.ObserverState: (*("f2",) * 7, "i1", "f2", "f2"),
     tick.Measured: _all("f2", tick.Measured),
     Call: tuple(typing.get_type_hints(Call).values()),
 }

@@ -27,25 +27,33 @@ class ObserverParams(NamedTuple):
         gain: K_O = 2π·bandwidth per simulation, (N,) [1/s].
         limit: the bound on |τ̂| per simulation and joint, (N, n) [N·m].
         dt: the servo period h [s].
+        blend: a = ω_x h, the velocity estimate's crossover per simulation, (N,); 0: the
+            measured velocity alone.
+        dof_qpos: each dof's qpos address in the nominal model, (nv,); −1: not a hinge or slide
+            (its velocity is the measured one).
     """
 
     gain: Array
     limit: Array
     dt: float
+    blend: Array
+    dof_qpos: Index
 
 
 class ObserverState(NamedTuple):
     """The observer's memory per simulation over the model's dofs, (N, nv) each.
 
     Attributes:
-        momentum: p_{k−1} = M(q_{k−1}) q̇_{k−1} [kg·m²/s].
-        velocity: q̇_{k−1}, the measured velocity [rad/s].
+        momentum: p_{k−1} = M(q_{k−1}) v̂_{k−1} [kg·m²/s].
+        velocity: v̂_{k−1}, the velocity estimate [rad/s].
         drift: (τ_pass − c)_{k−1}, passive minus bias forces [N·m].
         torque: τ_{k−1}, the torque applied over the last period [N·m].
         integral: S_{k−1} [N·m·s].
         residual: r_{k−1}, the estimate of τ_ext before its bound [N·m].
         product: scratch for M(q_k)·v.
         ticks: updates since the reset, (N,) (0: the next tick primes the observer).
+        position: q_{k−1}, the measured position per dof [rad].
+        measured: q̇_{k−1}, the measured velocity [rad/s].
     """
 
     momentum: Array
@@ -56,18 +64,21 @@ class ObserverState(NamedTuple):
     residual: Array
     product: Array
     ticks: Index
+    position: Array
+    measured: Array
 
 
 class Nominal(NamedTuple):
     """Simulation b's nominal model as the observer reads it, after the tick ran it.
 
-    MuJoCo's ``mj_mulM``, the model and data (addresses), and views (nv,) of the velocity, the
-    bias and the passive forces at the measured state.
+    MuJoCo's ``mj_mulM``, the model and data (addresses), and views of the position (nq,), the
+    velocity, the bias and the passive forces (nv,) at the measured state.
     """
 
     mul_m: int
     model: int
     data: int
+    qpos: Array
     qvel: Array
     bias: Array
     passive: Array
@@ -86,7 +97,7 @@ def observe(o: ObserverState, op: ObserverParams, b: int, m: Nominal) -> None:
     """
     product, velocity = o.product[b], o.velocity[b]
     primed = o.ticks[b] > 0
-    if primed:  # M_k q̇_{k−1}, for Ṁ q̇ h ≈ M_k q̇_{k−1} − p_{k−1}
+    if primed:  # M_k v̂_{k−1}, for Ṁ q̇ h ≈ M_k v̂_{k−1} − p_{k−1}
         call_mul(m.mul_m, m.model, m.data, product.ctypes.data, velocity.ctypes.data)
         for v in range(product.shape[0]):
             o.integral[b, v] += (
@@ -94,11 +105,21 @@ def observe(o: ObserverState, op: ObserverParams, b: int, m: Nominal) -> None:
                 - o.momentum[b, v]
                 + op.dt * (o.torque[b, v] + o.drift[b, v] + o.residual[b, v])
             )
-    call_mul(m.mul_m, m.model, m.data, product.ctypes.data, m.qvel.ctypes.data)  # p_k = M_k q̇_k
+    a = op.blend[b]
+    for v in range(product.shape[0]):  # v̂_k, the complementary estimate
+        adr = op.dof_qpos[v]
+        q = m.qpos[adr] if adr >= 0 else 0.0
+        if primed and a > 0.0 and adr >= 0:
+            step = (a / op.dt) * (q - o.position[b, v]) + m.qvel[v] - o.measured[b, v]
+            velocity[v] = (step + velocity[v]) / (1.0 + a)
+        else:
+            velocity[v] = m.qvel[v]
+        o.position[b, v], o.measured[b, v] = q, m.qvel[v]
+    call_mul(m.mul_m, m.model, m.data, product.ctypes.data, velocity.ctypes.data)  # p_k = M_k v̂_k
     for v in range(product.shape[0]):
         if not primed:
             o.integral[b, v] = product[v]
         o.residual[b, v] = op.gain[b] * (product[v] - o.integral[b, v])
-        o.momentum[b, v], velocity[v] = product[v], m.qvel[v]
+        o.momentum[b, v] = product[v]
         o.drift[b, v] = m.passive[v] - m.bias[v]
     o.ticks[b] += 1

@@ -86,14 +86,16 @@ class ClosedLoop:
         m, nominal, observer = spec.plant, int(spec.nominal is not None), int(spec.observer.on)
         bias = nominal * int(spec.measured_bias)
         self.dims = tick.Dims(m.nq, m.nv, m.nu, m.nbody, spec.substeps, nominal, bias, observer)
-        self.observer_params = tick.ObserverParams(
-            np.zeros(nsim), np.zeros((nsim, chain.n)), spec.servo.dt
-        )
         nv = m.nv if observer else 0
+        self.observer_params = tick.ObserverParams(
+            np.zeros(nsim), np.zeros((nsim, chain.n)), spec.servo.dt, np.zeros(nsim),
+            sims.dof_qpos(spec.nominal) if observer else np.zeros(0, np.int64),
+        )  # fmt: skip
         self.observer = tick.ObserverState(
             np.zeros((nsim, nv)), np.zeros((nsim, nv)), np.zeros((nsim, nv)),
             np.zeros((nsim, nv)), np.zeros((nsim, nv)), np.zeros((nsim, nv)),
-            np.zeros((nsim, nv)), np.zeros(nsim, np.int64),
+            np.zeros((nsim, nv)), np.zeros(nsim, np.int64), np.zeros((nsim, nv)),
+            np.zeros((nsim, nv)),
         )  # fmt: skip
         self.status = tick.Status(
             diverged=np.full(nsim, -1, np.int64), code=np.zeros(nsim, np.int64),

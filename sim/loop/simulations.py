@@ -8,6 +8,7 @@ noise draws.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -16,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import address, warning_address
-from ikservo.controllers.observer import observer_gain, observer_limit
+from ikservo.controllers.observer import observer_gain, observer_limit, velocity_crossover
 from ikservo.controllers.pid import ANTI_WINDUP_CODES, AntiWindup, ServoTerms
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import payload_inertia
@@ -169,7 +170,10 @@ def set_anti_windup(codes: Index, default: int, modes: Sequence[AntiWindup | str
 def set_observer(
     params: tick.ObserverParams, spec: LoopSpec, bandwidth: npt.ArrayLike | None
 ) -> None:
-    """Each simulation's observer gain (from its bandwidth [Hz], (N,) or one) and bound per joint.
+    """Each simulation's observer gain, bound per joint and velocity estimate's crossover.
+
+    The gain from the bandwidth [Hz] ((N,) or one); the crossover the spec's, or from its sensor
+    noise (:func:`~ikservo.controllers.observer.velocity_crossover`).
 
     Args:
         params: the loop's observer parameters, written in place.
@@ -182,3 +186,15 @@ def set_observer(
         raise ConfigError(f"reset: give {params.gain.size} observer bandwidths, got {gain.size}")
     params.gain[:] = gain
     params.limit[:] = observer_limit(spec.observer, spec.servo.torque_limit)
+    crossover = velocity_crossover(spec.observer, spec.noise, spec.servo.dt)
+    params.blend[:] = 2 * math.pi * crossover * spec.servo.dt
+
+
+def dof_qpos(model: mujoco.MjModel) -> Index:
+    """Each dof's qpos address, (nv,); −1 for the dofs of ball and free joints."""
+    one_dof = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    out = np.full(model.nv, -1, np.int64)
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) in one_dof:
+            out[model.jnt_dofadr[j]] = model.jnt_qposadr[j]
+    return out

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig, combine
 from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
-from ikservo.controllers.observer import ObserverConfig, observer_gain
+from ikservo.controllers.observer import ObserverConfig, observer_gain, velocity_crossover
 from ikservo.controllers.pid import ServoConfig
 from ikservo.controllers.placement import joint_plants, place_all
 from ikservo.ik.chain import Chain
@@ -151,12 +151,18 @@ def _observer(s: Scenario, chain: Chain, dt: float) -> ObserverConfig:
     """``[servo.observer]`` for this arm, its bandwidth checked against the servo period."""
     try:
         observer = s.servo.observer.config(chain.n)
-        if observer.on:
-            observer_gain(observer.bandwidth, dt)
     except FieldError as exc:
         raise s.error(f"servo.observer.{exc.key}", exc.message) from None
-    except ConfigError as exc:
-        raise s.error("servo.observer.bandwidth", exc) from None
+    if not observer.on:
+        return observer
+    for key, check in (
+        ("bandwidth", lambda: observer_gain(observer.bandwidth, dt)),
+        ("velocity_crossover", lambda: velocity_crossover(observer, (), dt)),
+    ):
+        try:
+            check()
+        except ConfigError as exc:
+            raise s.error(f"servo.observer.{key}", exc) from None
     return observer
 
 

@@ -24,7 +24,8 @@ and range, and :func:`load_scenario` reads, checks and (:func:`to_tables`) write
   ``velocity_reference``; ``[servo.gains]`` kp/ki/kd (what ``ikservo gains design`` writes) or
   ``[servo.design]`` bandwidth/damping (the default design when neither is given);
   ``[servo.feedforward]`` ``bias``/``inverse_dynamics``; ``[servo.observer]`` ``type`` (``none``
-  or ``momentum``), ``bandwidth`` [Hz], ``limit`` [N·m] (:mod:`ikservo.controllers.observer`);
+  or ``momentum``), ``bandwidth`` [Hz], ``limit`` [N·m], ``velocity_crossover`` [Hz]
+  (:mod:`ikservo.controllers.observer`);
 - ``[[disturbance]]``: ``type = "payload"`` (``time``, ``mass_kg``), ``"wrench"`` (``time``,
   ``duration``, ``force``, ``torque``, on the tool's body), ``"sensor_noise"`` (``position_std``,
   ``velocity_std``, seeded).

@@ -109,6 +109,7 @@ class ObserverSpec(Record):
     type: str = key(ObserverConfig.kind, choices=KINDS)
     bandwidth: float = key(ObserverConfig.bandwidth, unit="Hz", gt=0.0)
     limit: float | list[float] | None = key(None, unit="N·m", ge=0.0)
+    velocity_crossover: float | None = key(None, unit="Hz", ge=0.0)
 
     def config(self, n: int) -> ObserverConfig:
         """The observer of an arm of n joints (a single limit applies to every joint)."""
@@ -117,7 +118,12 @@ class ObserverSpec(Record):
             limit = [limit] * n
         elif limit is not None and len(limit) != n:
             raise FieldError("limit", f"give one value or {n} (one per joint), got {len(limit)}")
-        return ObserverConfig(self.type, self.bandwidth, None if limit is None else tuple(limit))
+        return ObserverConfig(
+            self.type,
+            self.bandwidth,
+            None if limit is None else tuple(limit),
+            self.velocity_crossover,
+        )
 
 
 @dataclass(frozen=True)

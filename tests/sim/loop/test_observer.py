@@ -10,7 +10,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from ikservo.controllers.observer import MAX_GAIN_DT, ObserverConfig, observer_gain
+from ikservo.controllers.observer import (
+    MAX_GAIN_DT,
+    ObserverConfig,
+    observer_gain,
+    velocity_crossover,
+)
 from ikservo.models.errors import ConfigError
 from ikservo.models.loader import payload_inertia
 from ikservo.sim.loop.planned import RunData, events_of, run
@@ -124,6 +129,8 @@ def test_per_simulation_bandwidths_in_one_batch() -> None:
         ("servo.observer.limit=-1.0", "servo.observer.limit"),
         ("servo.observer.limit=[1.0, 2.0]", "servo.observer.limit"),
         ("servo.observer.colour=1", "servo.observer"),
+        ("servo.observer.velocity_crossover=-1.0", "servo.observer.velocity_crossover"),
+        ("servo.observer.velocity_crossover=501.0", "servo.observer.velocity_crossover"),
     ],
 )
 def test_bad_observer_settings_name_their_key(setting: str, message: str) -> None:
@@ -139,3 +146,54 @@ def test_the_bandwidth_is_bounded_by_the_servo_period() -> None:
         observer_gain(top * 1.01, dt)
     with pytest.raises(ConfigError, match="observer type"):
         ObserverConfig("kalman")
+
+
+def test_the_velocity_estimate_passes_noise_free_motion_unchanged() -> None:
+    """Without noise the complementary estimate is the measured velocity (MuJoCo's semi-implicit
+    Euler makes (q_k − q_{k−1})/h the velocity at k), so τ̂ is the same with any crossover."""
+    circle = ['servo.observer.type="momentum"', PAYLOAD_AT_0]
+    runs = [
+        run(make_plan(load_scenario("circle", [*circle, f"servo.observer.velocity_crossover={x}"])))
+        for x in (0.0, 16.0, 500.0)
+    ]
+    tau = [r.servo.observer[0] for r in runs]
+    assert np.abs(tau[0]).max() > 5.0  # N·m: the payload the controller does not know
+    for other in tau[1:]:
+        np.testing.assert_allclose(other, tau[0], rtol=0, atol=1e-9)
+
+
+NOISE = 'disturbance=[{type="sensor_noise", position_std=1e-5, velocity_std=1e-3}]'
+
+
+def _noisy_rms(extra: list[str], seeds: int = 4) -> float:
+    data = run(make_plan(load_scenario("circle", ["duration=3.0", NOISE, *extra])), seeds)
+    from ikservo.sim.metrics.compute import compute
+
+    return float(np.mean([m["ee_position_rms_m"] for m in compute(data)]))
+
+
+def test_with_sensor_noise_the_estimate_keeps_the_observer_from_following_the_noise() -> None:
+    """The shipped noise (1e-5 rad, 1e-3 rad/s) on the circle, the same four seeds each: the
+    observer at 20 Hz on the measured velocity (crossover 0) costs over 15 % of the EE error;
+    on the default estimate (crossover σ_q̇/(2π σ_q) ≈ 16 Hz) at most 10 % (#30's target)."""
+    observer = ['servo.observer.type="momentum"', "servo.observer.bandwidth=20.0"]
+    alone = _noisy_rms([])
+    measured = _noisy_rms([*observer, "servo.observer.velocity_crossover=0.0"])
+    estimated = _noisy_rms(observer)
+    assert measured > 1.15 * alone
+    assert estimated <= 1.10 * alone
+
+
+def test_the_default_crossover_is_where_the_noise_densities_cross() -> None:
+    dt, on = 1e-3, ObserverConfig("momentum")
+    assert velocity_crossover(on, (), dt) == 0.0  # no noise: the measured velocity
+    assert velocity_crossover(on, [(1e-5, 1e-3)], dt) == pytest.approx(1e-3 / (2 * math.pi * 1e-5))
+    assert velocity_crossover(on, [(1e-5, 0.0)], dt) == 0.0  # a perfect velocity sensor
+    assert velocity_crossover(on, [(0.0, 1e-3)], dt) == 500.0  # a perfect position: Nyquist
+    two = [(3e-5, 3e-3), (4e-5, 4e-3)]  # root-sum-square: 5e-5 rad and 5e-3 rad/s
+    assert velocity_crossover(on, two, dt) == pytest.approx(5e-3 / (2 * math.pi * 5e-5))
+    assert velocity_crossover(ObserverConfig("momentum", velocity_crossover=7.0), two, dt) == 7.0
+    with pytest.raises(ConfigError, match=r"velocity_crossover 600 Hz: allowed 0 to 500 Hz"):
+        velocity_crossover(ObserverConfig("momentum", velocity_crossover=600.0), (), dt)
+    with pytest.raises(ConfigError, match="velocity_crossover must be >= 0"):
+        ObserverConfig("momentum", velocity_crossover=-1.0)
