@@ -14,8 +14,10 @@ it has no row with sensor noise). Cases:
 
 Figures: the end-effector position error, RMS over the path window [mm] (mean ± std over the
 seeds for (e)); for (b) and (c) also its peak after the disturbance [mm] and the recovery time
-until it stays below 10 % of that peak [s]. Then the bandwidth trade, (a), (b) and (e) over a
-sweep, and the loop's speed with the observer against without (same process, interleaved).
+until it stays below 10 % of that peak [s]. Then the bandwidth trade, every case over a sweep
+((e) also with the measured velocity in the momentum, crossover 0); (e) over the velocity
+estimate's crossover at the default bandwidth; and the loop's speed with the observer against
+without (same process, interleaved).
 
 Run: ``.venv/bin/python benchmarks/observer.py [--bandwidth HZ] [--seeds N]``
 """
@@ -36,7 +38,7 @@ import numpy as np
 # Run as a script, this folder comes first on sys.path and benchmarks/ik.py would shadow the ik
 # package: put the repository root there instead.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-from ikservo.controllers.observer import ObserverConfig
+from ikservo.controllers.observer import ObserverConfig, velocity_crossover
 from ikservo.sim.loop import _tick as tick
 from ikservo.sim.loop.closed_loop import ClosedLoop
 from ikservo.sim.loop.planned import RunData, events_of, loop_spec, run
@@ -55,6 +57,8 @@ CASES = {
     "(e) circle, sensor noise": ("circle", [NOISE]),
 }
 SWEEP = (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)  # [Hz]
+CROSSOVERS = (0.0, 2.0, 5.0, 10.0, 16.0, 30.0, 60.0, 500.0)  # [Hz]
+MEASURED_VELOCITY = "servo.observer.velocity_crossover=0.0"
 
 
 def _observed(bandwidth: float) -> list[str]:
@@ -175,24 +179,45 @@ def sweep(seeds: int) -> None:
     """Every case over observer bandwidths, each figure as a ratio to no observer."""
     columns = [  # (case, figure)
         ("(a)", "rms"), ("(b)", "peak"), ("(b)", "recovery"), ("(b)", "back"), ("(c)", "rms"),
-        ("(d)", "rms"), ("(e)", "rms"),
+        ("(d)", "rms"), ("(e)", "rms"), ("(e) q̇", "rms"),
     ]  # fmt: skip
     cases = {label[:3]: spec for label, spec in CASES.items()}
+    name, overrides = cases["(e)"]
+    cases["(e) q̇"] = (name, [*overrides, MEASURED_VELOCITY])
     print("\nthe bandwidth trade: each figure with the observer / without (targets: a, b <= 0.5;")
     print("c: see the table; d <= 1.05; e <= 1.10)")
     print(f"{'bandwidth':>10}" + "".join(f"{c + ' ' + f:>14}" for c, f in columns))
 
     def measured(case: str, extra: list[str], band: float | None = None) -> dict[str, float]:
         name, overrides = cases[case]
-        n = seeds if case == "(e)" else 1
+        n = seeds if case.startswith("(e)") else 1
         return figures(run(make_plan(load_scenario(name, [*overrides, *extra])), n), band)
 
-    base = {case: measured(case, []) for case in cases}
+    base = {case: measured(case, []) for case in cases if case != "(e) q̇"}
+    base["(e) q̇"] = base["(e)"]  # the same run without an observer
     band = {case: 0.1 * b["peak"] if "peak" in b else None for case, b in base.items()}
     for hz in SWEEP:
         got = {case: measured(case, _observed(hz), band[case]) for case in cases}
         row = [got[c][f] / base[c][f] for c, f in columns]
         print(f"{hz:>7.1f} Hz" + "".join(f"{x:>14.3f}" for x in row))
+
+
+def crossover(bandwidth: float, seeds: int) -> None:
+    """(e) over the velocity estimate's crossover, as a ratio to no observer (same seeds)."""
+    name, overrides = CASES["(e) circle, sensor noise"]
+    plan = make_plan(load_scenario(name, overrides))
+    base = figures(run(plan, seeds))["rms"]
+    default = velocity_crossover(
+        loop_spec(plan).observer, loop_spec(plan).noise, plan.timeline.rates.servo_dt
+    )
+    print(f"\n(e) over the velocity crossover, observer at {bandwidth} Hz (default crossover "
+          f"{default:.1f} Hz; 0: the measured velocity): with / without the observer")  # fmt: skip
+    cells = []
+    for hz in CROSSOVERS:
+        extra = [*_observed(bandwidth), f"servo.observer.velocity_crossover={hz}"]
+        got = figures(run(make_plan(load_scenario(name, [*overrides, *extra])), seeds))["rms"]
+        cells.append(f"{hz:g} Hz {got / base:.3f}")
+    print("  " + ", ".join(cells))
 
 
 def speed(repeats: int = 7) -> None:
@@ -227,6 +252,7 @@ def main() -> None:
     args = parser.parse_args()
     comparison(args.bandwidth, args.seeds)
     sweep(args.seeds)
+    crossover(args.bandwidth, args.seeds)
     speed()
 
 
