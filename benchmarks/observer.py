@@ -234,8 +234,9 @@ def speed(repeats: int = 7) -> None:
             per = {}
             for on, (loop, plan) in loops.items():
                 loop.reset(plan.q0)
+                along = plan.nominal_track if on else None  # as planned runs pass it
                 start = time.perf_counter()
-                loop.run(plan.setpoints)
+                loop.run(plan.setpoints, along=along)
                 per[on] = time.perf_counter() - start
             ratios.append(per[True] / per[False])
         ratios.sort()

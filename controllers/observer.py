@@ -9,8 +9,9 @@ p = M(q) q̇ obeys ṗ = τ + τ_pass − c + Ṁ q̇ + τ_ext, so the residual
 
 obeys ṙ = K_O (τ_ext − r): a first-order low-pass estimate of τ_ext with pole K_O = 2π·bandwidth,
 from τ, q and q̇ alone (no q̈). Every model term comes from the controller's **nominal** model
-(never the plant's), at the measured state. The servo adds the compensation τ̂ = −r, bounded per
-joint, to its feedforward: τ = PID + τ_ff + τ̂ (so the anti-windup sees the total).
+(never the plant's), at the measured state (a planned run expands it there from the desired
+state's: :mod:`ikservo.controllers.nominal_track`). The servo adds the compensation τ̂ = −r,
+bounded per joint, to its feedforward: τ = PID + τ_ff + τ̂ (so the anti-windup sees the total).
 
 Discrete form, at servo tick k with period h (:func:`ikservo.sim.loop._tick_observer.observe`):
 

@@ -2,8 +2,9 @@
 
 A tick of simulation b: apply the disturbance events that are due, measure (the true state into
 the trace, the noisy one into the servo), run the nominal model at the measured state when asked
-(for its bias, or for the disturbance observer, :mod:`ikservo.controllers.observer`), update the
-observer (:mod:`ikservo.sim.loop._tick_observer`), run the servo joint by joint and write the
+(for its bias, or for the disturbance observer, :mod:`ikservo.controllers.observer`, unless a
+planned run gives it the model linearised along the plan), update the observer
+(:mod:`ikservo.sim.loop._tick_observer`), run the servo joint by joint and write the
 torques, step the physics ``substeps`` times, and check the new state (MuJoCo's warning
 counters, which rise when it resets a simulation that blew up, and the joint speeds).
 :func:`run_one` runs a call's ticks of one simulation; simulations are independent, so a
@@ -27,7 +28,7 @@ from ikservo.controllers import _servo_kernel as servo
 from ikservo.controllers._mujoco_c import WARNINGS, call, floats, ints
 from ikservo.controllers._servo_kernel import JointInput
 from ikservo.ik._jit import jit_inline
-from ikservo.sim.loop._tick_observer import Nominal, observe
+from ikservo.sim.loop._tick_observer import Nominal, observe, observe_along
 from ikservo.sim.loop._tick_observer import ObserverParams as ObserverParams
 from ikservo.sim.loop._tick_observer import ObserverState as ObserverState
 from ikservo.sim.loop._tick_records import MUJOCO_WARNING as MUJOCO_WARNING
@@ -124,11 +125,18 @@ def measure(c: Call, sim: Sim, b: int, row: int, x: Measured) -> None:
 
 
 @jit_inline
-def nominal_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
-    """The nominal model at the measured state: its inertia, bias and passive forces."""
-    w, p = c.wiring, c.plant
+def nominal_state(c: Call, sim: Sim, x: Measured) -> None:
+    """The measured state into the nominal model's data (its other joints keep theirs)."""
+    w = c.wiring
     for j in range(w.qpos_adr.shape[0]):
         sim.nominal_qpos[w.qpos_adr[j]], sim.nominal_qvel[w.dof_adr[j]] = x.q[j], x.qd[j]
+
+
+@jit_inline
+def nominal_at(c: Call, sim: Sim, b: int, x: Measured) -> None:
+    """The nominal model at the measured state: its inertia, bias and passive forces."""
+    p = c.plant
+    nominal_state(c, sim, x)
     model, data = p.nominal_model[b], p.nominal_data[b]
     call(c.fn.kinematics, model, data)  # mj_fwdPosition's parts the bias and M(q) need
     call(c.fn.com_pos, model, data)
@@ -196,6 +204,7 @@ def run_one(c: Call, b: int, k0: int) -> None:
     n = w.qpos_adr.shape[0]
     x = Measured(c.measured.q[b], c.measured.qd[b])
     offset = k0 if span.per_sim > 0 else 0  # trace, terms and noise rows are k − offset
+    tracked = sim.observed and c.track.drift.shape[0] > 0  # a planned run's nominal track
     for k in range(k0, min(k0 + span.ticks, span.end)):
         if st.diverged[b] >= 0:
             break
@@ -204,8 +213,16 @@ def run_one(c: Call, b: int, k0: int) -> None:
             apply_events(c, b, k)
         measure(c, sim, b, row, x)
         if c.dims.nominal > 0:
-            nominal_at(c, sim, b, x)
-        if sim.observed:
+            if tracked and not sim.add_bias:  # the observer's model comes from the track
+                nominal_state(c, sim, x)
+            else:
+                nominal_at(c, sim, b, x)
+        if tracked:
+            observe_along(
+                c.observer, c.observer_params, b, c.track, k, sim.nominal_qpos,
+                sim.nominal_qvel, x.q, x.qd,
+            )  # fmt: skip
+        elif sim.observed:
             nominal = Nominal(
                 c.fn.mul_m, c.plant.nominal_model[b], c.plant.nominal_data[b],
                 sim.nominal_qpos, sim.nominal_qvel, sim.bias, sim.passive,

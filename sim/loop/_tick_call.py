@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import MjFunctions, floats, longs, octets
 from ikservo.controllers._servo_kernel import ServoParams, ServoState
+from ikservo.controllers.nominal_track import NominalTrack
 from ikservo.controllers.pid import ServoTerms
 from ikservo.ik._jit import COMPILED, jit, jit_parallel, prange
 from ikservo.sim.loop import _tick as tick
@@ -62,6 +63,7 @@ LAYOUT: dict[type[tuple[Any, ...]], tuple[Any, ...]] = {
     tick.ObserverParams: ("f1", "f2", "real", "f1", "i1"),
     tick.ObserverState: (*("f2",) * 7, "i1", "f2", "f2"),
     tick.Measured: _all("f2", tick.Measured),
+    NominalTrack: ("f2", "f2", "f3", "f2", "f3", "f3"),
     Call: tuple(typing.get_type_hints(Call).values()),
 }
 DTYPES = {"i": np.int64, "f": np.float64, "u": np.uint8}

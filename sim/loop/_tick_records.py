@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import MjFunctions
 from ikservo.controllers._servo_kernel import ServoParams, ServoState
+from ikservo.controllers.nominal_track import NominalTrack
 from ikservo.controllers.pid import ServoTerms
 from ikservo.sim.loop._tick_observer import ObserverParams, ObserverState
 
@@ -199,6 +200,8 @@ class Call(NamedTuple):
         observer: its state.
         now: the state after the call, (N, 1, n) each (N = 0: not written).
         measured: the measured state of each simulation's tick, scratch.
+        track: the nominal model along a planned run's ticks, for the observer (K = 0: none;
+            :mod:`ikservo.controllers.nominal_track`).
     """
 
     fn: MjFunctions
@@ -219,3 +222,4 @@ class Call(NamedTuple):
     observer: ObserverState
     now: Trace
     measured: Measured
+    track: NominalTrack

@@ -30,6 +30,7 @@ import numpy.typing as npt
 
 from ikservo.controllers._mujoco_c import FUNCTIONS
 from ikservo.controllers.gains import PIDGains
+from ikservo.controllers.nominal_track import NominalTrack, no_track
 from ikservo.controllers.pid import AntiWindup, PIDServo, ServoTerms
 from ikservo.ik._jit import use_threads
 from ikservo.models.errors import ConfigError
@@ -221,31 +222,65 @@ class ClosedLoop:
         return sims.draw_noise(self._rngs, self.spec.noise, out)
 
     def _table(
-        self, sp: Setpoints, noise: Noise, out: tuple[Trace, ServoTerms, Trace], span: Span
+        self,
+        sp: Setpoints,
+        noise: Noise,
+        out: tuple[Trace, ServoTerms, Trace],
+        span: Span,
+        track: NominalTrack | None = None,
     ) -> kernel.Table:
         """The kernel's table for calls of the span's ticks, on these buffers."""
         spec = self.spec
+        if track is None:
+            nv = spec.nominal.nv if spec.nominal is not None else 0
+            track = no_track(nv, spec.chain.n)
         return kernel.pack(Call(
             FUNCTIONS, self.dims, span, self.plant, self.wiring, spec.events, self.servo.params,
             self.servo.state, self.modes, self.status, sp, noise, out[0], out[1],
-            self.observer_params, self.observer, out[2], self._measured,
+            self.observer_params, self.observer, out[2], self._measured, track,
         ))  # fmt: skip
 
-    def run(self, setpoints: Setpoints, progress: Progress | None = None) -> PlannedRun:
+    def run(
+        self,
+        setpoints: Setpoints,
+        progress: Progress | None = None,
+        along: NominalTrack | None = None,
+    ) -> PlannedRun:
         """The fast path: run the K planned ticks of ``setpoints`` (K, n) from the reset state.
 
         No physics step follows the last tick. The compiled kernel runs in chunks, so Ctrl-C
         and ``progress`` (called with the fraction done) get a turn about every 0.3 s.
+
+        Args:
+            setpoints: the ticks' setpoints, (K, n) each.
+            progress: called with the fraction done.
+            along: the nominal model linearised along these ticks (``Plan.nominal_track``): the
+                disturbance observer reads it instead of running the nominal model at the
+                measured state each tick (the same estimate to second order in the tracking
+                error; :mod:`ikservo.controllers.nominal_track`). None: the forward pass.
+
+        Raises:
+            ConfigError: a loop not reset, or a track of other ticks or another model.
         """
         if self.tick != 0:
             raise ConfigError("run() starts from a reset loop; call reset() first")
         K, n = setpoints.q.shape
+        if along is not None and self.spec.observer.on:
+            nominal = self.spec.nominal
+            nv = nominal.nv if nominal is not None else 0
+            if along.drift.shape != (K, nv) or along.q.shape != (K, n):
+                raise ConfigError(
+                    f"run: the nominal track has {along.drift.shape[0]} ticks of "
+                    f"{along.drift.shape[1]} dofs, the run {K} ticks of {nv}"
+                )
+        else:
+            along = None
         trace, terms = sims.outputs(self.nsim, K, n)
         none = Trace(np.zeros((0, 1, n)), np.zeros((0, 1, n)))
         sp = Setpoints(*(_floats(x) for x in setpoints))
         chunk = max(1, _CHUNK_STEPS // self.nsim)
         span = Span(chunk, K, K - 1, 0, 0.0, self.spec.max_joint_speed)
-        table = self._table(sp, self._noise(K), (trace, terms, none), span)
+        table = self._table(sp, self._noise(K), (trace, terms, none), span, along)
         for k0 in range(0, K, chunk):
             kernel.run(table.rows, k0, self._threads and use_threads())
             if progress is not None:

@@ -164,7 +164,8 @@ def run(
         filter_tau=filter_tau, anti_windup=anti_windup, observer_bandwidth=observer_bandwidth,
     )  # fmt: skip
     start = time.perf_counter()
-    measured = loop.run(plan.setpoints, progress)
+    along = plan.nominal_track if loop.spec.observer.on else None  # the observer's fast path
+    measured = loop.run(plan.setpoints, progress, along)
     wall = time.perf_counter() - start
     diverged = loop.status.diverged.copy()
     trace, terms = measured.trace, measured.servo

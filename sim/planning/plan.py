@@ -10,6 +10,7 @@ is written.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ import numpy.typing as npt
 
 from ikservo.controllers.feedforward import Feedforward, FeedforwardConfig, combine
 from ikservo.controllers.gains import PIDGains, joint_actuators, torque_limits
+from ikservo.controllers.nominal_track import NominalTrack, nominal_track
 from ikservo.controllers.observer import ObserverConfig, observer_gain, velocity_crossover
 from ikservo.controllers.pid import ServoConfig
 from ikservo.controllers.placement import joint_plants, place_all
@@ -84,6 +86,17 @@ class Plan:
     observer: ObserverConfig
     actuators: list[int]
     task: TaskKind
+
+    @functools.cached_property
+    def nominal_track(self) -> NominalTrack:
+        """The nominal model linearised at every tick's desired state, computed on first use.
+
+        The disturbance observer's fast path (:mod:`ikservo.controllers.nominal_track`): at the
+        setpoints' positions and the IK's rates (with or without the velocity reference).
+        """
+        qd = self.tracking.qd[self.timeline.ik_index]
+        c = self.chain
+        return nominal_track(self.nominal, c.qpos_adr, c.dof_adr, self.setpoints.q, qd)
 
 
 def rates_of(s: Scenario, model: mujoco.MjModel) -> Rates:

@@ -112,7 +112,7 @@ def test_per_simulation_bandwidths_in_one_batch() -> None:
 
     loop = ClosedLoop(loop_spec(plan), 2)
     loop.reset(plan.q0, observer_bandwidth=[2.0, 10.0])
-    batch = loop.run(plan.setpoints).servo.observer
+    batch = loop.run(plan.setpoints, along=plan.nominal_track).servo.observer  # as run() does
     for i, bandwidth in enumerate((2.0, 10.0)):
         alone = _hold(bandwidth).servo.observer[0]
         assert np.array_equal(batch[i], alone)
@@ -197,3 +197,35 @@ def test_the_default_crossover_is_where_the_noise_densities_cross() -> None:
         velocity_crossover(ObserverConfig("momentum", velocity_crossover=600.0), (), dt)
     with pytest.raises(ConfigError, match="velocity_crossover must be >= 0"):
         ObserverConfig("momentum", velocity_crossover=-1.0)
+
+
+PUSH = 'disturbance=[{type="wrench", time=1.5, duration=0.3, force=[0.0, 0.0, -250.0]}]'
+
+
+@pytest.mark.parametrize(
+    ("overrides", "share"),
+    [([PAYLOAD_AT_0], 1e-4), ([PUSH], 1e-3)],  # the push moves the tool 5 mm off its path
+)
+def test_a_planned_run_on_the_nominal_track_estimates_as_the_forward_pass(
+    overrides: list[str], share: float
+) -> None:
+    """The plan's linearised model (what planned runs use: no forward pass per tick) against
+    the nominal model run at the measured state each tick: τ̂ within ``share`` of its peak."""
+    from ikservo.sim.loop.closed_loop import ClosedLoop
+    from ikservo.sim.loop.planned import loop_spec
+
+    scenario = ["duration=3.0", 'servo.observer.type="momentum"', *overrides]
+    plan = make_plan(load_scenario("payload_step", scenario))
+    loop = ClosedLoop(loop_spec(plan), 1)
+    tau = []
+    for along in (None, plan.nominal_track):
+        loop.reset(plan.q0)
+        tau.append(loop.run(plan.setpoints, along=along).servo.observer[0])
+    assert np.array_equal(tau[1], run(plan).servo.observer[0])  # run() takes the track
+    peak = np.abs(tau[0]).max()
+    assert peak > 10.0  # N·m
+    np.testing.assert_allclose(tau[1], tau[0], rtol=0, atol=share * peak)
+    other = make_plan(load_scenario("payload_step", [*scenario, "duration=2.0"]))
+    loop.reset(plan.q0)
+    with pytest.raises(ConfigError, match="the nominal track has 2001 ticks"):
+        loop.run(plan.setpoints, along=other.nominal_track)
