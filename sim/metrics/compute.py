@@ -104,18 +104,30 @@ def has_orientation(plan: Plan) -> bool:
 _LIMIT_SLACK = 1e-9  # [rad] a joint this close outside its range counts as inside
 
 
-def _mean(x: Array, axis: int | None = None) -> Any:
-    """``np.nanmean``; without NaN the same bits from ``np.mean`` (the same sum, no copy)."""
-    return np.nanmean(x, axis=axis) if np.isnan(x).any() else np.mean(x, axis=axis)
+def _mean(x: Array, axis: int | None = None, finite: bool = False) -> Any:
+    """``np.nanmean``; without NaN the same bits from ``np.mean`` (the same sum, no copy).
+
+    ``finite``: the caller knows x has no NaN (a simulation that ran to the end), so the check
+    is skipped.
+    """
+    return np.mean(x, axis=axis) if finite or not np.isnan(x).any() else np.nanmean(x, axis=axis)
 
 
-def _max(x: Array, axis: int | None = None) -> Any:
+def _max(x: Array, axis: int | None = None, finite: bool = False) -> Any:
     """``np.nanmax``, as :func:`_mean` (a maximum is exact either way)."""
-    return np.nanmax(x, axis=axis) if np.isnan(x).any() else np.max(x, axis=axis)
+    return np.max(x, axis=axis) if finite or not np.isnan(x).any() else np.nanmax(x, axis=axis)
 
 
-def _rms(x: Array, axis: int | None = None) -> Any:
-    return np.sqrt(_mean(np.square(x), axis=axis))
+def _rms(x: Array, axis: int | None = None, finite: bool = False) -> Any:
+    return np.sqrt(_mean(np.square(x), axis=axis, finite=finite))
+
+
+def _span(inside: npt.NDArray[np.bool_]) -> slice | npt.NDArray[np.bool_]:
+    """The ticks of a window as a slice when they are contiguous (a view, not a copy)."""
+    where = np.flatnonzero(inside)
+    if where.size and where[-1] - where[0] + 1 == where.size:
+        return slice(int(where[0]), int(where[-1]) + 1)
+    return inside
 
 
 def compute(data: RunData, ee: EETrack | None = None) -> list[dict[str, Any]]:
@@ -129,19 +141,22 @@ def compute(data: RunData, ee: EETrack | None = None) -> list[dict[str, Any]]:
 
 
 def _errors(
-    window: Window, inside: npt.NDArray[np.bool_], position: Array, rotation: Array,
-    joint_error: Array, oriented: bool,
+    window: Window, inside: slice | npt.NDArray[np.bool_], position: Array, rotation: Array,
+    joint_error: Array, oriented: bool, finite: bool,
 ) -> dict[str, Any]:  # fmt: skip
-    """The error figures over one window: position (K,) [m], rotation (K,) [rad], joints (K, n)."""
+    """The error figures over one window: position (K,) [m], rotation (K,) [rad], joints (K, n).
+
+    ``inside``: the window's ticks (:func:`_span`); ``finite``: no NaN (see :func:`_mean`).
+    """
     p, r, e = position[inside], rotation[inside], joint_error[inside]
     return {
         "window": {"name": window.name, "start_s": window.start_s, "end_s": window.end_s},
-        "ee_position_rms_m": float(_rms(p)),
-        "ee_position_max_m": float(_max(p)),
-        "ee_orientation_rms_rad": float(_rms(r)) if oriented else None,
-        "ee_orientation_max_rad": float(_max(r)) if oriented else None,
-        "joint_rms_rad": _rms(e, 0).tolist(),
-        "joint_max_rad": _max(np.abs(e), 0).tolist(),
+        "ee_position_rms_m": float(_rms(p, finite=finite)),
+        "ee_position_max_m": float(_max(p, finite=finite)),
+        "ee_orientation_rms_rad": float(_rms(r, finite=finite)) if oriented else None,
+        "ee_orientation_max_rad": float(_max(r, finite=finite)) if oriented else None,
+        "joint_rms_rad": _rms(e, 0, finite).tolist(),
+        "joint_max_rad": _max(np.abs(e), 0, finite).tolist(),
     }
 
 
@@ -163,21 +178,23 @@ def _compute(data: RunData, ee: EETrack | None) -> list[dict[str, Any]]:
     chain, timeline = plan.chain, plan.timeline
     ee = ee or ee_track(data)
     oriented = has_orientation(plan)
-    windows = [(w, timeline.servo_mask(w)) for w in (timeline.tracking, timeline.whole_run)]
+    windows = [(w, _span(timeline.servo_mask(w))) for w in (timeline.tracking, timeline.whole_run)]
     whole = windows[1][1]
     joint_error = data.q - data.q_des[None]
     speed = float(np.linalg.norm(ee.desired.twist[whole, 3:], axis=1).max())
     shared = {**_ik_figures(plan), "peak_speed_m_s": speed, "simulated_seconds": timeline.end_s}
     notes = plan_warnings(plan)
+    q = data.q[:, whole]  # every simulation at once: elementwise, counts and maxima are exact
+    excess = np.nanmax(np.maximum(chain.q_lower - q, q - chain.q_upper), axis=1)  # > 0 outside
+    outside = (q < chain.q_lower - _LIMIT_SLACK) | (q > chain.q_upper + _LIMIT_SLACK)
+    violations = outside.sum(1)
     out = []
     for i in range(data.q.shape[0]):
+        finite = bool(data.diverged[i] < 0)  # NaN only after a divergence
         on_path, over_all = (
-            _errors(w, inside, ee.position[i], ee.rotation[i], joint_error[i], oriented)
+            _errors(w, inside, ee.position[i], ee.rotation[i], joint_error[i], oriented, finite)
             for w, inside in windows
         )
-        q = data.q[i, whole]
-        excess = np.maximum(chain.q_lower - q, q - chain.q_upper)  # (K, n) [rad], > 0 outside
-        violations = (q < chain.q_lower - _LIMIT_SLACK) | (q > chain.q_upper + _LIMIT_SLACK)
         m: dict[str, Any] = {
             "seed": plan.scenario.seed + i if data.seeds is None else int(data.seeds[i]),
             "diverged": bool(data.diverged[i] >= 0),
@@ -186,9 +203,9 @@ def _compute(data: RunData, ee: EETrack | None) -> list[dict[str, Any]]:
             "whole_run": over_all,
             "joints": list(chain.joint_names),
             "task": plan.task,
-            "saturation_fraction": _mean(data.servo.saturated[i, whole], 0).tolist(),
-            "joint_limit_violation_ticks": violations.sum(0).tolist(),
-            "joint_limit_excess_max_rad": np.maximum(_max(excess, 0), 0.0).tolist(),
+            "saturation_fraction": _mean(data.servo.saturated[i, whole], 0, finite).tolist(),
+            "joint_limit_violation_ticks": violations[i].tolist(),
+            "joint_limit_excess_max_rad": np.maximum(excess[i], 0.0).tolist(),
             **shared,
         }
         recovery = _recoveries(data, ee.position[i])
