@@ -120,6 +120,9 @@ def set_payload(
         models[i].body_inertia[body] = payload_inertia(float(mass))
 
 
+SHARED_DRAW_ROWS = 64  # ticks; the states' comparison costs a few µs per simulation
+
+
 def draw_noise(
     rngs: Sequence[np.random.Generator], sources: Sequence[tuple[float, float]], out: Noise
 ) -> Noise:
@@ -127,14 +130,16 @@ def draw_noise(
 
     Simulation i draws from ``rngs[i]``: per source, the positions [rad], then the velocities
     [rad/s], ``rows`` ticks each. A generator in the state of one drawn before (a sweep's
-    simulations on one noise seed) gets that one's numbers copied and its state after the draw.
+    simulations on one noise seed) gets that one's numbers copied and its state after the draw,
+    when the draw is long enough to pay for comparing the states (:data:`SHARED_DRAW_ROWS`).
     """
     q, qd = out
     q[:], qd[:] = 0.0, 0.0
     rows, n = q.shape[1], q.shape[2]
     drawn: dict[str, int] = {}  # a generator's state before the draw -> the simulation that drew
+    share = rows >= SHARED_DRAW_ROWS
     for i, rng in enumerate(rngs):
-        before = repr(rng.bit_generator.state)
+        before = repr(rng.bit_generator.state) if share else str(i)
         if before in drawn:  # common random numbers: the same state draws the same numbers
             first = drawn[before]
             q[i], qd[i] = q[first], qd[first]

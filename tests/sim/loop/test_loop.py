@@ -118,3 +118,21 @@ def test_slower_servo_and_ik_rates_nest_and_track() -> None:
     assert m["ee_position_max_m"] < 1e-3 and not m["diverged"]
     plan = make_plan(load_scenario("circle", ["rates.servo_dt=0.002", "rates.ik_dt=0.004"]))
     assert (plan.timeline.rates.substeps, plan.timeline.rates.servo_per_ik) == (2, 2)
+
+
+@pytest.mark.parametrize("rows", [1, 100])  # below and above SHARED_DRAW_ROWS
+def test_generators_in_one_state_draw_the_numbers_each_would_alone(rows: int) -> None:
+    """Simulations on one noise seed (common random numbers) get one draw copied; every
+    generator ends in the state its own draws would leave, so the next draws match too."""
+    from ikservo.sim.loop._tick import Noise
+    from ikservo.sim.loop.simulations import draw_noise
+
+    sources, seeds, n = [(1e-5, 1e-3), (2e-5, 0.0)], [4, 4, 9, 4], 3
+    shared = [np.random.default_rng(s) for s in seeds]
+    alone = [np.random.default_rng(s) for s in seeds]
+    for _ in range(2):
+        got = draw_noise(shared, sources, Noise(np.zeros((4, rows, n)), np.zeros((4, rows, n))))
+        for i, rng in enumerate(alone):
+            want = draw_noise([rng], sources, Noise(np.zeros((1, rows, n)), np.zeros((1, rows, n))))
+            assert np.array_equal(got.q[i], want.q[0]) and np.array_equal(got.qd[i], want.qd[0])
+    assert np.array_equal(got.q[0], got.q[3]) and not np.array_equal(got.q[0], got.q[2])
