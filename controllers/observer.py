@@ -77,7 +77,7 @@ class ObserverConfig:
     velocity_crossover: float | None = None
 
     def __post_init__(self) -> None:
-        """Check the kind, the bandwidth and the limit."""
+        """Check the kind, the bandwidth, the limit and the velocity crossover."""
         if self.kind not in KINDS:
             raise ConfigError(f"observer type {self.kind!r}: allowed {', '.join(KINDS)}")
         if not (math.isfinite(self.bandwidth) and self.bandwidth > 0):
