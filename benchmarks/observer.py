@@ -207,9 +207,8 @@ def crossover(bandwidth: float, seeds: int) -> None:
     name, overrides = CASES["(e) circle, sensor noise"]
     plan = make_plan(load_scenario(name, overrides))
     base = figures(run(plan, seeds))["rms"]
-    default = velocity_crossover(
-        loop_spec(plan).observer, loop_spec(plan).noise, plan.timeline.rates.servo_dt
-    )
+    spec = loop_spec(plan)
+    default = velocity_crossover(spec.observer, spec.noise, plan.timeline.rates.servo_dt)
     print(f"\n(e) over the velocity crossover, observer at {bandwidth} Hz (default crossover "
           f"{default:.1f} Hz; 0: the measured velocity): with / without the observer")  # fmt: skip
     cells = []
