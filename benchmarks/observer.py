@@ -16,8 +16,9 @@ Figures: the end-effector position error, RMS over the path window [mm] (mean ±
 seeds for (e)); for (b) and (c) also its peak after the disturbance [mm] and the recovery time
 until it stays below 10 % of that peak [s]. Then the bandwidth trade, every case over a sweep
 ((e) also with the measured velocity in the momentum, crossover 0); (e) over the velocity
-estimate's crossover at the default bandwidth; and the loop's speed with the observer against
-without (same process, interleaved).
+estimate's crossover at the default bandwidth; τ̂ on the plan's nominal track (planned runs) against
+the forward pass per tick; and the loop's speed with the observer against without (same process,
+interleaved).
 
 Run: ``.venv/bin/python benchmarks/observer.py [--bandwidth HZ] [--seeds N]``
 """
@@ -219,6 +220,23 @@ def crossover(bandwidth: float, seeds: int) -> None:
     print("  " + ", ".join(cells))
 
 
+def track_error(bandwidth: float) -> None:
+    """τ̂ on the plan's nominal track against the forward pass at the measured state, (a)-(c)."""
+    print(
+        f"\nτ̂ on the nominal track against the forward pass per tick, observer at {bandwidth} Hz:"
+    )
+    print("largest difference / τ̂'s peak")
+    for label, (name, overrides) in list(CASES.items())[:3]:
+        plan = make_plan(load_scenario(name, [*overrides, *_observed(bandwidth)]))
+        loop = ClosedLoop(loop_spec(plan), 1)
+        tau = []
+        for along in (None, plan.nominal_track):
+            loop.reset(plan.q0)
+            tau.append(loop.run(plan.setpoints, along=along).servo.observer[0])
+        share = np.abs(tau[1] - tau[0]).max() / np.abs(tau[0]).max()
+        print(f"  {label:34} {share:.2e}")
+
+
 def speed(repeats: int = 7) -> None:
     """µs per servo tick of the fast path, observer on against off, interleaved (median, range)."""
     print("\nloop speed, the circle's fast path: observer on / off (median and range of repeats)")
@@ -253,6 +271,7 @@ def main() -> None:
     comparison(args.bandwidth, args.seeds)
     sweep(args.seeds)
     crossover(args.bandwidth, args.seeds)
+    track_error(args.bandwidth)
     speed()
 
 

@@ -9,12 +9,13 @@ expands them:
 
     M(q) ≈ M(q_d),    drift(q, q̇) ≈ drift(q_d, q̇_d) + D_q (q − q_d) + D_q̇ (q̇ − q̇_d),
 
-three small matrix-vector products. The error is of second order in the tracking error e: the
-first-order terms keep what matters (the gravity stiffness D_q e, which the observer would
-otherwise take for a disturbance). M's first-order change (∂M/∂q·e)·q̇ is below 1e-3 of the
-drift's in the benchmarks' cases and is left out. The derivatives are forward differences
-(steps :data:`STEP_Q`, :data:`STEP_V`), in one compiled loop of MuJoCo's position and velocity
-stages (about 0.1 s for 6000 ticks of a 6-dof arm).
+three small matrix-vector products. The drift's error is of second order in the tracking error e:
+its first-order terms keep what matters (the gravity stiffness D_q e, which the observer would
+otherwise take for a disturbance). M is taken at q_d: an error (∂M/∂q·e)·q̇, of first order in e
+but also in the speed. Against the forward pass, τ̂ stays within 3e-5 (2 kg payloads) and
+3.5e-4 (a 250 N push, 5 mm off the path) of its peak (``benchmarks/observer.py`` prints it). The
+derivatives are forward differences (steps :data:`STEP_Q`, :data:`STEP_V`), in one compiled loop
+of MuJoCo's position and velocity stages (about 0.07 s for the circle's 6213 ticks).
 """
 
 from __future__ import annotations

@@ -176,11 +176,12 @@ def _estimate(
 ) -> None:
     """v̂_k, the complementary velocity estimate, into ``o.velocity[b]``."""
     velocity, a = o.velocity[b], op.blend[b]
+    blended, rate = primed and a > 0.0, a / op.dt  # ω_x [1/s]
     for v in range(velocity.shape[0]):
         adr = op.dof_qpos[v]
         q = qpos[adr] if adr >= 0 else 0.0
-        if primed and a > 0.0 and adr >= 0:
-            step = (a / op.dt) * (q - o.position[b, v]) + qvel[v] - o.measured[b, v]
+        if blended and adr >= 0:
+            step = rate * (q - o.position[b, v]) + qvel[v] - o.measured[b, v]
             velocity[v] = (step + velocity[v]) / (1.0 + a)
         else:
             velocity[v] = qvel[v]

@@ -115,6 +115,8 @@ class ClosedLoop:
         n = chain.n
         self.inputs = Setpoints(np.zeros((nsim, n)), np.zeros((nsim, n)), np.zeros((nsim, n)))
         self._measured = tick.Measured(np.zeros((nsim, n)), np.zeros((nsim, n)))  # the tick's
+        nominal_nv = spec.nominal.nv if spec.nominal is not None else 0
+        self._no_track = no_track(nominal_nv, n)  # the kernel's track when a call has none
         self._steps: dict[int, PreparedStep] = {}
         self._alive = self.status.alive.view(np.bool_)
         self.tick = 0
@@ -231,13 +233,10 @@ class ClosedLoop:
     ) -> kernel.Table:
         """The kernel's table for calls of the span's ticks, on these buffers."""
         spec = self.spec
-        if track is None:
-            nv = spec.nominal.nv if spec.nominal is not None else 0
-            track = no_track(nv, spec.chain.n)
         return kernel.pack(Call(
             FUNCTIONS, self.dims, span, self.plant, self.wiring, spec.events, self.servo.params,
             self.servo.state, self.modes, self.status, sp, noise, out[0], out[1],
-            self.observer_params, self.observer, out[2], self._measured, track,
+            self.observer_params, self.observer, out[2], self._measured, track or self._no_track,
         ))  # fmt: skip
 
     def run(
@@ -256,8 +255,8 @@ class ClosedLoop:
             progress: called with the fraction done.
             along: the nominal model linearised along these ticks (``Plan.nominal_track``): the
                 disturbance observer reads it instead of running the nominal model at the
-                measured state each tick (the same estimate to second order in the tracking
-                error; :mod:`ikservo.controllers.nominal_track`). None: the forward pass.
+                measured state each tick (nearly the same estimate: see
+                :mod:`ikservo.controllers.nominal_track`). None: the forward pass.
 
         Raises:
             ConfigError: a loop not reset, or a track of other ticks or another model.
@@ -266,8 +265,7 @@ class ClosedLoop:
             raise ConfigError("run() starts from a reset loop; call reset() first")
         K, n = setpoints.q.shape
         if along is not None and self.spec.observer.on:
-            nominal = self.spec.nominal
-            nv = nominal.nv if nominal is not None else 0
+            nv = self._no_track.drift.shape[1]
             if along.drift.shape != (K, nv) or along.q.shape != (K, n):
                 raise ConfigError(
                     f"run: the nominal track has {along.drift.shape[0]} ticks of "

@@ -139,13 +139,11 @@ def draw_noise(
     drawn: dict[str, int] = {}  # a generator's state before the draw -> the simulation that drew
     share = rows >= SHARED_DRAW_ROWS
     for i, rng in enumerate(rngs):
-        before = repr(rng.bit_generator.state) if share else str(i)
-        if before in drawn:  # common random numbers: the same state draws the same numbers
-            first = drawn[before]
+        first = drawn.setdefault(repr(rng.bit_generator.state), i) if share else i
+        if first != i:  # common random numbers: the same state draws the same numbers
             q[i], qd[i] = q[first], qd[first]
             rng.bit_generator.state = rngs[first].bit_generator.state
             continue
-        drawn[before] = i
         for position_std, velocity_std in sources:
             q[i] += rng.normal(0.0, position_std, (rows, n))
             qd[i] += rng.normal(0.0, velocity_std, (rows, n))
